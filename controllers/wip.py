@@ -1,0 +1,76 @@
+"""C_WIP of Fig. 4: wheeled-inverted-pendulum pitch balance with forward-speed tracking.
+
+State feedback on (pitch, world wheel rate, pitch rate, integral of the
+speed error), gains from the LQR design in :mod:`pr_sim.wheel_design`.
+Everything comes from the sensors: pitch from a complementary filter of
+the pitch rate and the IMU's pitch output, the world wheel rate from the
+encoders' mean speed plus the pitch rate (the encoders measure the wheels
+relative to the pitching housing).
+
+The pitch rate is the Z-Y-X Euler rate theta_dot = q cos(phi) - r sin(phi)
+from the gyro's y' and z' rates and the IMU's roll phi: when the upper body
+leans into a turn, its y' gyro also sees the yaw rate (Omega sin(phi), about
+-0.4 rad/s in turn 1), which a plain integration of gyro_y would take for
+pitching.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pr_sim.interface import Measurements
+
+
+@dataclass(frozen=True)
+class WipParams:
+    """Gains (from :func:`pr_sim.wheel_design.design_wip`) and the pitch-filter time constant."""
+
+    k_pitch: float
+    """[N m / rad]"""
+    k_wheel_rate: float
+    """[N m s / rad]"""
+    k_pitch_rate: float
+    """[N m s / rad]"""
+    k_int: float
+    """[N m / m]"""
+    wheel_radius: float
+    """Nominal r [m]."""
+    dt: float
+    """Control period [s]."""
+    pitch_filter_tau: float = 0.2
+    """Complementary-filter crossover time constant [s]: gyro above, attitude output below."""
+    int_limit: float = 0.5
+    """Anti-windup clamp on the speed-error integral [m]."""
+
+
+class WipController:
+    """tau_v [N m] from measurements and v_ref (discrete, one update per control period)."""
+
+    def __init__(self, p: WipParams) -> None:
+        self.p = p
+        self._alpha = p.pitch_filter_tau / (p.pitch_filter_tau + p.dt)
+        self.reset()
+
+    def reset(self) -> None:
+        self.pitch = 0.0
+        """Filtered pitch estimate [rad]."""
+        self.v = 0.0
+        """Forward speed estimate from the encoders [m/s]."""
+        self._int = 0.0
+        self._init = False
+
+    def update(self, s: Measurements, v_ref: float) -> float:
+        p = self.p
+        if not self._init:
+            self.pitch = s.att_pitch
+            self._init = True
+        a = self._alpha
+        roll = s.att_roll
+        pitch_rate = s.gyro_y * math.cos(roll) - s.gyro_z * math.sin(roll)
+        self.pitch = a * (self.pitch + pitch_rate * p.dt) + (1.0 - a) * s.att_pitch
+        wheel_rate = 0.5 * (s.wheel_speed_left + s.wheel_speed_right) + pitch_rate
+        self.v = p.wheel_radius * wheel_rate
+        i = self._int + (self.v - v_ref) * p.dt
+        self._int = max(-p.int_limit, min(p.int_limit, i))
+        return -(p.k_pitch * self.pitch + p.k_wheel_rate * (wheel_rate - v_ref / p.wheel_radius)
+                 + p.k_pitch_rate * pitch_rate + p.k_int * self._int)

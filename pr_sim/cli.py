@@ -1,0 +1,51 @@
+"""The `pr-sim` command line. Each subcommand lives in pr_sim/commands/NAME.py.
+
+Every input problem ends with a one-line message on stderr and exit status 2,
+never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from pr_sim import __version__
+from pr_sim.errors import InputError
+
+COMMANDS = ("run", "list", "check", "analyze", "bench", "sweep", "reproduce", "rerun")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own errors: one line, status 2
+        self.exit(2, f"pr-sim: error: {message}\n")
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="pr-sim", description="MuJoCo personal-robot simulator (lateral-acceleration roll control)")
+    ap.add_argument("--version", action="version", version=f"pr-sim {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name in COMMANDS:
+        try:
+            mod = importlib.import_module(f"pr_sim.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"pr_sim.commands.{name}":
+                continue
+            raise
+        mod.register(sub)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"pr-sim: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pr-sim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of `pr-sim`; each module has register(subparsers)."""

@@ -1,0 +1,23 @@
+"""`pr-sim list`: the scenarios with a one-line description (and --params: every parameter)."""
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("list", help="list scenarios (or --params: every scenario parameter)")
+    p.add_argument("--params", action="store_true", help="list every parameter with its range and default")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from pr_sim.params import PARAMS
+    from pr_sim.scenario import available, load
+
+    if args.params:
+        for k, p in PARAMS.items():
+            print(f"{k:26s} {p.type.__name__:5s} {p.describe_range():28s} default {p.default!r}: {p.help}")
+        return 0
+    for name in available():
+        print(f"{name:28s} {load(name).description}")
+    return 0

@@ -1,0 +1,143 @@
+"""The typed boundary between the simulator and a controller.
+
+A controller sees only what the robot's hardware gives it: the IMU on the
+upper body, the two wheel encoders and the roll-joint encoder, packed into a
+:class:`Measurements` record. Ground truth (true roll, forward speed, centre
+of gravity, wheel loads) never crosses this boundary; it goes to metrics and
+recordings only.
+
+Frames follow the paper (section II-B): x forward, y toward the left wheel,
+z up. Positive roll rotates the upper body about +x, which tips its top
+toward -y; a left turn has omega > 0 and leans to negative roll. Positive
+pitch tips the top forward (+x). A wheel's positive rotation rolls the robot
+forward.
+
+The records are mutable and slotted on purpose: the loop fills the same
+instance in place at every control step (no per-step allocation). A
+controller must not keep a reference to a field's value across steps
+expecting it to change; read the floats each step.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+
+@dataclass(slots=True)
+class Measurements:
+    """Sensor readings at one control instant t_k (SI units).
+
+    All IMU channels are sampled at the same instant t_k under the command
+    that was held during the last control period [t_{k-1}, t_k).
+    """
+
+    t: float = 0.0
+    """Controller clock [s]."""
+    acc_x: float = 0.0
+    """Accelerometer, specific force along the upper body's x' axis [m/s^2]."""
+    acc_y: float = 0.0
+    """Accelerometer along y' (the paper's lateral acceleration a_y) [m/s^2]."""
+    acc_z: float = 0.0
+    """Accelerometer along z' (+9.81 at rest, upright) [m/s^2]."""
+    gyro_x: float = 0.0
+    """Gyro rate about the upper body's x' axis (the paper's theta_dot_x) [rad/s]."""
+    gyro_y: float = 0.0
+    """Gyro rate about y' (pitch rate) [rad/s]."""
+    gyro_z: float = 0.0
+    """Gyro rate about z' [rad/s]."""
+    att_roll: float = 0.0
+    """IMU attitude output, roll (VG440-like AHRS) [rad]."""
+    att_pitch: float = 0.0
+    """IMU attitude output, pitch [rad]."""
+    wheel_angle_left: float = 0.0
+    """Left wheel angle relative to the axle housing, from encoder counts [rad]."""
+    wheel_angle_right: float = 0.0
+    """Right wheel angle relative to the axle housing, from encoder counts [rad]."""
+    wheel_speed_left: float = 0.0
+    """Left wheel speed relative to the housing, counts differenced over one period [rad/s]."""
+    wheel_speed_right: float = 0.0
+    """Right wheel speed relative to the housing [rad/s]."""
+    roll_joint_angle: float = 0.0
+    """Roll-joint encoder: upper body relative to the axle housing [rad]."""
+    roll_joint_speed: float = 0.0
+    """Roll-joint encoder counts differenced over one period [rad/s]."""
+
+
+@dataclass(slots=True)
+class References:
+    """Operator commands at one control instant."""
+
+    v_ref: float = 0.0
+    """Forward-speed reference [m/s]."""
+    omega_ref: float = 0.0
+    """Yaw-rate reference [rad/s], positive = left turn."""
+
+
+@dataclass(slots=True)
+class Command:
+    """Actuator commands for the next control period (held by a zero-order hold)."""
+
+    tau_left: float = 0.0
+    """Left wheel torque at the wheel [N m]."""
+    tau_right: float = 0.0
+    """Right wheel torque at the wheel [N m]."""
+    tau_roll: float = 0.0
+    """Roll-actuator torque on the upper body about the roll axis [N m]."""
+
+
+@dataclass(frozen=True, slots=True)
+class RobotInfo:
+    """What a controller may know about the robot: nominal design values.
+
+    These come from the robot's data sheet (derived from the model file once,
+    before the run), not from the simulated state. A real controller knows its
+    own geometry and rough inertias; it does not know the true state.
+    """
+
+    dt: float
+    """Control period [s] (1 ms by default)."""
+    wheel_radius: float
+    """Nominal wheel radius r [m] (equation 1)."""
+    tread: float
+    """Nominal tread d [m] (equation 1)."""
+    upper_mass: float
+    """Nominal upper-body mass M [kg]."""
+    cg_height: float
+    """Nominal distance h from the roll axis to the upper body's centre of gravity [m]."""
+    roll_inertia: float
+    """Nominal upper-body inertia about the roll axis J [kg m^2]."""
+    imu_height: float
+    """Distance from the roll axis to the accelerometer along z' [m]."""
+    wheel_torque_limit: float
+    """Wheel motor torque limit at the wheel [N m]."""
+    roll_torque_limit: float
+    """Roll actuator torque limit [N m]."""
+    g: float = 9.81
+    """Gravitational acceleration [m/s^2]."""
+
+
+@runtime_checkable
+class RollController(Protocol):
+    """The C_roll block of Fig. 4: measurements and theta_ref in, tau_roll out."""
+
+    def reset(self, robot: RobotInfo) -> None:
+        """Clear the discrete state; called once before the first step."""
+
+    def update(self, meas: Measurements, theta_ref: float) -> float:
+        """Return tau_roll [N m] for the next period, given theta_roll^ref [rad]."""
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A whole robot controller: measurements and references in, torques out.
+
+    ``update`` writes its result into ``out`` (reused every step). The
+    simulator applies actuator limits after the controller, so a controller
+    that asks for too much is saturated, as on hardware.
+    """
+
+    def reset(self, robot: RobotInfo) -> None:
+        """Clear the discrete state; called once before the first step."""
+
+    def update(self, meas: Measurements, ref: References, out: Command) -> None:
+        """Compute the commands for the next control period into ``out``."""

@@ -1,0 +1,109 @@
+"""Run metrics from ground truth, and the pass/fail check of scenario bounds.
+
+Each metric is defined once here (the README repeats these definitions).
+Windows: the *steady window* is [steady_start, end of run]; the *window* is
+[window_start, window_end] when a scenario sets it (e.g. the bump's plateau).
+Means are plain sample means over the window's control steps.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+G = 9.81
+
+METRICS: dict[str, str] = {
+    "status": "ok, fell, diverged, controller-error or interrupted",
+    "fell": "true if the upper body or the axle housing tilted beyond fall_angle from vertical",
+    "t_end": "simulated time reached [s]",
+    "max_abs_roll": "max |roll| of the upper body over the whole run [rad]",
+    "min_fz": "smallest normal force on either wheel over the whole run [N] (> 0: both wheels loaded)",
+    "max_drift": "largest horizontal distance of the axle centre from its start [m]",
+    "steady_roll": "mean roll over the steady window [rad]",
+    "steady_roll_ref": "mean roll reference (eq. 2) over the steady window [rad]",
+    "steady_roll_balance": "-atan(mean a_cg_lat / g) over the steady window: the true balance angle [rad]",
+    "steady_roll_error": "steady_roll - steady_roll_balance [rad]",
+    "steady_roll_ref_error": "steady_roll - steady_roll_ref [rad]",
+    "steady_a_y": "mean lateral acceleration as the controller measured it, steady window [m/s^2]",
+    "steady_a_y_true": "mean true lateral specific force at the centre of gravity, steady window [m/s^2]",
+    "steady_a_cg": "mean centripetal acceleration of the centre of gravity, steady window [m/s^2]",
+    "steady_v": "mean true forward speed, steady window [m/s]",
+    "steady_omega": "mean true yaw rate, steady window [rad/s]",
+    "steady_v_error": "(steady_v - mean v_ref) / |mean v_ref|, steady window",
+    "steady_omega_error": "(steady_omega - mean omega_ref) / |mean omega_ref|, steady window",
+    "steady_a_d_std": "standard deviation of the controller's a_d over the steady window [m/s^2] (noise)",
+    "window_max_abs_roll": "max |roll| over the window [rad]",
+    "window_mean_abs_roll": "mean |roll| over the window [rad]",
+    "roll_over_rigid": "max_abs_roll / asin(height / d): roll relative to a rigid axle on the bump",
+}
+
+
+def _mean(x: np.ndarray, sel: np.ndarray) -> float:
+    return float(np.mean(x[sel])) if sel.any() else math.nan
+
+
+def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: float) -> dict[str, Any]:
+    """All metrics of :data:`METRICS` for one run (NaN where a window is empty)."""
+    t = col["t"]
+    out: dict[str, Any] = {"status": status, "fell": status == "fell", "t_end": float(t[-1]) if len(t) else 0.0}
+    out["max_abs_roll"] = float(np.max(np.abs(col["roll"]))) if len(t) else math.nan
+    out["min_fz"] = float(min(col["fz_left"].min(), col["fz_right"].min())) if len(t) else math.nan
+    dx, dy = col["base_x"] - col["base_x"][:1], col["base_y"] - col["base_y"][:1]
+    out["max_drift"] = float(np.max(np.hypot(dx, dy))) if len(t) else math.nan
+    # The steady window only counts if the run reached its planned end.
+    complete = status == "ok"
+    s = (t >= p["steady_start"] - 1e-9) & complete
+    out["steady_roll"] = _mean(col["roll"], s)
+    out["steady_roll_ref"] = _mean(col["roll_ref"], s)
+    a_cg = _mean(col["a_cg_lat"], s)
+    out["steady_a_cg"] = a_cg
+    out["steady_roll_balance"] = -math.atan2(a_cg, G) if math.isfinite(a_cg) else math.nan
+    out["steady_roll_error"] = out["steady_roll"] - out["steady_roll_balance"]
+    out["steady_roll_ref_error"] = out["steady_roll"] - out["steady_roll_ref"]
+    out["steady_a_y"] = _mean(col["a_y"], s)
+    out["steady_a_y_true"] = _mean(col["a_y_true"], s)
+    out["steady_v"] = _mean(col["v"], s)
+    out["steady_omega"] = _mean(col["omega"], s)
+    vr, wr = _mean(col["v_ref"], s), _mean(col["omega_ref"], s)
+    out["steady_v_error"] = (out["steady_v"] - vr) / abs(vr) if vr else math.nan
+    out["steady_omega_error"] = (out["steady_omega"] - wr) / abs(wr) if wr else math.nan
+    out["steady_a_d_std"] = float(np.std(col["a_d"][s])) if "a_d" in col and s.any() else math.nan
+    w0, w1 = p["window_start"], p["window_end"]
+    if math.isfinite(w0) and math.isfinite(w1):
+        w = (t >= w0) & (t <= w1)
+        out["window_max_abs_roll"] = float(np.max(np.abs(col["roll"][w]))) if w.any() else math.nan
+        out["window_mean_abs_roll"] = _mean(np.abs(col["roll"]), w)
+    else:
+        out["window_max_abs_roll"] = out["window_mean_abs_roll"] = math.nan
+    out["roll_over_rigid"] = (out["max_abs_roll"] / math.asin(p["height"] / tread)
+                              if p["terrain"] == "bump" else math.nan)
+    return out
+
+
+def implicit_bounds(p: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Bounds every scenario has: no MuJoCo warning or fault, and no fall unless one is expected."""
+    if p["expect_fall"]:
+        return {"fell": {"equals": True}}
+    return {"status": {"equals": "ok"}}
+
+
+def check(metrics: dict[str, Any], bounds: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (metric, op): measured value, limit, pass."""
+    rows = []
+    for name, spec in bounds.items():
+        v = metrics.get(name, math.nan)
+        for op, lim in spec.items():
+            if op == "equals":
+                ok = v == lim
+            elif not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+                ok = False
+            elif op == "max":
+                ok = v <= lim
+            elif op == "min":
+                ok = v >= lim
+            else:  # abs_max
+                ok = abs(v) <= lim
+            rows.append({"metric": name, "op": op, "limit": lim, "value": v, "pass": bool(ok)})
+    return rows

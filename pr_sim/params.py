@@ -1,0 +1,188 @@
+"""Every scenario parameter: its type, accepted range, default and meaning.
+
+A scenario file sets some of these under ``[params]``; ``--set KEY=VALUE``
+overrides any of them. Anything not listed here is refused before the run
+starts with a one-line error naming the key (and the closest known keys).
+"""
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from pr_sim.errors import InputError
+
+
+@dataclass(frozen=True)
+class Param:
+    """A typed, range-checked scenario parameter."""
+
+    type: type
+    default: Any
+    help: str
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[str, ...] | None = None
+    open_lo: bool = False
+    """True if ``lo`` itself is not allowed (a strictly positive value)."""
+
+    def describe_range(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        if self.type is bool:
+            return "true or false"
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        return f"{'(' if self.open_lo else '['}{lo}, {hi}]"
+
+
+ROLL_CONTROLLERS = ("lateral-accel", "lateral-accel-uncompensated", "roll-angle", "locked")
+
+P = Param
+PARAMS: dict[str, Param] = {
+    # run
+    "duration": P(float, 10.0, "simulated time [s]", 0.0, 3600.0, open_lo=True),
+    "seed": P(int, 0, "seed of the sensor noise (same seed, same run, bit for bit)", 0, 2**63 - 1),
+    "model": P(str, "", "MJCF scene file; empty = models/scene.xml"),
+    "timestep": P(float, 0.001, "physics timestep [s]; must divide the 1 ms control period", 0.0, 0.001, open_lo=True),
+    "pose_stride": P(int, 10, "record body poses every N control steps (3D playback)", 1, 1000),
+    "fall_angle": P(float, 0.7, "tilt from vertical that counts as a fall [rad]", 0.05, 1.5),
+    # references (Fig. 4 inputs)
+    "v_ref": P(float, 0.0, "forward-speed reference after the ramp [m/s]", -2.5, 2.5),
+    "v_ramp_start": P(float, 0.5, "start of the raised-cosine ramp of v_ref [s]", 0.0, 3600.0),
+    "v_ramp_end": P(float, 3.0, "end of the v_ref ramp [s]", 0.0, 3600.0),
+    "omega_ref": P(float, 0.0, "yaw-rate reference after its ramp [rad/s]; positive = left turn", -3.0, 3.0),
+    "omega_ramp_start": P(float, 4.0, "start of the omega_ref ramp [s]", 0.0, 3600.0),
+    "omega_ramp_end": P(float, 7.0, "end of the omega_ref ramp [s]", 0.0, 3600.0),
+    "initial_speed": P(float, 0.0, "forward speed at t = 0 [m/s] (v_ref is held there until its ramp)", -2.5, 2.5),
+    # controllers
+    "controller": P(str, "fig4", "whole controller: fig4, or FILE.py:CLASS of your own (Controller protocol)"),
+    "roll_controller": P(str, "lateral-accel", "C_roll: " + ", ".join(ROLL_CONTROLLERS)
+                         + ", or FILE.py:CLASS of your own (RollController protocol)"),
+    "k": P(float, math.nan, "unstable-zero compensation gain k of eq. 12 [m]; nan = IMU height from the model",
+           0.0, 2.0),
+    "J_nominal": P(float, 2.85, "nominal roll inertia J in the observer and feed-forward [kg m^2] (paper: 2.85)",
+                   0.0, 100.0, open_lo=True),
+    "Kp": P(float, math.nan, "C_fb proportional gain [N m / (m/s^2)]; nan = designed default", 0.0, 1000.0),
+    "Kd": P(float, math.nan, "C_fb derivative gain [N m s / (m/s^2)]; nan = designed default", 0.0, 1000.0),
+    "omega_ob": P(float, 2 * math.pi * 2.0, "disturbance-observer bandwidth [rad/s] (eq. 16)", 0.0, 1000.0, open_lo=True),
+    "zeta_ob": P(float, 0.95, "disturbance-observer damping (eq. 16)", 0.0, 10.0, open_lo=True),
+    "omega_a": P(float, 2 * math.pi * 10.0, "C_a low-pass [rad/s] (eq. 17)", 0.0, 3000.0, open_lo=True),
+    "omega_b": P(float, 2 * math.pi * 2.0, "C_b bandwidth [rad/s] (eq. 20)", 0.0, 1000.0, open_lo=True),
+    "zeta_b": P(float, 0.95, "C_b damping (eq. 20)", 0.0, 10.0, open_lo=True),
+    "roll_torque_limit": P(float, math.nan, "roll command limit in the controller [N m]; nan = actuator limit",
+                           0.0, 1000.0),
+    "roll_angle_omega_c": P(float, 2 * math.pi * 1.5, "roll-angle baseline: triple closed-loop pole [rad/s]",
+                            0.0, 1000.0, open_lo=True),
+    # plant
+    "wheel_torque_limit": P(float, 20.0, "peak wheel torque [N m]", 0.0, 200.0),
+    "roll_actuator_limit": P(float, 35.0, "peak roll-actuator torque [N m]", 0.0, 500.0),
+    "wheel_radius": P(float, 0.10, "TRUE tyre radius of both wheels [m] (controllers keep the nominal 0.10)",
+                      0.0, 0.5, open_lo=True),
+    "wheel_radius_left_scale": P(float, 1.0, "true left tyre radius / nominal (a worn or soft tyre)", 0.5, 1.5),
+    "wheel_radius_right_scale": P(float, 1.0, "true right tyre radius / nominal", 0.5, 1.5),
+    "payload_mass": P(float, 0.0, "baggage added to the upper body at payload_time [kg]", 0.0, 50.0),
+    "payload_height": P(float, 0.55, "height of the baggage above the roll axis [m]", 0.0, 1.5),
+    "payload_time": P(float, 0.0, "when the baggage is loaded [s]", 0.0, 3600.0),
+    # terrain (built in code with MjSpec)
+    "terrain": P(str, "flat", "floor: flat, or bump (slope up, plateau, edge down)", choices=("flat", "bump")),
+    "side": P(str, "left", "which wheel runs over the bump", choices=("left", "right")),
+    "height": P(float, 0.03, "bump height [m]", 0.0, 0.08, open_lo=True),
+    "bump_start": P(float, 1.11, "x where the slope starts [m]", 0.0, 1000.0),
+    "slope_length": P(float, 0.5, "length of the slope up [m]", 0.0, 20.0, open_lo=True),
+    "plateau_length": P(float, 2.275, "length of the plateau [m]", 0.0, 100.0, open_lo=True),
+    "strip_width": P(float, 0.12, "width of the uneven strip [m] (centred on the wheel's track)", 0.0, 0.3,
+                     open_lo=True),
+    # sensors
+    "accel_noise": P(float, 0.01, "accelerometer noise per sample, 1 sigma [m/s^2]", 0.0, 10.0),
+    "accel_bias_sigma": P(float, 0.005, "accelerometer turn-on bias, 1 sigma [m/s^2]", 0.0, 10.0),
+    "gyro_noise": P(float, 0.0017, "gyro noise per sample, 1 sigma [rad/s]", 0.0, 10.0),
+    "gyro_bias_sigma": P(float, 2e-4, "gyro turn-on bias, 1 sigma [rad/s]", 0.0, 10.0),
+    "attitude_noise": P(float, 0.001, "attitude noise per sample, 1 sigma [rad]", 0.0, 1.0),
+    "attitude_update_steps": P(int, 10, "attitude output interval in control periods (10 = 100 Hz)", 1, 1000),
+    "imu_delay_steps": P(int, 0, "IMU transport delay in control periods", 0, 100),
+    "encoder_counts": P(int, 122_880, "wheel encoder counts per wheel revolution", 1, 10**9),
+    "noise": P(bool, True, "false = every sensor noise-free and unquantised (for analysis)"),
+    # metrics
+    "steady_start": P(float, 10.0, "start of the steady window for steady_* metrics [s]", 0.0, 3600.0),
+    "window_start": P(float, math.nan, "start of the window for window_* metrics [s]; nan = none", 0.0, 3600.0),
+    "window_end": P(float, math.nan, "end of that window [s]", 0.0, 3600.0),
+    "expect_fall": P(bool, False, "the scenario is expected to fall (e.g. k = 0)"),
+}
+
+
+def closest(name: str, options: list[str] | tuple[str, ...]) -> str:
+    """' (did you mean: a, b?)' for a mistyped name, or ''."""
+    near = difflib.get_close_matches(name, list(options), n=3, cutoff=0.5)
+    return f" (did you mean: {', '.join(near)}?)" if near else ""
+
+
+def coerce(key: str, value: Any, from_text: bool = False) -> Any:
+    """Check and convert one value; raise :class:`InputError` naming the key and the accepted range."""
+    if key not in PARAMS:
+        raise InputError(f"unknown parameter '{key}'{closest(key, list(PARAMS))}")
+    p = PARAMS[key]
+    try:
+        if p.type is bool:
+            if isinstance(value, bool):
+                v = value
+            elif from_text and str(value).lower() in ("true", "1", "yes", "false", "0", "no"):
+                v = str(value).lower() in ("true", "1", "yes")
+            else:
+                raise ValueError
+        elif p.type is int:
+            if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
+                raise ValueError
+            v = int(value) if not isinstance(value, str) else int(value.strip())
+        elif p.type is float:
+            if isinstance(value, bool):
+                raise ValueError
+            v = float(value)
+        else:
+            if not isinstance(value, str):
+                raise ValueError
+            v = value
+    except (TypeError, ValueError):
+        raise InputError(f"parameter '{key}' must be {p.type.__name__} ({p.describe_range()}), got {value!r}") from None
+    if p.type is float:
+        allow_nan = math.isnan(p.default)
+        if math.isnan(v) and not allow_nan or math.isinf(v):
+            raise InputError(f"parameter '{key}' must be a finite number in {p.describe_range()}, got {value!r}")
+    if p.type in (int, float) and not (isinstance(v, float) and math.isnan(v)):
+        if (p.lo is not None and (v < p.lo or (p.open_lo and v == p.lo))) or (p.hi is not None and v > p.hi):
+            raise InputError(f"parameter '{key}' = {v!r} is out of range {p.describe_range()}")
+    if p.choices and v not in p.choices:
+        raise InputError(f"parameter '{key}' = {v!r} is not {p.describe_range()}")
+    return v
+
+
+def parse_set(item: str) -> tuple[str, str]:
+    """Split a ``KEY=VALUE`` command-line override."""
+    if "=" not in item:
+        raise InputError(f"--set expects KEY=VALUE, got '{item}'")
+    k, v = item.split("=", 1)
+    return k.strip(), v.strip()
+
+
+def resolve(base: dict[str, Any], overrides: dict[str, Any], from_text: bool = True) -> dict[str, Any]:
+    """Defaults, then the scenario's values, then the overrides; every value checked."""
+    out = {k: p.default for k, p in PARAMS.items()}
+    for k, v in base.items():
+        out[k] = coerce(k, v)
+    for k, v in overrides.items():
+        out[k] = coerce(k, v, from_text=from_text)
+    _cross_checks(out)
+    return out
+
+
+def _cross_checks(p: dict[str, Any]) -> None:
+    if p["v_ramp_end"] < p["v_ramp_start"]:
+        raise InputError(f"parameter 'v_ramp_end' = {p['v_ramp_end']} must be >= v_ramp_start = {p['v_ramp_start']}")
+    if p["omega_ramp_end"] < p["omega_ramp_start"]:
+        raise InputError(f"parameter 'omega_ramp_end' = {p['omega_ramp_end']} must be >= omega_ramp_start = "
+                         f"{p['omega_ramp_start']}")
+    n_sub = round(1e-3 / p["timestep"])
+    if abs(n_sub * p["timestep"] - 1e-3) > 1e-12:
+        raise InputError(f"parameter 'timestep' = {p['timestep']} does not divide the 1 ms control period "
+                         "(use 0.001, 0.0005, 0.00025, ...)")

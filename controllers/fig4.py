@@ -25,13 +25,13 @@ class Fig4Controller:
     def __init__(self, wip: WipController, yaw: YawRateController, roll: RollController) -> None:
         self.wip, self.yaw, self.roll = wip, yaw, roll
         self.probe = np.zeros(len(self.probe_names))
-        self._has_ad = hasattr(roll, "a_d")
 
     def reset(self, robot: RobotInfo) -> None:
         self.robot = robot
         self.wip.reset()
         self.yaw.reset()
         self.roll.reset(robot)
+        self._has_ad = hasattr(self.roll, "a_d")
         self._r, self._d, self._g = robot.wheel_radius, robot.tread, robot.g
 
     def update(self, meas: Measurements, ref: References, out: Command) -> None:

@@ -26,21 +26,27 @@
         <geom group="3" contype="1" conaffinity="0" condim="3" density="0" friction="1.0 0.005 0.0001"/>
         <default class="tyre">
           <!--
-            Crowned tyre: an ellipsoid (radius r in the wheel plane, 25 mm
-            half-width along the axle) gives ONE contact point per wheel.
-            Flat cylinder edges give two alternating edge contacts that make the
-            axle chatter in roll; the differenced gyro turns that into large
-            noise on a_d (see ../shared/notes/roll-physics.md).
+            Round tyre: a sphere of radius r gives ONE contact point per wheel,
+            and MuJoCo's sphere-plane and sphere-box colliders are analytic, so
+            the tyre rolls cleanly over the bump's box edges. Flat cylinder
+            edges give two alternating edge contacts that make the axle chatter
+            in roll (the differenced gyro turns that into noise on a_d, see
+            ../shared/notes/roll-physics.md); a crowned ellipsoid avoided that
+            but its convex-convex contact with a box lost the edge contact
+            when the wheel rolled off the bump's 3 cm edge and then launched
+            the wheel. A cylinder is drawn for looks.
             solref 0.005 s (>= 2 timesteps at 1 ms) with a critically damped
             spring gives no bounce;
-            solimp 0.999 makes the contact nearly rigid against sudden loads, so
+            solimp 0.99 makes the contact nearly rigid against sudden loads, so
             the roll actuator's reaction does not shove the axle sideways
-            through a soft tyre (a_y = -h theta'' holds within 3 % from the first
-            sample; with MuJoCo's default 0.9-0.95 it was 14 % off).
+            through a soft tyre (a_y = -h theta'' holds within 3.1 % from the
+            first sample; with MuJoCo's default 0.9-0.95 it was 14 % off).
+            0.999 was closer still (0.3 %) but its finite-difference
+            linearisation has a spurious unstable contact mode (z = -3.1).
             priority="1": the tyre's solref/solimp are used as they are instead
             of being averaged with the floor's defaults (solmix).
           -->
-          <geom type="ellipsoid" size="0.10 0.10 0.025" priority="1" solref="0.005 1" solimp="0.999 0.999 0.001"
+          <geom type="sphere" size="0.10" priority="1" solref="0.005 1" solimp="0.99 0.99 0.001"
                 friction="1.0 0.005 0.0001"/>
         </default>
       </default>
@@ -139,7 +145,7 @@
   </sensor>
 
   <keyframe>
-    <!-- standing still, upright, at rest on the tyres (0.5 um penetration) -->
-    <key name="home" qpos="0 0 0.0999995 1 0 0 0 0 0 0"/>
+    <!-- standing still, upright, at rest on the tyres (5 um penetration) -->
+    <key name="home" qpos="0 0 0.0999952 1 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>

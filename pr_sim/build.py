@@ -77,8 +77,10 @@ def sensor_params(p: dict[str, Any]) -> SensorParams:
     d = p["imu_delay_steps"]
     return replace(
         base,
-        accel=replace(base.accel, noise=p["accel_noise"], bias_sigma=p["accel_bias_sigma"], delay_steps=d),
-        gyro=replace(base.gyro, noise=p["gyro_noise"], bias_sigma=p["gyro_bias_sigma"], delay_steps=d),
+        accel=replace(base.accel, noise=p["accel_noise"], bias_sigma=p["accel_bias_sigma"], delay_steps=d,
+                      bandwidth=p["imu_bandwidth"]),
+        gyro=replace(base.gyro, noise=p["gyro_noise"], bias_sigma=p["gyro_bias_sigma"], delay_steps=d,
+                     bandwidth=p["imu_bandwidth"]),
         attitude=replace(base.attitude, noise=p["attitude_noise"], update_steps=p["attitude_update_steps"],
                          delay_steps=d),
         wheel_encoder=replace(base.wheel_encoder, counts_per_rev=p["encoder_counts"]),
@@ -122,6 +124,12 @@ def make_roll_controller(p: dict[str, Any]) -> RollController:
         for g in ("Kp", "Kd"):
             if not math.isnan(p[g]):
                 kw[g] = p[g]
+        if not math.isnan(p["omega_r"]):
+            kw["omega_r"] = p["omega_r"] if p["omega_r"] > 0 else None
+        if not math.isnan(p["zeta_r"]):
+            kw["zeta_r"] = p["zeta_r"]
+        if not math.isnan(p["lift_guard_rate"]):
+            kw["lift_guard_rate"] = p["lift_guard_rate"] if p["lift_guard_rate"] > 0 else None
         return LateralAccelRollController(LateralAccelParams(**kw))
     if name == "roll-angle":
         from controllers.roll_angle import RollAngleController, RollAngleParams
@@ -240,7 +248,7 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = ()) -> S
     d.qvel[h.vadr_wheel_right] = v0 / radii["right"]
     events: list[Event] = []
     if p["payload_mass"] > 0:
-        def load(m_: mujoco.MjModel, d_: mujoco.MjData, body: int = h.upper) -> None:
+        def load(m_: mujoco.MjModel, d_: mujoco.MjData, ctx: object, body: int = h.upper) -> None:
             _add_payload(m_, body, p["payload_mass"], p["payload_height"])
             mujoco.mj_setConst(m_, d_)
         events.append(Event(round(p["payload_time"] / CONTROL_DT), load, "payload"))

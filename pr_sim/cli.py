@@ -35,16 +35,33 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+def one_line(exc: BaseException | str) -> str:
+    """A message on one line (a user's exception text or MuJoCo's may hold newlines)."""
+    return " ".join(str(exc).split())
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one subcommand; return its exit status.
+
+    0 = done (and every bound held); 1 = a bound failed, the run ended early,
+    or its outputs could not be written; 2 = bad input, refused before
+    anything ran or was written; 128 + signal number = interrupted outside
+    the simulation loop (inside it, a run ends as status "interrupted", exit 1).
+    """
+    from pr_sim.output import OutputError
+
     args = parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except InputError as exc:
-        print(f"pr-sim: error: {exc}", file=sys.stderr)
+        print(f"pr-sim: error: {one_line(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except OutputError as exc:
+        print(f"pr-sim: error: {one_line(exc)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as exc:
         print("pr-sim: interrupted", file=sys.stderr)
-        return 130
+        return 128 + getattr(exc, "signum", 2)
 
 
 if __name__ == "__main__":

@@ -45,12 +45,42 @@ FATAL_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BAD
                   mujoco.mjtWarning.mjWARN_BADQPOS)
 
 
+class ActuatorFault:
+    """An actuator fault in force: ``stuck`` holds a torque, ``saturated`` pins it, ``limited`` caps it.
+
+    ``index``: 0 left wheel, 1 right wheel, 2 roll. ``value``: the held or
+    pinned torque [N m] (stuck/saturated) or the reduced limit (limited).
+    """
+
+    __slots__ = ("index", "kind", "value")
+
+    def __init__(self, index: int, kind: str, value: float) -> None:
+        self.index, self.kind, self.value = index, kind, value
+
+    def apply(self, tau: list[float]) -> None:
+        i, v = self.index, self.value
+        if self.kind == "limited":
+            tau[i] = max(-v, min(v, tau[i]))
+        else:
+            tau[i] = v
+
+
+@dataclass
+class LoopContext:
+    """What an event may act on besides the model and data."""
+
+    sensors: SensorSuite
+    actuator_faults: list[ActuatorFault]
+    last_tau: list[float]
+    """Torques applied during the last period [N m] (left, right, roll)."""
+
+
 @dataclass(frozen=True)
 class Event:
     """Something the scenario does to the plant at a given control step (push, payload, fault)."""
 
     step: int
-    apply: Callable[[mujoco.MjModel, mujoco.MjData], None]
+    apply: Callable[[mujoco.MjModel, mujoco.MjData, LoopContext], None]
     label: str = ""
 
 
@@ -65,7 +95,8 @@ class LoopConfig:
     pose_stride: int = 10
     """Body poses are recorded every this many control steps (for 3D playback)."""
     fall_angle: float = 0.7
-    """The robot has fallen when the upper body or the axle housing tilts more than this from vertical [rad]."""
+    """The robot has fallen when the upper body or the axle housing tilts more than this from vertical [rad],
+    or when any of its geoms other than the tyres touches the floor or terrain (checked every 10 ms)."""
     seed: int = 0
     """Seed of the sensor noise."""
 
@@ -151,13 +182,16 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     limits = limits or ActuatorLimits.from_model(m, h)
     sensors = SensorSuite(sensor_params, h.sadr, n, dt, cfg.seed)
     meas, ref, cmd = Measurements(), References(), Command()
-    controller.reset(robot)
+    try:
+        controller.reset(robot)
+    except (Exception, SystemExit) as exc:
+        return _empty(m, n, "controller-error", f"controller reset raised {type(exc).__name__}: {exc}", cfg)
     probe = getattr(controller, "probe", None)
     probe_names = tuple(getattr(controller, "probe_names", ()))
     stride = max(1, cfg.pose_stride)
 
     # Preallocated record.
-    T = np.arange(n) * dt
+    T = np.round(np.arange(n) * dt, 9)
     Q = np.zeros((n, m.nq))
     V = np.zeros((n, m.nv))
     S = np.zeros((n, m.nsensordata))
@@ -170,25 +204,33 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     # Locals for the hot loop (names resolved once).
     ctrl = d.ctrl
     sd = d.sensordata
-    xmat = d.xmat
-    wl_w = [d.warning[w] for w in FATAL_WARNINGS]
+    qpos, qvel = d.qpos, d.qvel
+    xmat, xpos, xquat = d.xmat, d.xpos, d.xquat
+    w0, w1, w2 = (d.warning[w] for w in FATAL_WARNINGS)
     a_wl, a_wr, a_roll = h.act_wheel_left, h.act_wheel_right, h.act_roll
-    g_wheel, g_roll = limits.wheel_gear, limits.roll_gear
+    inv_gw, inv_gr = 1.0 / limits.wheel_gear, 1.0 / limits.roll_gear
     v_wl, v_wr = h.vadr_wheel_left, h.vadr_wheel_right
-    qvel = d.qvel
     wheel_limit = limits.wheel_torque
     roll_lim = limits.roll_torque
     upper, base = h.upper, h.base
     cos_fall = math.cos(cfg.fall_angle)
+    body_geoms = _body_geoms(m, h)
+    contact_geom = None
     ev = sorted(events, key=lambda e: e.step)
     ev_i = 0
     next_ev = ev[0].step if ev else -1
-    imu_vec, enc_vec = sensors.imu, sensors.enc
+    ctx = LoopContext(sensors, [], [0.0, 0.0, 0.0])
+    act_faults: list[ActuatorFault] = ctx.actuator_faults
+    sample = sensors.sample
     step1, step2, mstep = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
     isfinite = math.isfinite
     update = controller.update
+    refs_l = refs.tolist()
 
     status, reason = "ok", ""
+    _WARNINGS.clear()
+    old_warning = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_capture_warning)
     ctrl[:] = 0.0
     mujoco.mj_step1(m, d)
     _acc_stage(m, d)
@@ -198,55 +240,61 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
         for k in range(n):
             t = k * dt
             while k == next_ev:
-                ev[ev_i].apply(m, d)
+                ev[ev_i].apply(m, d, ctx)
                 ev_i += 1
                 next_ev = ev[ev_i].step if ev_i < len(ev) else -1
                 mujoco.mj_step1(m, d)  # an event may change the model: recompute this instant
                 _acc_stage(m, d)
             # 1. sample all sensors at t_k (state x_k, command u_{k-1})
-            sensors.sample(sd, meas, t)
+            sample(sd, meas, t)
             if not (isfinite(meas.acc_y) and isfinite(meas.gyro_x) and isfinite(meas.att_pitch)):
                 status, reason = "diverged", f"non-finite sensor reading at t = {t:.3f} s"
                 break
-            ref.v_ref = refs[k, 0]
-            ref.omega_ref = refs[k, 1]
+            ref.v_ref, ref.omega_ref = refs_l[k]
             # 2. controller
             try:
                 update(meas, ref, cmd)
-            except Exception as exc:  # a user's controller failing must not crash the run
+                tl, tr, tq = cmd.tau_left, cmd.tau_right, cmd.tau_roll
+                finite = isfinite(tl) and isfinite(tr) and isfinite(tq)
+            except KeyboardInterrupt:
+                status, reason = "interrupted", f"interrupted at t = {t:.3f} s"
+                break
+            except (Exception, SystemExit) as exc:  # a user's controller failing must not crash the run
                 status, reason = "controller-error", f"controller raised {type(exc).__name__}: {exc} at t = {t:.3f} s"
                 break
-            tl, tr, tq = cmd.tau_left, cmd.tau_right, cmd.tau_roll
-            if not (isfinite(tl) and isfinite(tr) and isfinite(tq)):
+            if not finite:
                 status, reason = "controller-error", f"controller output is not finite at t = {t:.3f} s"
                 break
             tl = wheel_limit(tl, qvel[v_wl])
             tr = wheel_limit(tr, qvel[v_wr])
             tq = roll_lim if tq > roll_lim else (-roll_lim if tq < -roll_lim else tq)
-            ctrl[a_wl] = tl / g_wheel
-            ctrl[a_wr] = tr / g_wheel
-            ctrl[a_roll] = tq / g_roll
+            if act_faults:
+                tau = [tl, tr, tq]
+                for f in act_faults:
+                    f.apply(tau)
+                tl, tr, tq = tau
+            ctx.last_tau[0], ctx.last_tau[1], ctx.last_tau[2] = tl, tr, tq
+            ctrl[a_wl] = tl * inv_gw
+            ctrl[a_wr] = tr * inv_gw
+            ctrl[a_roll] = tq * inv_gr
             # record row k
-            Q[k] = d.qpos
+            Q[k] = qpos
             V[k] = qvel
             S[k] = sd
-            U[k, 0] = tl
-            U[k, 1] = tr
-            U[k, 2] = tq
-            MEAS[k, :8] = imu_vec
-            MEAS[k, 8:] = enc_vec
+            U[k] = (tl, tr, tq)
+            MEAS[k] = sensors.values
             if probe is not None:
                 P[k] = probe
             if k % stride == 0:
-                XP[k // stride] = d.xpos
-                XQ[k // stride] = d.xquat
+                XP[k // stride] = xpos
+                XQ[k // stride] = xquat
             # 3. hold u_k over the period and integrate
             step2(m, d)
             for _ in range(n_sub - 1):
                 mstep(m, d)
             step1(m, d)
             _acc_stage(m, d)
-            if wl_w[0].number or wl_w[1].number or wl_w[2].number:
+            if w0.number or w1.number or w2.number:
                 status, reason = "diverged", _warning_reason(d, t + dt)
                 k += 1
                 break
@@ -254,6 +302,12 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
                 status, reason = "fell", f"tilt beyond {cfg.fall_angle} rad at t = {t + dt:.3f} s"
                 k += 1
                 break
+            if k % 10 == 9 and d.ncon > 2:
+                contact_geom = _touching(m, d, body_geoms)
+                if contact_geom is not None:
+                    status, reason = "fell", f"'{contact_geom}' touched the ground at t = {t + dt:.3f} s"
+                    k += 1
+                    break
             if intr.hit:
                 status, reason = "interrupted", f"interrupted by signal at t = {t + dt:.3f} s"
                 k += 1
@@ -262,6 +316,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
             k = n
             if any(w.number for w in d.warning):
                 status, reason = "diverged", _warning_reason(d, n * dt)
+    mujoco.set_mju_user_warning(old_warning)
     nrec = k
     npose = (nrec + stride - 1) // stride
     return RunResult(status, reason, nrec, T[:nrec], Q[:nrec], V[:nrec], S[:nrec], U[:nrec], MEAS[:nrec],
@@ -271,4 +326,37 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
 
 def _warning_reason(d: mujoco.MjData, t: float) -> str:
     names = [mujoco.mjtWarning(i).name for i in range(len(d.warning)) if d.warning[i].number]
-    return f"MuJoCo warning {', '.join(names)} at t = {t:.3f} s (simulation diverged)"
+    text = f" ({_WARNINGS[-1]})" if _WARNINGS else ""
+    return f"MuJoCo warning {', '.join(names)}{text} at t = {t:.3f} s (simulation diverged)"
+
+
+_WARNINGS: list[str] = []
+
+
+def _capture_warning(msg: str) -> None:
+    """MuJoCo's warning text goes into the run's reason, not to stderr and MUJOCO_LOG.TXT."""
+    _WARNINGS.append(" ".join(str(msg).split()))
+
+
+def _body_geoms(m: mujoco.MjModel, h: Handles) -> dict[int, str]:
+    """The robot's collision geoms other than the tyres: touching the ground with one is a fall."""
+    robot_bodies = {i for i in range(m.nbody) if m.body_rootid[i] == m.body_rootid[h.base]}
+    return {g: (m.geom(g).name or f"geom {g}") for g in range(m.ngeom)
+            if m.geom_bodyid[g] in robot_bodies and g not in (h.tyre_left, h.tyre_right)
+            and (m.geom_contype[g] or m.geom_conaffinity[g])}
+
+
+def _touching(m: mujoco.MjModel, d: mujoco.MjData, body_geoms: dict[int, str]) -> str | None:
+    for i in range(d.ncon):
+        g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
+        if g1 in body_geoms:
+            return body_geoms[g1]
+        if g2 in body_geoms:
+            return body_geoms[g2]
+    return None
+
+
+def _empty(m: mujoco.MjModel, n: int, status: str, reason: str, cfg: LoopConfig) -> RunResult:
+    z = lambda *shape: np.zeros((0, *shape))
+    return RunResult(status, reason, 0, np.zeros(0), z(m.nq), z(m.nv), z(m.nsensordata), z(3), z(14),
+                     z(0), (), z(2), z(m.nbody, 3), z(m.nbody, 4), max(1, cfg.pose_stride))

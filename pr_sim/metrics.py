@@ -20,6 +20,10 @@ METRICS: dict[str, str] = {
     "t_end": "simulated time reached [s]",
     "max_abs_roll": "max |roll| of the upper body over the whole run [rad]",
     "min_fz": "smallest normal force on either wheel over the whole run [N] (> 0: both wheels loaded)",
+    "min_fz_left": "smallest normal force on the left wheel over the whole run [N]",
+    "min_fz_right": "smallest normal force on the right wheel over the whole run [N]",
+    "lift_time": "total time with either wheel's normal force below 1 N [s] (a wheel off the ground)",
+    "unstable": "true if the robot fell or the roll joint reached its mechanical stop (the roll diverged)",
     "max_drift": "largest horizontal distance of the axle centre from its start [m]",
     "steady_roll": "mean roll over the steady window [rad]",
     "steady_roll_ref": "mean roll reference (eq. 2) over the steady window [rad]",
@@ -44,12 +48,21 @@ def _mean(x: np.ndarray, sel: np.ndarray) -> float:
     return float(np.mean(x[sel])) if sel.any() else math.nan
 
 
-def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: float) -> dict[str, Any]:
-    """All metrics of :data:`METRICS` for one run (NaN where a window is empty)."""
+def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: float,
+            roll_stop: float = 0.45, dt: float = 1e-3) -> dict[str, Any]:
+    """All metrics of :data:`METRICS` for one run (NaN where a window is empty).
+
+    ``roll_stop``: the roll joint's mechanical limit [rad]; ``dt``: the trace's step [s].
+    """
     t = col["t"]
     out: dict[str, Any] = {"status": status, "fell": status == "fell", "t_end": float(t[-1]) if len(t) else 0.0}
     out["max_abs_roll"] = float(np.max(np.abs(col["roll"]))) if len(t) else math.nan
-    out["min_fz"] = float(min(col["fz_left"].min(), col["fz_right"].min())) if len(t) else math.nan
+    out["min_fz_left"] = float(col["fz_left"].min()) if len(t) else math.nan
+    out["min_fz_right"] = float(col["fz_right"].min()) if len(t) else math.nan
+    out["min_fz"] = min(out["min_fz_left"], out["min_fz_right"])
+    out["lift_time"] = float(np.count_nonzero(np.minimum(col["fz_left"], col["fz_right"]) < 1.0) * dt)
+    at_stop = bool(np.max(np.abs(col["roll_joint"])) >= roll_stop - 0.01) if len(t) else False
+    out["unstable"] = out["fell"] or at_stop
     dx, dy = col["base_x"] - col["base_x"][:1], col["base_y"] - col["base_y"][:1]
     out["max_drift"] = float(np.max(np.hypot(dx, dy))) if len(t) else math.nan
     # The steady window only counts if the run reached its planned end.
@@ -85,7 +98,7 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
 def implicit_bounds(p: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """Bounds every scenario has: no MuJoCo warning or fault, and no fall unless one is expected."""
     if p["expect_fall"]:
-        return {"fell": {"equals": True}}
+        return {"unstable": {"equals": True}}
     return {"status": {"equals": "ok"}}
 
 

@@ -37,8 +37,10 @@ def load_spec(path: str | Path = DEFAULT_SCENE) -> mujoco.MjSpec:
     is missing or invalid.
     """
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise InputError(f"model file not found: {p}")
+    if not p.is_file():
+        raise InputError(f"model file {p} is not a file")
     try:
         return mujoco.MjSpec.from_file(str(p))
     except Exception as exc:  # mujoco raises ValueError with its parser message
@@ -51,6 +53,13 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
         return spec.compile()
     except Exception as exc:
         raise InputError(f"model does not compile: {_one_line(exc)}") from None
+
+
+def check_simulable(m: mujoco.MjModel) -> None:
+    """Refuse a compiled model the 1 kHz loop cannot run (:class:`InputError`, before the run)."""
+    if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+        raise InputError("model uses the RK4 integrator, which the loop cannot split into mj_step1/mj_step2; "
+                         "use integrator=\"implicitfast\" (or Euler, implicit)")
 
 
 def _one_line(exc: BaseException) -> str:

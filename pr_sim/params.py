@@ -32,9 +32,18 @@ class Param:
             return "one of " + ", ".join(self.choices)
         if self.type is bool:
             return "true or false"
-        lo = "-inf" if self.lo is None else f"{self.lo:g}"
-        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        fmt = _fmt_int if self.type is int else (lambda x: f"{x:g}")
+        lo = "-inf" if self.lo is None else fmt(self.lo)
+        hi = "inf" if self.hi is None else fmt(self.hi)
         return f"{'(' if self.open_lo else '['}{lo}, {hi}]"
+
+
+def _fmt_int(x: float) -> str:
+    """An integer bound as text: 2^63 - 1 rather than 9223372036854775807."""
+    n = int(x)
+    if n >= 2**20 and (n + 1) & n == 0:
+        return f"2^{(n + 1).bit_length() - 1} - 1"
+    return str(n)
 
 
 ROLL_CONTROLLERS = ("lateral-accel", "lateral-accel-uncompensated", "roll-angle", "locked")
@@ -66,6 +75,11 @@ PARAMS: dict[str, Param] = {
                    0.0, 100.0, open_lo=True),
     "Kp": P(float, math.nan, "C_fb proportional gain [N m / (m/s^2)]; nan = designed default", 0.0, 1000.0),
     "Kd": P(float, math.nan, "C_fb derivative gain [N m s / (m/s^2)]; nan = designed default", 0.0, 1000.0),
+    "omega_r": P(float, math.nan, "C_fb extra second-order roll-off [rad/s] (not in the paper); nan = designed "
+                  "default, 0 = none", 0.0, 3000.0),
+    "zeta_r": P(float, math.nan, "damping of that roll-off; nan = designed default", 0.0, 10.0, open_lo=True),
+    "lift_guard_rate": P(float, math.nan, "wheel-lift guard threshold on the housing's roll rate [rad/s] (not in "
+                         "the paper); nan = designed default 0.25, 0 = off", 0.0, 100.0),
     "omega_ob": P(float, 2 * math.pi * 2.0, "disturbance-observer bandwidth [rad/s] (eq. 16)", 0.0, 1000.0, open_lo=True),
     "zeta_ob": P(float, 0.95, "disturbance-observer damping (eq. 16)", 0.0, 10.0, open_lo=True),
     "omega_a": P(float, 2 * math.pi * 10.0, "C_a low-pass [rad/s] (eq. 17)", 0.0, 3000.0, open_lo=True),
@@ -99,6 +113,7 @@ PARAMS: dict[str, Param] = {
     "accel_bias_sigma": P(float, 0.005, "accelerometer turn-on bias, 1 sigma [m/s^2]", 0.0, 10.0),
     "gyro_noise": P(float, 0.0017, "gyro noise per sample, 1 sigma [rad/s]", 0.0, 10.0),
     "gyro_bias_sigma": P(float, 2e-4, "gyro turn-on bias, 1 sigma [rad/s]", 0.0, 10.0),
+    "imu_bandwidth": P(float, 0.0, "accelerometer and gyro internal low-pass corner [Hz]; 0 = none", 0.0, 500.0),
     "attitude_noise": P(float, 0.001, "attitude noise per sample, 1 sigma [rad]", 0.0, 1.0),
     "attitude_update_steps": P(int, 10, "attitude output interval in control periods (10 = 100 Hz)", 1, 1000),
     "imu_delay_steps": P(int, 0, "IMU transport delay in control periods", 0, 100),
@@ -108,7 +123,7 @@ PARAMS: dict[str, Param] = {
     "steady_start": P(float, 10.0, "start of the steady window for steady_* metrics [s]", 0.0, 3600.0),
     "window_start": P(float, math.nan, "start of the window for window_* metrics [s]; nan = none", 0.0, 3600.0),
     "window_end": P(float, math.nan, "end of that window [s]", 0.0, 3600.0),
-    "expect_fall": P(bool, False, "the scenario is expected to fall (e.g. k = 0)"),
+    "expect_fall": P(bool, False, "the scenario is expected to be unstable: fall or roll to the stop (e.g. k = 0)"),
 }
 
 
@@ -144,7 +159,9 @@ def coerce(key: str, value: Any, from_text: bool = False) -> Any:
                 raise ValueError
             v = value
     except (TypeError, ValueError):
-        raise InputError(f"parameter '{key}' must be {p.type.__name__} ({p.describe_range()}), got {value!r}") from None
+        what = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}[p.type]
+        rng = "" if p.type in (bool, str) else f" in {p.describe_range()}"
+        raise InputError(f"parameter '{key}' must be {what}{rng}, got {value!r}") from None
     if p.type is float:
         allow_nan = math.isnan(p.default)
         if math.isnan(v) and not allow_nan or math.isinf(v):

@@ -23,6 +23,7 @@ path to a .toml file, so a user adds one by adding a file.
 """
 from __future__ import annotations
 
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -56,9 +57,13 @@ def available(directory: Path = SCENARIO_DIR) -> list[str]:
 def find(name: str, directory: Path = SCENARIO_DIR) -> Path:
     """Path of a scenario given by name or by file path."""
     p = Path(name)
-    if p.suffix == ".toml":
+    if p.suffix == ".toml" or "/" in name or os.sep in name:
+        if not p.exists():
+            raise InputError(f"scenario file not found: {name}")
         if not p.is_file():
-            raise InputError(f"scenario file not found: {p}")
+            raise InputError(f"scenario file {name} is not a file")
+        if p.suffix != ".toml":
+            raise InputError(f"scenario file {name} must be a .toml file")
         return p
     cand = directory / f"{name}.toml"
     if not cand.is_file():
@@ -91,7 +96,10 @@ def load(name: str, directory: Path = SCENARIO_DIR) -> Scenario:
         params = {k: coerce(k, v) for k, v in params.items()}
     except InputError as exc:
         raise InputError(f"{where}: {exc}") from None
-    dist = validate_disturbances(raw.get("disturbances", []), where)
+    dist_raw = raw.get("disturbances", [])
+    if not isinstance(dist_raw, list) or not all(isinstance(d, dict) for d in dist_raw):
+        raise InputError(f"{where}: 'disturbances' must be an array of tables ([[disturbances]])")
+    dist = validate_disturbances(dist_raw, where)
     bounds = raw.get("bounds", {})
     _check_bounds(bounds, where)
     return Scenario(path.stem, path, desc.strip(), params, dist, bounds)

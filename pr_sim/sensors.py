@@ -54,6 +54,9 @@ class ChannelParams:
     """Transport delay in control periods (0 = sample of this instant)."""
     update_steps: int = 1
     """Output refresh interval in control periods (sample-and-hold in between)."""
+    bandwidth: float = 0.0
+    """Corner of the sensor's internal first-order low-pass [Hz] (anti-aliasing /
+    output filter, applied before quantisation); 0 = none."""
 
 
 @dataclass(frozen=True)
@@ -85,7 +88,7 @@ class SensorParams:
     wheel_encoder: EncoderParams = EncoderParams()
     roll_encoder: EncoderParams = EncoderParams(counts_per_rev=40_960)
     faults: tuple = field(default=())
-    """Injected faults (see :mod:`pr_sim.faults`); empty by default."""
+    """Injected :class:`SensorFault` s; empty by default."""
 
 
 def quat_roll_pitch(w: float, x: float, y: float, z: float) -> tuple[float, float]:
@@ -99,6 +102,26 @@ def quat_roll_pitch(w: float, x: float, y: float, z: float) -> tuple[float, floa
     return math.atan2(r21, r22), math.asin(max(-1.0, min(1.0, -r20)))
 
 
+FAULT_KINDS = ("dropout", "freeze", "spike")
+FAULT_CHANNELS = IMU_CHANNELS + ("wheel_speed_left", "wheel_speed_right")
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """A fault on one channel over [t, t + duration) (robustness studies).
+
+    ``dropout``: the channel reads 0 (data lost, the driver fills zeros);
+    ``freeze``: it holds the value it had when the fault began;
+    ``spike``: ``magnitude`` is added to it.
+    """
+
+    channel: str
+    kind: str
+    t: float
+    duration: float
+    magnitude: float = 0.0
+
+
 class SensorSuite:
     """Samples every sensor at one instant and fills a :class:`Measurements`.
 
@@ -110,6 +133,10 @@ class SensorSuite:
     n_steps: number of samples the run will take (noise is drawn for all).
     dt: control period [s].
     seed: seed of the noise generator.
+
+    The common case (no delay, every channel refreshed every period, no
+    fault) runs a plain-float fast path of a few microseconds; delays,
+    update intervals and faults take a general path.
     """
 
     def __init__(self, params: SensorParams, sadr: dict[str, int], n_steps: int, dt: float, seed: int) -> None:
@@ -122,72 +149,125 @@ class SensorSuite:
         bias = np.concatenate([g.bias + g.bias_sigma * rng.standard_normal(n) for g, n in zip(groups, sizes)])
         res = np.concatenate([np.full(n, g.resolution) for g, n in zip(groups, sizes)])
         self.turn_on_bias = bias
-        # One row of noise per sample; the bias is folded in once here.
-        self._noise = rng.standard_normal((n_steps + 1, 8)) * std + bias
+        # One row of noise per sample, bias folded in, as Python floats (the loop reads rows).
+        self._noise = (rng.standard_normal((n_steps + 1, 8)) * std + bias).tolist()
         # An unquantised channel gets a 1e-12 step: far below double precision's
         # relevance for these magnitudes, and it keeps the loop branch-free.
-        self._res = np.where(res > 0, res, 1e-12)
-        self._inv_res = 1.0 / self._res
+        res = np.where(res > 0, res, 1e-12)
+        self._res = res.tolist()
+        self._inv = (1.0 / res).tolist()
         self._a_acc, self._a_gyro, self._a_quat = sadr["imu_acc"], sadr["imu_gyro"], sadr["imu_quat"]
         self._a_enc = (sadr["enc_wheel_left"], sadr["enc_wheel_right"], sadr["enc_roll"])
         self._enc_res = (2 * math.pi / params.wheel_encoder.counts_per_rev,) * 2 + (
             2 * math.pi / params.roll_encoder.counts_per_rev,)
         self._enc_delay = (params.wheel_encoder.delay_steps,) * 2 + (params.roll_encoder.delay_steps,)
-        # Group bookkeeping: (slice, delay, update interval).
-        self._groups = ((slice(0, 3), groups[0]), (slice(3, 6), groups[1]), (slice(6, 8), groups[2]))
-        depth = 1 + max(max(g.delay_steps for g in groups), max(self._enc_delay))
-        self._depth = depth
-        self._hist = np.zeros((depth, 8))
-        self._raw = np.zeros(8)
-        self.imu = np.zeros(8)
-        """Latest IMU output vector, order :data:`IMU_CHANNELS`."""
-        self._counts = [[0] * depth for _ in range(3)]
-        self._prev_counts = [0, 0, 0]
-        self.enc = np.zeros(6)
-        """Latest encoder outputs: angles L, R, roll [rad]; speeds L, R, roll [rad/s]."""
+        self._imu_delay = [g.delay_steps for g, n in zip(groups, sizes) for _ in range(n)]
+        self._imu_update = [g.update_steps for g, n in zip(groups, sizes) for _ in range(n)]
+        self._depth = 1 + max(max(self._imu_delay), max(self._enc_delay))
+        self._hist = [[0.0] * 8 for _ in range(self._depth)]
+        self._counts = [[0] * self._depth for _ in range(3)]
+        self._prev = [0, 0, 0]
+        self.values = [0.0] * 14
+        """Latest outputs in :data:`MEAS_FIELDS` order (the loop records them)."""
+        self.faults: list[tuple[int, str, int, int, float]] = []
+        for f in params.faults:
+            self.add_fault(f)
+        self._alpha = [1.0 - math.exp(-2.0 * math.pi * g.bandwidth * dt) if g.bandwidth > 0 else 1.0
+                       for g, n in zip(groups, sizes) for _ in range(n)]
+        self._lp = [0.0] * 8
+        self._lp_init = False
+        self._filtered = any(a < 1.0 for a in self._alpha)
+        self._general = (self._depth > 1 or any(u != 1 for u in self._imu_update) or bool(self.faults))
         self.k = 0
+
+    def add_fault(self, f: SensorFault) -> None:
+        """Schedule a fault (validated: channel and kind must be known)."""
+        if f.channel not in FAULT_CHANNELS:
+            raise ValueError(f"unknown sensor channel '{f.channel}'; accepted: {', '.join(FAULT_CHANNELS)}")
+        if f.kind not in FAULT_KINDS:
+            raise ValueError(f"unknown sensor fault '{f.kind}'; accepted: {', '.join(FAULT_KINDS)}")
+        ch = MEAS_FIELDS.index(f.channel)
+        k0 = round(f.t / self.dt)
+        self.faults.append((ch, f.kind, k0, k0 + max(1, round(f.duration / self.dt)), f.magnitude))
+        self._general = True
 
     def reset_counts(self, sensordata: np.ndarray) -> None:
         """Zero the encoders' previous counts at the initial pose (no speed spike at t = 0)."""
         for i in range(3):
             c = math.floor(sensordata[self._a_enc[i]] / self._enc_res[i])
-            self._prev_counts[i] = c
+            self._prev[i] = c
             self._counts[i] = [c] * self._depth
 
     def sample(self, sensordata: np.ndarray, meas: Measurements, t: float) -> None:
         """Read MuJoCo's sensordata at this instant and write the hardware readings into ``meas``."""
         k = self.k
-        raw = self._raw
+        s = sensordata.tolist()
+        nz = self._noise[k]
+        rs, iv = self._res, self._inv
         a, g, q = self._a_acc, self._a_gyro, self._a_quat
-        raw[0:3] = sensordata[a:a + 3]
-        raw[3:6] = sensordata[g:g + 3]
-        roll, pitch = quat_roll_pitch(sensordata[q], sensordata[q + 1], sensordata[q + 2], sensordata[q + 3])
-        raw[6] = roll
-        raw[7] = pitch
-        raw += self._noise[k]
-        np.multiply(raw, self._inv_res, out=raw)
-        np.rint(raw, out=raw)
-        raw *= self._res
-        hist = self._hist
-        slot = k % self._depth
-        hist[slot] = raw
-        imu = self.imu
-        for sl, gp in self._groups:
-            if k % gp.update_steps == 0:
-                imu[sl] = hist[(k - gp.delay_steps) % self._depth, sl]
-        enc = self.enc
-        for i in range(3):
-            res = self._enc_res[i]
-            ring = self._counts[i]
-            ring[slot] = math.floor(sensordata[self._a_enc[i]] / res)
-            c = ring[(k - self._enc_delay[i]) % self._depth]
-            enc[i] = c * res
-            enc[3 + i] = (c - self._prev_counts[i]) * res / self.dt
-            self._prev_counts[i] = c
+        w, x, y, z = s[q], s[q + 1], s[q + 2], s[q + 3]
+        # attitude: Z-Y-X Euler roll and pitch of the site (quat_roll_pitch, inlined)
+        r20 = 2.0 * (x * z - w * y)
+        roll = math.atan2(2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
+        pitch = math.asin(-r20 if -1.0 < r20 < 1.0 else (-1.0 if r20 > 0 else 1.0))
+        if self._filtered:
+            x = [s[a] + nz[0], s[a + 1] + nz[1], s[a + 2] + nz[2], s[g] + nz[3], s[g + 1] + nz[4],
+                 s[g + 2] + nz[5], roll + nz[6], pitch + nz[7]]
+            lp, al = self._lp, self._alpha
+            if not self._lp_init:
+                lp[:] = x
+                self._lp_init = True
+            for i in range(8):
+                lp[i] += al[i] * (x[i] - lp[i])
+            v = [round(lp[i] * iv[i]) * rs[i] for i in range(8)]
+        else:
+            v = [round((s[a] + nz[0]) * iv[0]) * rs[0], round((s[a + 1] + nz[1]) * iv[1]) * rs[1],
+                 round((s[a + 2] + nz[2]) * iv[2]) * rs[2], round((s[g] + nz[3]) * iv[3]) * rs[3],
+                 round((s[g + 1] + nz[4]) * iv[4]) * rs[4], round((s[g + 2] + nz[5]) * iv[5]) * rs[5],
+                 round((roll + nz[6]) * iv[6]) * rs[6], round((pitch + nz[7]) * iv[7]) * rs[7]]
+        e0, e1, e2 = self._enc_res
+        ea = self._a_enc
+        c0, c1, c2 = math.floor(s[ea[0]] / e0), math.floor(s[ea[1]] / e1), math.floor(s[ea[2]] / e2)
+        if self._general:
+            self._general_path(k, v, [c0, c1, c2], t)
+        else:
+            p = self._prev
+            inv_dt = 1.0 / self.dt
+            v += [c0 * e0, c1 * e1, c2 * e2, (c0 - p[0]) * e0 * inv_dt, (c1 - p[1]) * e1 * inv_dt,
+                  (c2 - p[2]) * e2 * inv_dt]
+            p[0], p[1], p[2] = c0, c1, c2
+            self.values = v
         self.k = k + 1
-        v = imu.tolist()
+        v = self.values
         meas.t = t
-        meas.acc_x, meas.acc_y, meas.acc_z, meas.gyro_x, meas.gyro_y, meas.gyro_z, meas.att_roll, meas.att_pitch = v
-        e = enc.tolist()
-        meas.wheel_angle_left, meas.wheel_angle_right, meas.roll_joint_angle = e[0], e[1], e[2]
-        meas.wheel_speed_left, meas.wheel_speed_right, meas.roll_joint_speed = e[3], e[4], e[5]
+        (meas.acc_x, meas.acc_y, meas.acc_z, meas.gyro_x, meas.gyro_y, meas.gyro_z, meas.att_roll, meas.att_pitch,
+         meas.wheel_angle_left, meas.wheel_angle_right, meas.roll_joint_angle, meas.wheel_speed_left,
+         meas.wheel_speed_right, meas.roll_joint_speed) = v
+
+    def _general_path(self, k: int, v: list[float], counts: list[int], t: float) -> None:
+        """Delays, update intervals (sample-and-hold) and faults."""
+        depth = self._depth
+        slot = k % depth
+        self._hist[slot] = v
+        old = self.values
+        out = list(old)
+        for i in range(8):
+            if k % self._imu_update[i] == 0:
+                out[i] = self._hist[(k - self._imu_delay[i]) % depth][i]
+        for i in range(3):
+            ring = self._counts[i]
+            ring[slot] = counts[i]
+            c = ring[(k - self._enc_delay[i]) % depth]
+            res = self._enc_res[i]
+            out[8 + i] = c * res
+            out[11 + i] = (c - self._prev[i]) * res / self.dt
+            self._prev[i] = c
+        for ch, kind, k0, k1, mag in self.faults:
+            if k0 <= k < k1:
+                if kind == "dropout":
+                    out[ch] = 0.0
+                elif kind == "freeze":
+                    out[ch] = old[ch]
+                else:
+                    out[ch] += mag
+        self.values = out

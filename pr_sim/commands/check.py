@@ -19,23 +19,25 @@ def fmt(v: object) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    from pr_sim.runner import execute, prepare
+    from pr_sim.runner import finish, prepare
     from pr_sim.scenario import available
 
     names = args.scenarios or available()
     ov = {"seed": str(args.seed)} if args.seed is not None else {}
-    for n in names:
-        prepare(n, ov)  # refuse bad input before running anything
+    prepared = [prepare(n, ov) for n in names]  # refuse bad input before running anything
     failed = []
     print(f"{'scenario':26s} {'metric':22s} {'bound':>18s} {'measured':>12s}  result")
-    for n in names:
-        run = execute(n, ov)
+    for n, (sc, params, sim) in zip(names, prepared):
+        run = finish(sc, ov, params, sim)
         for r in run.checks:
             bound = f"{r['op']} {fmt(r['limit'])}"
             print(f"{n:26s} {r['metric']:22s} {bound:>18s} {fmt(r['value']):>12s}  {'ok' if r['pass'] else 'FAIL'}")
             if not r["pass"]:
                 failed.append((n, r))
         sys.stdout.flush()
+        if run.result.status == "interrupted":  # Ctrl-C / SIGTERM: stop here, do not start the next
+            print(f"pr-sim: check interrupted during {n} ({run.result.reason})", file=sys.stderr)
+            return 1
     if failed:
         print(f"\n{len(failed)} bound(s) failed:", file=sys.stderr)
         for n, r in failed:

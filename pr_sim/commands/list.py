@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,6 +19,17 @@ def main(args: argparse.Namespace) -> int:
         for k, p in PARAMS.items():
             print(f"{k:26s} {p.type.__name__:5s} {p.describe_range():28s} default {p.default!r}: {p.help}")
         return 0
+    from pr_sim.errors import InputError
+
+    bad = 0
     for name in available():
-        print(f"{name:28s} {load(name).description}")
+        try:
+            desc = load(name).description
+        except InputError as exc:  # one broken file must not hide the others
+            bad += 1
+            desc = "INVALID: " + " ".join(str(exc).split())
+        print(f"{name:28s} {desc}")
+    if bad:
+        print(f"pr-sim: error: {bad} scenario file(s) are invalid (see above)", file=sys.stderr)
+        return 2
     return 0

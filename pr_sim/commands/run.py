@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from pr_sim.commands.common import add_set_args, overrides
+from pr_sim.errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,20 +26,28 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from pr_sim.output import prepare_dir
-    from pr_sim.runner import execute, prepare, write
+    from pr_sim.runner import finish, hold_signals, prepare, stream_to_viewer, write
 
     ov = overrides(args)
     out = args.out or Path("out") / Path(args.scenario).stem
     if args.compare:
-        from pr_sim.compare import run_compare
+        try:
+            from pr_sim.compare import run_compare
+        except ModuleNotFoundError as exc:
+            if exc.name != "pr_sim.compare":
+                raise
+            raise InputError("--compare is not available in this version of pr-sim (no pr_sim.compare)") from None
 
         return run_compare(args.scenario, ov, args.compare, out, overwrite=args.overwrite,
                            spawn=args.spawn, connect=args.connect)
-    prepare(args.scenario, ov)  # every input error before anything is written
-    prepare_dir(out, args.overwrite)
-    run = execute(args.scenario, ov)
-    write(run, out, overwrite=True, recording=not args.no_rerun, spawn=args.spawn, connect=args.connect)
-    print_summary(run, out)
+    sc, params, sim = prepare(args.scenario, ov)  # every input error before anything is written
+    prepare_dir(out, args.overwrite)  # an unwritable or occupied folder too, before the run
+    with hold_signals(defer=False) as hold:  # a Ctrl-C after the loop waits until the files are written
+        run = finish(sc, ov, params, sim, after_loop=hold.defer)
+        write(run, out, overwrite=True, recording=not args.no_rerun)
+        print_summary(run, out)
+    if args.spawn or args.connect:  # streaming may wait for a viewer: interruptible
+        stream_to_viewer(run, args.spawn, args.connect)
     return 0 if run.passed else 1
 
 
@@ -51,7 +60,7 @@ def print_summary(run, out: Path) -> None:
             "steady_v", "steady_omega", "min_fz")
     print("  " + "  ".join(f"{k}={m[k]:.4g}" for k in keys if isinstance(m.get(k), float)))
     if run.result.reason:
-        print(f"  reason: {run.result.reason}")
+        print(f"  reason: {' '.join(run.result.reason.split())}")
     for r in run.checks:
         if not r["pass"]:
             print(f"  FAILED bound {r['metric']} {r['op']} {r['limit']}: measured {r['value']}", file=sys.stderr)

@@ -236,7 +236,7 @@ def report_rows(analysis: dict[str, Any], results: dict[str, dict[str, Any]]) ->
         la, ra = results[f"{key}-lateral-accel"]["metrics"], results[f"{key}-roll-angle"]["metrics"]
         a_paper = PAPER[a_key][0]
         rows.append((f"{label}: centripetal acceleration [m/s^2]", f"{a_paper:.2f} (v omega)",
-                     f"{la['steady_a_cg']:.3f} at the cg", "the cg moves inward by h sin|roll|: omega^2 (R - h sin|roll|)"))
+                     f"{la['steady_a_cg']:.3f} at the cg", "the cg moves inward by h sin(abs roll): omega^2 (R - h sin(abs roll))"))
         rows.append((f"{label}: steady a_y, proposed loop [m/s^2]", "0 (controlled to zero)",
                      _f(la["steady_a_y_true"], 4), ""))
         rows.append((f"{label}: steady roll, proposed loop [rad]", f"{-math.atan(a_paper / G):.3f} (eq. 3 with v omega)",
@@ -247,11 +247,11 @@ def report_rows(analysis: dict[str, Any], results: dict[str, dict[str, Any]]) ->
         rows.append((f"{label}: steady a_y, roll-angle loop [m/s^2]", "not zero (error of eq. 2)",
                      _f(ra["steady_a_y_true"], 4), "leans too far: eq. (2) ignores the cg's inward shift"))
     b, bl = results["bump-lateral-accel"]["metrics"], results["bump-locked"]["metrics"]
-    rows.append(("bump: max |roll|, proposed loop [rad]", f"{PAPER['bump_max'][0]:.3f}", f"{b['max_abs_roll']:.4f}",
+    rows.append(("bump: max abs(roll), proposed loop [rad]", f"{PAPER['bump_max'][0]:.3f}", f"{b['max_abs_roll']:.4f}",
                  "" if b["max_abs_roll"] <= 0.02 else "larger: see README, 'The bump'"))
     rows.append(("bump: roll on the plateau, proposed loop [rad]", "about 0", _f(b["window_mean_abs_roll"], 4),
-                 "mean |roll| from 2.5 s to 3.4 s"))
-    rows.append(("bump: max |roll| without posture actuator [rad]", f"{PAPER['bump_rigid'][0]:.3f}",
+                 "mean abs(roll) from 2.5 s to 3.4 s"))
+    rows.append(("bump: max abs(roll) without posture actuator [rad]", f"{PAPER['bump_rigid'][0]:.3f}",
                  f"{bl['max_abs_roll']:.4f}", "the rigid axle tilts by asin(0.03 / d) plus tyre and impact dynamics"))
     return rows
 

@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-import control as ct
 import numpy as np
 
 from pr_sim.interface import Measurements, RobotInfo
@@ -97,44 +96,74 @@ def resolve(params: LateralAccelParams, robot: RobotInfo) -> LateralAccelParams:
     )
 
 
-def _second_order(omega: float, zeta: float) -> ct.StateSpace:
+SS = tuple  # (A, B, C, D) of a continuous-time block, numpy arrays
+
+
+def _second_order(omega: float, zeta: float) -> SS:
     """Well-scaled realisation of omega^2 / (s^2 + 2 zeta omega s + omega^2).
 
     States (y, y'/omega) keep the entries of order omega, so cascades and
     their Tustin images stay well conditioned.
     """
     a = np.array([[0.0, omega], [-omega, -2.0 * zeta * omega]])
-    return ct.ss(a, [[0.0], [omega]], [[1.0, 0.0]], [[0.0]])
+    return a, np.array([[0.0], [omega]]), np.array([[1.0, 0.0]]), np.zeros((1, 1))
 
 
-def feedforward_ct(p: LateralAccelParams, g: float) -> ct.StateSpace:
+def _series(first: SS, second: SS) -> SS:
+    """``second`` after ``first`` (single input, single output): u -> first -> second -> y."""
+    a1, b1, c1, d1 = first
+    a2, b2, c2, d2 = second
+    n1, n2 = a1.shape[0], a2.shape[0]
+    a = np.zeros((n1 + n2, n1 + n2))
+    a[:n1, :n1] = a1
+    a[n1:, :n1] = b2 @ c1
+    a[n1:, n1:] = a2
+    b = np.vstack([b1, b2 @ d1])
+    c = np.hstack([d2 @ c1, c2])
+    return a, b, c, d2 @ d1
+
+
+def feedforward_ct(p: LateralAccelParams, g: float) -> SS:
     """theta_ref -> [C_b theta_ref, C_ff1 theta_ref], eqs. (18) and (20).
 
     C_b has relative degree 4, so s^2 C_b = C A^2 x exactly (C B = C A B = 0).
     """
-    cb = ct.series(_second_order(p.omega_b, p.zeta_b), _second_order(p.omega_b, p.zeta_b))
-    a, b, c = cb.A, cb.B, cb.C
+    a, b, c, _ = _series(_second_order(p.omega_b, p.zeta_b), _second_order(p.omega_b, p.zeta_b))
     out = np.vstack([c, p.J * c @ a @ a])
-    return ct.ss(a, b, out, np.zeros((2, 1)))
+    return a, b, out, np.zeros((2, 1))
 
 
-def feedback_ct(p: LateralAccelParams) -> ct.StateSpace:
-    """C_fb = (Kp + Kd s) omega_a/(s + omega_a) [C_r(s)], eq. (17) plus optional roll-off."""
-    c = ct.ss(ct.tf([p.Kd * p.omega_a, p.Kp * p.omega_a], [1.0, p.omega_a]))
+def feedback_ct(p: LateralAccelParams) -> SS:
+    """C_fb = (Kp + Kd s) omega_a/(s + omega_a) [C_r(s)], eq. (17) plus optional roll-off.
+
+    (Kd omega_a s + Kp omega_a) / (s + omega_a) = Kd omega_a + omega_a (Kp - Kd omega_a) / (s + omega_a).
+    """
+    wa = p.omega_a
+    c = (np.array([[-wa]]), np.array([[1.0]]), np.array([[wa * (p.Kp - p.Kd * wa)]]), np.array([[p.Kd * wa]]))
     if p.omega_r is not None:
-        c = ct.series(c, _second_order(p.omega_r, p.zeta_r))
+        c = _series(c, _second_order(p.omega_r, p.zeta_r))
     return c
 
 
-def observer_ct(p: LateralAccelParams) -> ct.StateSpace:
+def observer_ct(p: LateralAccelParams) -> SS:
     """Q(s) of the disturbance observer, eq. (16)."""
     return _second_order(p.omega_ob, p.zeta_ob)
 
 
-def _tustin(sys: ct.StateSpace, dt: float) -> tuple[np.ndarray, ...]:
-    """Bilinear (Tustin) discretisation, as the paper implements every block."""
-    d = ct.c2d(sys, dt, method="tustin")
-    return d.A, d.B, d.C, d.D
+def _tustin(sys: SS, dt: float) -> tuple[np.ndarray, ...]:
+    """Bilinear (Tustin) discretisation, as the paper implements every block.
+
+    The same formulas as ``scipy.signal.cont2discrete(..., method="bilinear")``
+    (which python-control's ``c2d(..., "tustin")`` calls), without importing either.
+    """
+    a, b, c, d = sys
+    n = a.shape[0]
+    ima = np.eye(n) - 0.5 * dt * a
+    ad = np.linalg.solve(ima, np.eye(n) + 0.5 * dt * a)
+    bd = np.linalg.solve(ima, dt * b)
+    cd = np.linalg.solve(ima.T, c.T).T
+    dd = d + 0.5 * c @ bd
+    return ad, bd, cd, dd
 
 
 def discrete_matrices(p: LateralAccelParams, dt: float, g: float) -> tuple[np.ndarray, ...]:
@@ -180,7 +209,7 @@ def discrete_matrices(p: LateralAccelParams, dt: float, g: float) -> tuple[np.nd
 
 
 def controller_state_space(p: LateralAccelParams, robot: RobotInfo,
-                           tau_input: bool = False) -> ct.StateSpace:
+                           tau_input: bool = False) -> "ct.StateSpace":
     """Discrete LTI of the unsaturated C_roll at robot.dt.
 
     tau_input=False: inputs [a_y, gyro_x, theta_ref], output tau; the applied
@@ -188,6 +217,8 @@ def controller_state_space(p: LateralAccelParams, robot: RobotInfo,
     tau_input=True: the open form with a 4th input tau_prev (the command
     applied during the last period), as the saturating update() runs it.
     """
+    import control as ct  # only the analysis needs python-control
+
     p = resolve(p, robot)
     a, b, c, d = discrete_matrices(p, robot.dt, robot.g)
     if tau_input:
@@ -293,7 +324,7 @@ class LateralAccelRollController:
         """The parameters with every None filled from the robot (after reset)."""
         return self._p
 
-    def state_space(self, tau_input: bool = False) -> ct.StateSpace:
+    def state_space(self, tau_input: bool = False) -> "ct.StateSpace":
         """Discrete LTI of this controller, unsaturated; see :func:`controller_state_space`."""
         if self._robot is None:
             raise RuntimeError("call reset(robot) first")

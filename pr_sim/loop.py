@@ -155,12 +155,17 @@ class _Interrupt:
             signal.signal(sig, old)
 
 
+_STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
+
+
 def _acc_stage(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-    """Accelerations, constraint forces and acceleration sensors under the current d.ctrl."""
-    mujoco.mj_fwdActuation(m, d)
-    mujoco.mj_fwdAcceleration(m, d)
-    mujoco.mj_fwdConstraint(m, d)
-    mujoco.mj_sensorAcc(m, d)
+    """Accelerations, constraint forces and acceleration sensors under the current d.ctrl.
+
+    ``mj_forwardSkip`` from the velocity stage: mj_fwdActuation, mj_fwdAcceleration,
+    mj_fwdConstraint and mj_sensorAcc in one call (positions and velocities are
+    those mj_step1 just computed).
+    """
+    mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 0)
 
 
 def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot: RobotInfo,
@@ -195,8 +200,8 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     Q = np.zeros((n, m.nq))
     V = np.zeros((n, m.nv))
     S = np.zeros((n, m.nsensordata))
-    U = np.zeros((n, 3))
-    MEAS = np.zeros((n, len(MEAS_FIELDS)))
+    nm = len(MEAS_FIELDS)
+    UM = np.zeros((n, nm + 3))  # measurements, then applied torques (one row write per step)
     P = np.full((n, len(probe_names)), np.nan)
     XP = np.zeros(((n + stride - 1) // stride, m.nbody, 3))
     XQ = np.zeros(((n + stride - 1) // stride, m.nbody, 4))
@@ -222,7 +227,9 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     ctx = LoopContext(sensors, [], [0.0, 0.0, 0.0])
     act_faults: list[ActuatorFault] = ctx.actuator_faults
     sample = sensors.sample
-    step1, step2, mstep = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step
+    step1, step2, mstep, fwd_skip = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step, mujoco.mj_forwardSkip
+    peak, w_nl, knee = limits.wheel_peak, limits.wheel_no_load_speed, limits.knee
+    knee_speed = knee * w_nl
     isfinite = math.isfinite
     update = controller.update
     refs_l = refs.tolist()
@@ -265,8 +272,16 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
             if not finite:
                 status, reason = "controller-error", f"controller output is not finite at t = {t:.3f} s"
                 break
-            tl = wheel_limit(tl, qvel[v_wl])
-            tr = wheel_limit(tr, qvel[v_wr])
+            # wheel torque-speed envelope (ActuatorLimits.wheel_torque, inlined for the common case)
+            sl, sr = qvel[v_wl], qvel[v_wr]
+            if -knee_speed < sl < knee_speed:
+                tl = peak if tl > peak else (-peak if tl < -peak else tl)
+            else:
+                tl = wheel_limit(tl, sl)
+            if -knee_speed < sr < knee_speed:
+                tr = peak if tr > peak else (-peak if tr < -peak else tr)
+            else:
+                tr = wheel_limit(tr, sr)
             tq = roll_lim if tq > roll_lim else (-roll_lim if tq < -roll_lim else tq)
             if act_faults:
                 tau = [tl, tr, tq]
@@ -281,8 +296,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
             Q[k] = qpos
             V[k] = qvel
             S[k] = sd
-            U[k] = (tl, tr, tq)
-            MEAS[k] = sensors.values
+            UM[k] = sensors.values + [tl, tr, tq]
             if probe is not None:
                 P[k] = probe
             if k % stride == 0:
@@ -293,7 +307,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
             for _ in range(n_sub - 1):
                 mstep(m, d)
             step1(m, d)
-            _acc_stage(m, d)
+            fwd_skip(m, d, _STAGE_VEL, 0)
             if w0.number or w1.number or w2.number:
                 status, reason = "diverged", _warning_reason(d, t + dt)
                 k += 1
@@ -319,7 +333,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     mujoco.set_mju_user_warning(old_warning)
     nrec = k
     npose = (nrec + stride - 1) // stride
-    return RunResult(status, reason, nrec, T[:nrec], Q[:nrec], V[:nrec], S[:nrec], U[:nrec], MEAS[:nrec],
+    return RunResult(status, reason, nrec, T[:nrec], Q[:nrec], V[:nrec], S[:nrec], UM[:nrec, nm:], UM[:nrec, :nm],
                      P[:nrec], probe_names, refs[:nrec], XP[:npose], XQ[:npose], stride,
                      turn_on_bias=sensors.turn_on_bias)
 

@@ -177,7 +177,11 @@ class SensorSuite:
         self._lp = [0.0] * 8
         self._lp_init = False
         self._filtered = any(a < 1.0 for a in self._alpha)
-        self._general = (self._depth > 1 or any(u != 1 for u in self._imu_update) or bool(self.faults))
+        self._general = self._depth > 1 or bool(self.faults)
+        upd = {(g.update_steps) for g in groups[:2]}
+        self._general |= upd != {1}  # accelerometer and gyro refreshed every period on the fast path
+        self._att_update = params.attitude.update_steps
+        """The fast path holds only the attitude output between its updates (VG440: 100 Hz)."""
         self.k = 0
 
     def add_fault(self, f: SensorFault) -> None:
@@ -233,6 +237,10 @@ class SensorSuite:
         else:
             p = self._prev
             inv_dt = 1.0 / self.dt
+            if k % self._att_update:  # sample-and-hold of the attitude output between updates
+                old = self.values
+                v[6] = old[6]
+                v[7] = old[7]
             v += [c0 * e0, c1 * e1, c2 * e2, (c0 - p[0]) * e0 * inv_dt, (c1 - p[1]) * e1 * inv_dt,
                   (c2 - p[2]) * e2 * inv_dt]
             p[0], p[1], p[2] = c0, c1, c2

@@ -23,6 +23,11 @@ BLAS is limited to one thread (``OPENBLAS_NUM_THREADS`` and friends, unless
 already set): N workers times several BLAS threads each would oversubscribe
 the cores (and multithreaded BLAS is slower for the small matrices here
 anyway).
+
+Ctrl-C: runs in their closed loop end as ``interrupted`` (and are written, as
+`pr-sim run` does), queued runs are not started (``not-run`` in the
+summary), ``summary.csv`` is still written, and :class:`KeyboardInterrupt`
+propagates (exit 130).
 """
 from __future__ import annotations
 
@@ -34,6 +39,7 @@ import math
 import multiprocessing
 import os
 import shutil
+import signal
 import sys
 import time
 from collections.abc import Iterator, Sequence
@@ -120,27 +126,50 @@ def _single_threaded_blas() -> Iterator[None]:
             os.environ.pop(v, None)
 
 
+_STOP: Any = None
+"""In a worker: the parent's event that says "start no more runs" (set on Ctrl-C)."""
+
+
+def _worker_init(stop: Any) -> None:
+    """A worker ignores Ctrl-C, except in the closed loop, which ends the run as ``interrupted`` itself.
+
+    The parent handles Ctrl-C: it sets ``stop``, so queued runs are not started, and waits for the rest.
+    """
+    global _STOP
+    _STOP = stop
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _row(index: int, status: str, reason: str = "") -> dict[str, Any]:
+    return {"index": index, "status": status, "passed": False, "reason": reason, "metrics": {}, "t_end": math.nan,
+            "wall_s": math.nan}
+
+
 def run_one(task: dict[str, Any]) -> dict[str, Any]:
     """Run and write one combination; return its summary (never raises: a failure is a row)."""
+    if _STOP is not None and _STOP.is_set():
+        return _row(task["index"], "not-run", "interrupted before it started")
     t0 = time.perf_counter()
-    row: dict[str, Any] = {"index": task["index"], "status": "error", "passed": False, "reason": "",
-                           "metrics": {}, "t_end": math.nan, "wall_s": math.nan}
+    row = _row(task["index"], "error")
     try:
         os.chdir(task["cwd"])  # relative paths (a user's controller file) as the parent sees them
         from pr_sim.runner import execute, write
 
         run = execute(task["scenario"], task["overrides"])
-        write(run, Path(task["folder"]), overwrite=task["overwrite"], recording=task["recording"])
         row.update(status=run.metrics["status"], passed=run.passed, reason=run.result.reason,
                    metrics={k: run.metrics.get(k, math.nan) for k in SUMMARY_METRICS},
                    t_end=run.metrics["t_end"])
         failed = [f"{r['metric']} {r['op']} {r['limit']}" for r in run.checks if not r["pass"]]
         if failed and not row["reason"]:
             row["reason"] = "bound failed: " + "; ".join(failed)
+        try:
+            write(run, Path(task["folder"]), overwrite=task["overwrite"], recording=task["recording"])
+        except KeyboardInterrupt:
+            pass  # runner.write holds a signal until the outputs are complete, then raises it
     except KeyboardInterrupt:
-        row.update(status="interrupted", reason="interrupted")
+        row.update(status="interrupted", passed=False, reason="interrupted")
     except Exception as exc:  # reported as a failed row; the other runs go on
-        row["reason"] = f"{type(exc).__name__}: {exc}"
+        row.update(status="error", passed=False, reason=f"{type(exc).__name__}: {exc}")
     row["wall_s"] = time.perf_counter() - t0
     return row
 
@@ -230,6 +259,20 @@ def _context() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Processes started meanwhile inherit an ignored SIGINT (no traceback from a Ctrl-C during their imports)."""
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def _start_forkserver(ctx: multiprocessing.context.BaseContext) -> None:
     """Start the fork server now, so its imports overlap the parent's validation."""
     if ctx.get_start_method() != "forkserver":
@@ -238,7 +281,8 @@ def _start_forkserver(ctx: multiprocessing.context.BaseContext) -> None:
         ctx.set_forkserver_preload(list(PRELOAD))
         from multiprocessing import forkserver
 
-        forkserver.ensure_running()
+        with _sigint_ignored():
+            forkserver.ensure_running()
     except Exception:  # an optimisation only: the pool starts it anyway
         pass
 
@@ -358,32 +402,38 @@ def _run_sweep(scenario: str, keys: list[str], combos: list[dict[str, str]], nam
     bar.start(workers)
     t_run = time.perf_counter()
     interrupted = False
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futs: dict[Future, int] = {pool.submit(run_one, t): t["index"] for t in tasks}
+    stop = ctx.Event()
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                             initargs=(stop,)) as pool:
+        with _sigint_ignored():  # the workers start here (spawn) and inherit it until _worker_init
+            futs: dict[Future, int] = {pool.submit(run_one, t): t["index"] for t in tasks}
         try:
             for fut in as_completed(futs):
                 i = futs[fut]
                 try:
                     row = fut.result()
                 except Exception as exc:  # a worker died (BrokenProcessPool) or could not unpickle
-                    row = {"index": i, "status": "error", "passed": False, "reason": f"{type(exc).__name__}: {exc}",
-                           "metrics": {}, "t_end": math.nan, "wall_s": math.nan}
+                    row = _row(i, "error", f"{type(exc).__name__}: {exc}")
                 rows[i] = row
                 verdict = "" if row["passed"] else (" (a bound failed)" if row["status"] == "ok" else " FAILED")
                 bar.update(f"{names[i]}: {row['status']}{verdict}", row["passed"])
         except KeyboardInterrupt:
             interrupted = True
+            stop.set()
             for fut in futs:
                 fut.cancel()
             pool.shutdown(wait=True, cancel_futures=True)
             for fut, i in futs.items():
-                if rows[i] is None and fut.done() and not fut.cancelled() and fut.exception() is None:
-                    rows[i] = fut.result()
+                if rows[i] is None and fut.done() and not fut.cancelled():
+                    exc = fut.exception()
+                    rows[i] = fut.result() if exc is None else _row(i, "error", f"{type(exc).__name__}: {exc}")
     bar.close()
     run_wall = time.perf_counter() - t_run
-    done = [r if r is not None else {"index": i, "status": "not-run", "passed": False, "reason": "interrupted",
-                                     "metrics": {}, "t_end": math.nan, "wall_s": math.nan}
-            for i, r in enumerate(rows)]
+    done = [r if r is not None else _row(i, "not-run", "interrupted before it started") for i, r in enumerate(rows)]
+    for f, r in zip(folders, done):
+        if r["status"] == "not-run":
+            with contextlib.suppress(OSError):
+                f.rmdir()  # only if empty: a run never started leaves no folder behind
 
     # 3. the summary
     text = summary_csv(keys, combos, done)

@@ -22,12 +22,10 @@ The full closed loop is checked on ``mujoco.mjd_transitionFD`` in the tests.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import mujoco
 import numpy as np
 import scipy.linalg
-from scipy.signal import cont2discrete
 
 from pr_sim.model import Handles, model_facts
 
@@ -141,6 +139,15 @@ def reduced_models(m: mujoco.MjModel) -> tuple[ReducedModel, ReducedModel]:
     return sag, yaw
 
 
+def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation: expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = scipy.linalg.expm(M * dt)
+    return E[:n, :n], E[:n, n:]
+
+
 def _dlqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
     P = scipy.linalg.solve_discrete_are(A, B, Q, R)
     return np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
@@ -167,7 +174,7 @@ def design_wip(m: mujoco.MjModel, dt: float, w: WipWeights = WipWeights()) -> tu
     """LQR gains (k_pitch, k_wheel_rate, k_pitch_rate, k_int) for C_WIP."""
     sag, _ = reduced_models(m)
     A, B = sagittal_system(sag, model_facts(m).wheel_radius)
-    Ad, Bd, *_ = cont2discrete((A, B, np.eye(4), np.zeros((4, 1))), dt, method="zoh")
+    Ad, Bd = _zoh(A, B, dt)
     Q = np.diag([1 / w.pitch_max**2, 1 / w.wheel_rate_max**2, 1 / w.pitch_rate_max**2, 1 / w.int_max**2])
     R = np.array([[1 / w.tau_max**2]])
     K = _dlqr(Ad, Bd, Q, R)[0]
@@ -180,16 +187,11 @@ def design_yaw(m: mujoco.MjModel, dt: float, w: YawWeights = YawWeights()) -> tu
     I, b, g = yaw.M[0, 0], yaw.D[0, 0], yaw.B[0, 0]
     A = np.array([[-b / I, 0.0], [1.0, 0.0]])
     B = np.array([[g / I], [0.0]])
-    Ad, Bd, *_ = cont2discrete((A, B, np.eye(2), np.zeros((2, 1))), dt, method="zoh")
+    Ad, Bd = _zoh(A, B, dt)
     Q = np.diag([1 / w.rate_max**2, 1 / w.int_max**2])
     R = np.array([[1 / w.tau_max**2]])
     K = _dlqr(Ad, Bd, Q, R)[0]
     return float(K[0]), float(K[1])
-
-
-@lru_cache(maxsize=8)
-def _design_cached(xml_hash: str, m_bytes: bytes, dt: float) -> WheelGains:  # pragma: no cover - cache shim
-    raise NotImplementedError
 
 
 def design_wheel_gains(m: mujoco.MjModel, dt: float, wip: WipWeights = WipWeights(),

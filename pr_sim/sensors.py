@@ -209,11 +209,14 @@ class SensorSuite:
         nz = self._noise[k]
         rs, iv = self._res, self._inv
         a, g, q = self._a_acc, self._a_gyro, self._a_quat
-        w, x, y, z = s[q], s[q + 1], s[q + 2], s[q + 3]
-        # attitude: Z-Y-X Euler roll and pitch of the site (quat_roll_pitch, inlined)
-        r20 = 2.0 * (x * z - w * y)
-        roll = math.atan2(2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
-        pitch = math.asin(-r20 if -1.0 < r20 < 1.0 else (-1.0 if r20 > 0 else 1.0))
+        if self._general or self._filtered or k % self._att_update == 0:
+            w, x, y, z = s[q], s[q + 1], s[q + 2], s[q + 3]
+            # attitude: Z-Y-X Euler roll and pitch of the site (quat_roll_pitch, inlined)
+            r20 = 2.0 * (x * z - w * y)
+            roll = math.atan2(2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
+            pitch = math.asin(-r20 if -1.0 < r20 < 1.0 else (-1.0 if r20 > 0 else 1.0))
+        else:  # the fast path holds the attitude output between its updates: not computed
+            roll = pitch = 0.0
         if self._filtered:
             x = [s[a] + nz[0], s[a + 1] + nz[1], s[a + 2] + nz[2], s[g] + nz[3], s[g + 1] + nz[4],
                  s[g + 2] + nz[5], roll + nz[6], pitch + nz[7]]

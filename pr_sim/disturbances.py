@@ -124,7 +124,7 @@ def _actuator_events(it: dict[str, Any]) -> list[Event]:
     box: list[ActuatorFault] = []
 
     def on(m_: mujoco.MjModel, d_: mujoco.MjData, ctx: LoopContext) -> None:
-        value = ctx.last_tau[idx] if kind == "stuck" else (abs(mag) if kind == "limited" else mag)
+        value = ctx.applied_torque(d_, idx) if kind == "stuck" else (abs(mag) if kind == "limited" else mag)
         f = ActuatorFault(idx, kind, value)
         box.append(f)
         ctx.actuator_faults.append(f)

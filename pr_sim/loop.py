@@ -71,8 +71,13 @@ class LoopContext:
 
     sensors: SensorSuite
     actuator_faults: list[ActuatorFault]
-    last_tau: list[float]
-    """Torques applied during the last period [N m] (left, right, roll)."""
+    actuators: tuple[int, int, int]
+    """Actuator indices of the left wheel, right wheel and roll motors."""
+    gears: tuple[float, float, float]
+
+    def applied_torque(self, d: mujoco.MjData, i: int) -> float:
+        """Torque at the joint held during the last period [N m] (0 left, 1 right, 2 roll): d.ctrl x gear."""
+        return float(d.ctrl[self.actuators[i]] * self.gears[i])
 
 
 @dataclass(frozen=True)
@@ -224,7 +229,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     ev = sorted(events, key=lambda e: e.step)
     ev_i = 0
     next_ev = ev[0].step if ev else -1
-    ctx = LoopContext(sensors, [], [0.0, 0.0, 0.0])
+    ctx = LoopContext(sensors, [], (a_wl, a_wr, a_roll), (limits.wheel_gear, limits.wheel_gear, limits.roll_gear))
     act_faults: list[ActuatorFault] = ctx.actuator_faults
     sample = sensors.sample
     step1, step2, mstep, fwd_skip = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step, mujoco.mj_forwardSkip
@@ -288,7 +293,6 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
                 for f in act_faults:
                     f.apply(tau)
                 tl, tr, tq = tau
-            ctx.last_tau[0], ctx.last_tau[1], ctx.last_tau[2] = tl, tr, tq
             ctrl[a_wl] = tl * inv_gw
             ctrl[a_wr] = tr * inv_gw
             ctrl[a_roll] = tq * inv_gr

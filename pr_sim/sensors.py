@@ -236,7 +236,7 @@ class SensorSuite:
         ea = self._a_enc
         c0, c1, c2 = math.floor(s[ea[0]] / e0), math.floor(s[ea[1]] / e1), math.floor(s[ea[2]] / e2)
         if self._general:
-            self._general_path(k, v, [c0, c1, c2], t)
+            self._general_path(k, v, [c0, c1, c2])
         else:
             p = self._prev
             inv_dt = 1.0 / self.dt
@@ -255,7 +255,7 @@ class SensorSuite:
          meas.wheel_angle_left, meas.wheel_angle_right, meas.roll_joint_angle, meas.wheel_speed_left,
          meas.wheel_speed_right, meas.roll_joint_speed) = v
 
-    def _general_path(self, k: int, v: list[float], counts: list[int], t: float) -> None:
+    def _general_path(self, k: int, v: list[float], counts: list[int]) -> None:
         """Delays, update intervals (sample-and-hold) and faults."""
         depth = self._depth
         slot = k % depth

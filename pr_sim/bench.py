@@ -387,7 +387,7 @@ def profile_loop(scenario: str, overrides: dict[str, Any], repeat: int) -> dict[
         cols = trace_columns(res, sim.handles, sim.facts.cg_height, sim.facts.imu_height, sim.robot.g)
         t_trace = time.perf_counter_ns() - t0
         t0 = time.perf_counter_ns()
-        compute(cols, params, res.status, sim.facts.tread)
+        compute(cols, params, res.status, sim.facts.tread, sim.facts.roll_stop)
         t_metrics = time.perf_counter_ns() - t0
 
         # Subtract the wrappers' own cost: each part loses `inside` per own call and the full cost of

@@ -49,7 +49,7 @@ def _mean(x: np.ndarray, sel: np.ndarray) -> float:
 
 
 def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: float,
-            roll_stop: float = 0.45, dt: float = 1e-3) -> dict[str, Any]:
+            roll_stop: float = math.inf, dt: float = 1e-3) -> dict[str, Any]:
     """All metrics of :data:`METRICS` for one run (NaN where a window is empty).
 
     ``roll_stop``: the roll joint's mechanical limit [rad]; ``dt``: the trace's step [s].

@@ -6,6 +6,7 @@ numbers in the controllers always match the model file they run on.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -152,6 +153,8 @@ class ModelFacts:
     """At the wheel [N m]."""
     roll_torque_limit: float
     """At the roll joint [N m]."""
+    roll_stop: float
+    """The roll joint's mechanical limit |q| [rad] (inf if the joint is unlimited)."""
 
 
 def model_facts(m: mujoco.MjModel, h: Handles | None = None) -> ModelFacts:
@@ -189,6 +192,7 @@ def model_facts(m: mujoco.MjModel, h: Handles | None = None) -> ModelFacts:
         roll_gear=float(ga_r),
         wheel_torque_limit=float(m.actuator_ctrlrange[h.act_wheel_left, 1] * ga_w),
         roll_torque_limit=float(m.actuator_ctrlrange[h.act_roll, 1] * ga_r),
+        roll_stop=float(np.max(np.abs(m.jnt_range[jroll]))) if m.jnt_limited[jroll] else math.inf,
     )
 
 

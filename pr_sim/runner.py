@@ -256,7 +256,7 @@ def finish(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], sim:
     if after_loop is not None:
         after_loop()
     cols = trace_columns(res, sim.handles, sim.facts.cg_height, sim.facts.imu_height, sim.robot.g)
-    metrics = compute(cols, params, res.status, sim.facts.tread)
+    metrics = compute(cols, params, res.status, sim.facts.tread, sim.facts.roll_stop)
     bounds = {**implicit_bounds(params), **sc.bounds}
     return Run(sc, overrides, params, sim, res, cols, metrics, check(metrics, bounds), wall)
 

@@ -320,7 +320,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
                 status, reason = "fell", f"tilt beyond {cfg.fall_angle} rad at t = {t + dt:.3f} s"
                 k += 1
                 break
-            if k % 10 == 9 and d.ncon > 2:
+            if k % 10 == 9 and d.ncon:
                 contact_geom = _touching(m, d, body_geoms)
                 if contact_geom is not None:
                     status, reason = "fell", f"'{contact_geom}' touched the ground at t = {t + dt:.3f} s"

@@ -58,6 +58,7 @@ class WipController:
         """Forward speed estimate from the encoders [m/s]."""
         self._int = 0.0
         self._init = False
+        self._roll, self._cos, self._sin = 0.0, 1.0, 0.0
 
     def update(self, s: Measurements, v_ref: float) -> float:
         p = self.p
@@ -66,7 +67,9 @@ class WipController:
             self._init = True
         a = self._alpha
         roll = s.att_roll
-        pitch_rate = s.gyro_y * math.cos(roll) - s.gyro_z * math.sin(roll)
+        if roll != self._roll:  # the attitude output refreshes at 100 Hz: recompute only then
+            self._roll, self._cos, self._sin = roll, math.cos(roll), math.sin(roll)
+        pitch_rate = s.gyro_y * self._cos - s.gyro_z * self._sin
         self.pitch = a * (self.pitch + pitch_rate * p.dt) + (1.0 - a) * s.att_pitch
         wheel_rate = 0.5 * (s.wheel_speed_left + s.wheel_speed_right) + pitch_rate
         self.v = p.wheel_radius * wheel_rate

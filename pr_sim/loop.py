@@ -259,7 +259,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
                 _acc_stage(m, d)
             # 1. sample all sensors at t_k (state x_k, command u_{k-1})
             sample(sd, meas, t)
-            if not (isfinite(meas.acc_y) and isfinite(meas.gyro_x) and isfinite(meas.att_pitch)):
+            if not isfinite(meas.acc_y + meas.gyro_x + meas.att_pitch):  # a sum is finite iff all are
                 status, reason = "diverged", f"non-finite sensor reading at t = {t:.3f} s"
                 break
             ref.v_ref, ref.omega_ref = refs_l[k]
@@ -267,7 +267,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
             try:
                 update(meas, ref, cmd)
                 tl, tr, tq = cmd.tau_left, cmd.tau_right, cmd.tau_roll
-                finite = isfinite(tl) and isfinite(tr) and isfinite(tq)
+                finite = isfinite(tl + tr + tq)
             except KeyboardInterrupt:
                 status, reason = "interrupted", f"interrupted at t = {t:.3f} s"
                 break

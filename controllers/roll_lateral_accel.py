@@ -27,10 +27,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from pr_sim.interface import Measurements, RobotInfo
+
+if TYPE_CHECKING:  # python-control only for the analysis, imported lazily
+    import control as ct
 
 TWO_PI = 2.0 * math.pi
 

@@ -18,14 +18,13 @@ import numpy as np
 from pr_sim.actuators import ActuatorLimits
 from pr_sim.errors import InputError
 from pr_sim.interface import Controller, RobotInfo, RollController
-from pr_sim.loop import Event, LoopConfig, RunResult, simulate
+from pr_sim.loop import CONTROL_DT, Event, LoopConfig, RunResult, simulate
 from pr_sim.model import DEFAULT_SCENE, Handles, ModelFacts, compile_spec, load_spec, model_facts, robot_info
 from pr_sim.params import ROLL_CONTROLLERS
 from pr_sim.sensors import ChannelParams, EncoderParams, SensorParams
 from pr_sim.terrain import add_bump
 from pr_sim.wheel_design import WheelGains, design_wheel_gains
 
-CONTROL_DT = 1e-3
 
 
 @dataclass

@@ -27,11 +27,10 @@ import mujoco
 import numpy as np
 
 from pr_sim.errors import InputError
-from pr_sim.loop import ActuatorFault, Event, LoopContext
+from pr_sim.loop import CONTROL_DT, ActuatorFault, Event, LoopContext
 from pr_sim.model import Handles
 from pr_sim.sensors import FAULT_CHANNELS, FAULT_KINDS, SensorFault
 
-CONTROL_DT = 1e-3
 
 KINDS: dict[str, dict[str, type]] = {
     "push": {"t": float, "duration": float, "force": list},

@@ -227,7 +227,7 @@ def roll_operating_point(operating_point: str = "straight", t_op: float = 12.0,
     gvec[h.act_roll, 0] = 1.0 / gr
     Mxx = Ms @ C + Mx
     Mxu = Ms @ D
-    nu, nc = m.nu, 3
+    nc = 3
     # z = [x, u_prev, c]
     U_x = Gw @ Dc @ Mxx
     U_u = Gw @ Dc @ Mxu

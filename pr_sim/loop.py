@@ -41,6 +41,9 @@ from pr_sim.interface import Command, Controller, Measurements, References, Robo
 from pr_sim.model import Handles
 from pr_sim.sensors import MEAS_FIELDS, SensorParams, SensorSuite
 
+CONTROL_DT = 1e-3
+"""The control period [s]: the loop runs at 1 kHz."""
+
 FATAL_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                   mujoco.mjtWarning.mjWARN_BADQPOS)
 
@@ -95,7 +98,7 @@ class LoopConfig:
 
     n_steps: int
     """Control periods to run."""
-    control_dt: float = 1e-3
+    control_dt: float = CONTROL_DT
     """Control period [s]."""
     pose_stride: int = 10
     """Body poses are recorded every this many control steps (for 3D playback)."""
@@ -225,7 +228,6 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     upper, base = h.upper, h.base
     cos_fall = math.cos(cfg.fall_angle)
     body_geoms = _body_geoms(m, h)
-    contact_geom = None
     ev = sorted(events, key=lambda e: e.step)
     ev_i = 0
     next_ev = ev[0].step if ev else -1

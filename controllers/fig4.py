@@ -5,10 +5,10 @@ import math
 
 import numpy as np
 
-from controllers.mixer import mix
-from controllers.reference import roll_reference
-from controllers.wip import WipController
-from controllers.yaw_rate import YawRateController
+from pr_sim.controllers.mixer import mix
+from pr_sim.controllers.reference import roll_reference
+from pr_sim.controllers.wip import WipController
+from pr_sim.controllers.yaw_rate import YawRateController
 from pr_sim.interface import Command, Measurements, References, RobotInfo, RollController
 
 

@@ -63,8 +63,8 @@ class LateralAccelParams:
     """Natural frequency of each factor of C_b(s), eq. (20) [rad/s]."""
     zeta_b: float = 0.95
     """Damping of C_b(s), eq. (20)."""
-    # Kp, Kd, omega_r, zeta_r: produced by pr_sim.roll_design.design_gains() (objective
-    # "margin", run with `python -m pr_sim.roll_design`) on the linearised MuJoCo roll loop,
+    # Kp, Kd, omega_r, zeta_r: produced by pr_sim.design.roll_design.design_gains() (objective
+    # "margin", run with `python -m pr_sim.design.roll_design`) on the linearised MuJoCo roll loop,
     # straight drive and turn 1; see docs/roll-loop.md. The paper gives no numbers.
     Kp: float = 4.75
     """Proportional gain of C_fb, eq. (17) [N m / (m/s^2)]."""

@@ -1,7 +1,7 @@
 """C_WIP of Fig. 4: wheeled-inverted-pendulum pitch balance with forward-speed tracking.
 
 State feedback on (pitch, world wheel rate, pitch rate, integral of the
-speed error), gains from the LQR design in :mod:`pr_sim.wheel_design`.
+speed error), gains from the LQR design in :mod:`pr_sim.design.lqr`.
 Everything comes from the sensors: pitch from a complementary filter of
 the pitch rate and the IMU's pitch output, the world wheel rate from the
 encoders' mean speed plus the pitch rate (the encoders measure the wheels
@@ -23,7 +23,7 @@ from pr_sim.interface import Measurements
 
 @dataclass(frozen=True)
 class WipParams:
-    """Gains (from :func:`pr_sim.wheel_design.design_wip`) and the pitch-filter time constant."""
+    """Gains (from :func:`pr_sim.design.lqr.design_wip`) and the pitch-filter time constant."""
 
     k_pitch: float
     """[N m / rad]"""

@@ -8,7 +8,7 @@ from pr_sim.interface import Measurements
 
 @dataclass(frozen=True)
 class YawParams:
-    """Gains from :func:`pr_sim.wheel_design.design_yaw` and the nominal geometry."""
+    """Gains from :func:`pr_sim.design.lqr.design_yaw` and the nominal geometry."""
 
     k_rate: float
     """[N m s / rad]"""

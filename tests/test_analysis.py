@@ -9,11 +9,11 @@ import control as ct
 import numpy as np
 import pytest
 
-from controllers.roll_lateral_accel import (LateralAccelParams, LateralAccelRollController,
+from pr_sim.controllers.roll_lateral_accel import (LateralAccelParams, LateralAccelRollController,
                                             uncompensated)
-from pr_sim import analysis as an
+from pr_sim.design import analysis as an
 from pr_sim.interface import Measurements
-from pr_sim.roll_design import DesignSpec
+from pr_sim.design.roll_design import DesignSpec
 
 SPEC = DesignSpec()
 PAPER_CASES = an.plant_cases(include_mujoco=False)
@@ -28,7 +28,7 @@ def _cases() -> dict[str, an.PlantCase]:
 
 def _case(name: str) -> an.PlantCase:
     if name.startswith("mujoco_") and not an.mujoco_plant_available():
-        pytest.skip("pr_sim.linearize is not available")
+        pytest.skip("pr_sim.design.linearize is not available")
     return _cases()[name]
 
 
@@ -247,7 +247,7 @@ def test_no_pd_gains_stabilise_k0(name: str) -> None:
 
 def test_design_reproduces_default_gains() -> None:
     """roll_design.design_gains on a slice of its own grid around the defaults picks the defaults."""
-    from pr_sim import roll_design as rd
+    from pr_sim.design import roll_design as rd
     full = rd.DesignSpec()
     spec = replace(full, kp_grid=full.kp_grid[4:7], kd_grid=full.kd_grid[6:9],
                    rolloff_hz=(7.0, 8.0, 10.0), rolloff_zeta=(0.5, 0.7))

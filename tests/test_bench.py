@@ -4,8 +4,8 @@ from __future__ import annotations
 import json
 import math
 
-from pr_sim.bench import ROWS
-from pr_sim.cli import main
+from pr_sim.bench.harness import ROWS
+from pr_sim.cli.main import main
 
 
 def _positive(x) -> bool:

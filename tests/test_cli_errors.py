@@ -1,8 +1,8 @@
 """Bad input is refused before the run: one line on stderr, exit status 2, no traceback, nothing written.
 
-Every case goes through ``pr_sim.cli.main`` (the code behind ``pr-sim``) in
+Every case goes through ``pr_sim.cli.main.main`` (the code behind ``pr-sim``) in
 this process, which is fast; a representative subset also goes through the
-real command line (``python -m pr_sim.cli`` in a subprocess) to prove that
+real command line (``python -m pr_sim.cli.main`` in a subprocess) to prove that
 the exit status and the single line hold end to end.
 """
 from __future__ import annotations
@@ -24,13 +24,13 @@ ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.e
 
 def cli(*args: object, cwd: Path | None = None) -> subprocess.CompletedProcess:
     """The real command line, in a subprocess."""
-    return subprocess.run([sys.executable, "-m", "pr_sim.cli", *map(str, args)], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "pr_sim.cli.main", *map(str, args)], capture_output=True, text=True,
                           env=ENV, cwd=cwd, timeout=120)
 
 
 def main(capsys: pytest.CaptureFixture, *args: object) -> tuple[int, str, str]:
-    """``pr_sim.cli.main`` in this process: (exit status, stdout, stderr)."""
-    from pr_sim.cli import main as cli_main
+    """``pr_sim.cli.main.main`` in this process: (exit status, stdout, stderr)."""
+    from pr_sim.cli.main import main as cli_main
 
     try:
         rc = cli_main([str(a) for a in args])
@@ -118,7 +118,7 @@ class InitFails:
     return f
 
 
-S = ("run", "stand-still", "--set", "duration=0.2", "--no-rerun")
+S = ("run", "stand-still", "--set", "duration=0.2", "--no-recording")
 """A run that would take a fraction of a second."""
 
 # (case id, extra arguments, words in the message); "{name}" is replaced by the path of files[name].
@@ -245,20 +245,20 @@ def test_message_with_newlines_is_one_line(files, tmp_path, capsys):
 
 
 # --------------------------------------------------------------------------
-# `pr-sim rerun` on folders that do not hold a run
+# `pr-sim replay` on folders that do not hold a run
 # --------------------------------------------------------------------------
 
 
 def test_rerun_bad_folders(files, tmp_path, capsys):
-    rc, _, err = main(capsys, "rerun", tmp_path / "nothere")
+    rc, _, err = main(capsys, "replay", tmp_path / "nothere")
     assert_refused(rc, err, "run folder not found")
-    rc, _, err = main(capsys, "rerun", tmp_path)
+    rc, _, err = main(capsys, "replay", tmp_path)
     assert_refused(rc, err, "holds no metrics.json")
     (tmp_path / "metrics.json").write_text("{not json")
-    rc, _, err = main(capsys, "rerun", tmp_path)
+    rc, _, err = main(capsys, "replay", tmp_path)
     assert_refused(rc, err, "is not valid JSON")
     (tmp_path / "metrics.json").write_text('{"status": "ok"}')
-    rc, _, err = main(capsys, "rerun", tmp_path)
+    rc, _, err = main(capsys, "replay", tmp_path)
     assert_refused(rc, err, "lacks", "not written by `pr-sim run`")
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pr_sim.runner import execute
+from pr_sim.experiment.runner import execute
 
 BASE = """description = "fault injection test"
 [params]
@@ -46,7 +46,7 @@ magnitude = {mag}
     # the fault is really injected: the measured channel departs from its neighbour samples
     col = {"acc_y": "acc_y", "gyro_x": "gyro_x", "att_roll": "att_roll", "att_pitch": "att_pitch",
            "wheel_speed_left": "wheel_speed_left"}[channel]
-    from pr_sim.sensors import MEAS_FIELDS
+    from pr_sim.sim.sensors import MEAS_FIELDS
 
     meas = run.result.meas[:, MEAS_FIELDS.index(col)]
     k = 4001

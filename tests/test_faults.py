@@ -117,7 +117,7 @@ def push_scenario(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def main(capsys: pytest.CaptureFixture, *args: object) -> tuple[int, str, str]:
-    from pr_sim.cli import main as cli_main
+    from pr_sim.cli.main import main as cli_main
 
     rc = cli_main([str(a) for a in args])
     cap = capsys.readouterr()
@@ -126,7 +126,7 @@ def main(capsys: pytest.CaptureFixture, *args: object) -> tuple[int, str, str]:
 
 def outputs(out: Path) -> tuple[dict, dict[str, np.ndarray]]:
     """metrics.json and the trace; checks no temporary file is left beside them."""
-    from pr_sim.output import read_parquet
+    from pr_sim.io.atomic import read_parquet
 
     names = sorted(p.name for p in out.iterdir())
     assert names == ["metrics.json", "trace.parquet"], names
@@ -157,7 +157,7 @@ def assert_ended(out: Path, rc: int, stdout: str, err: str, status: str, reason:
     return m, tr
 
 
-S = ("run", "stand-still", "--no-rerun", "--set", "duration=1")
+S = ("run", "stand-still", "--no-recording", "--set", "duration=1")
 
 
 def test_diverging_model(stiff_model, tmp_path, capsys, monkeypatch):
@@ -170,7 +170,7 @@ def test_diverging_model(stiff_model, tmp_path, capsys, monkeypatch):
 def test_diverging_push(push_scenario, tmp_path, capsys, monkeypatch):
     """A 1e30 N push at 0.5 s (scenario given as a path): diverged at 0.5 s, the first half kept."""
     monkeypatch.chdir(tmp_path.parent)
-    rc, out, err = main(capsys, "run", push_scenario, "--no-rerun", "--out", tmp_path)
+    rc, out, err = main(capsys, "run", push_scenario, "--no-recording", "--out", tmp_path)
     m, tr = assert_ended(tmp_path, rc, out, err, "diverged", "simulation diverged", 0.5, tol=0.002)
     assert len(tr["t"]) >= 500
     assert m["disturbances"][0]["force"] == [0.0, 1e30, 0.0]
@@ -228,7 +228,7 @@ def test_fall(ctrl, tmp_path, capsys):
 
 def test_signal_while_writing_outputs(tmp_path, capsys, monkeypatch):
     """A Ctrl-C while the files are being written is held until they are complete."""
-    import pr_sim.runner as runner
+    import pr_sim.experiment.runner as runner
 
     real_stage = runner.stage
 
@@ -248,8 +248,8 @@ def test_signal_while_writing_outputs(tmp_path, capsys, monkeypatch):
 def _run_and_signal(sig: int, ctrl: Path, out: Path) -> tuple[subprocess.CompletedProcess, float]:
     marker = out.with_name(out.name + ".started")
     env = {**ENV, "PR_SIM_MARKER": str(marker)}
-    p = subprocess.Popen([sys.executable, "-m", "pr_sim.cli", "run", "stand-still", "--set", "duration=600",
-                          "--set", f"controller={ctrl}:Marker", "--no-rerun", "--out", str(out)],
+    p = subprocess.Popen([sys.executable, "-m", "pr_sim.cli.main", "run", "stand-still", "--set", "duration=600",
+                          "--set", f"controller={ctrl}:Marker", "--no-recording", "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.monotonic() + 60
     while not marker.exists():
@@ -283,7 +283,7 @@ def test_sigint_and_sigterm_end_the_run_cleanly(ctrl, tmp_path):
 
 def test_signal_after_the_loop_is_held_until_the_files_are_written(tmp_path, capsys, monkeypatch):
     """SIGTERM between the end of the loop and the writing (trace post-processing) does not lose the run."""
-    import pr_sim.runner as runner
+    import pr_sim.experiment.runner as runner
 
     real = runner.trace_columns
 
@@ -301,7 +301,7 @@ def test_signal_after_the_loop_is_held_until_the_files_are_written(tmp_path, cap
 
 def test_signal_before_the_loop_stops_at_once(ctrl, tmp_path, capsys, monkeypatch):
     """SIGINT before the loop has started (here: in the controller's reset) ends the command, nothing written."""
-    import pr_sim.runner as runner
+    import pr_sim.experiment.runner as runner
 
     real = runner.finish
 

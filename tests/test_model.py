@@ -7,9 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from pr_sim.linearize import open_loop, transition_fd
-from pr_sim.model import DEFAULT_SCENE, Handles, model_facts, robot_info
-from pr_sim.wheel_design import reduced_models, sagittal_system
+from pr_sim.design.linearize import open_loop, transition_fd
+from pr_sim.sim.model import DEFAULT_SCENE, Handles, model_facts, robot_info
+from pr_sim.design.lqr import reduced_models, sagittal_system
 
 
 @pytest.fixture(scope="module")

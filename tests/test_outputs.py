@@ -1,4 +1,4 @@
-"""Outputs: nothing half-written, no run overwritten by accident, and the same run twice (`pr-sim rerun`)."""
+"""Outputs: nothing half-written, no run overwritten by accident, and the same run twice (`pr-sim replay`)."""
 from __future__ import annotations
 
 import json
@@ -20,7 +20,7 @@ FILES = ["metrics.json", "trace.parquet"]
 
 
 def main(capsys: pytest.CaptureFixture, *args: object) -> tuple[int, str, str]:
-    from pr_sim.cli import main as cli_main
+    from pr_sim.cli.main import main as cli_main
 
     rc = cli_main([str(a) for a in args])
     cap = capsys.readouterr()
@@ -33,7 +33,7 @@ def snapshot(d: Path) -> dict[str, tuple[bytes, int]]:
 
 
 def trace(d: Path) -> dict[str, np.ndarray]:
-    from pr_sim.output import read_parquet
+    from pr_sim.io.atomic import read_parquet
 
     return read_parquet(d / "trace.parquet")
 
@@ -53,11 +53,11 @@ def bits_equal(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> bool:
 
 
 def test_second_run_refused_without_overwrite(tmp_path, capsys):
-    rc, _, err = main(capsys, *S, "--no-rerun", "--out", tmp_path)
+    rc, _, err = main(capsys, *S, "--no-recording", "--out", tmp_path)
     assert rc == 0, err
     before = snapshot(tmp_path)
     assert sorted(before) == FILES
-    rc, out, err = main(capsys, *S, "--no-rerun", "--seed", "7", "--out", tmp_path)
+    rc, out, err = main(capsys, *S, "--no-recording", "--seed", "7", "--out", tmp_path)
     assert rc == 2 and out == ""
     assert err.count("\n") == 1 and "already holds a run (metrics.json, trace.parquet)" in err
     assert "--overwrite" in err
@@ -70,7 +70,7 @@ def test_overwrite_replaces_everything(tmp_path, capsys):
     assert rc == 0, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json", "recording.rrd", "trace.parquet"]
     assert (tmp_path / "recording.rrd").stat().st_size > 0
-    rc, _, err = main(capsys, *S, "--no-rerun", "--seed", "7", "--overwrite", "--out", tmp_path)
+    rc, _, err = main(capsys, *S, "--no-recording", "--seed", "7", "--overwrite", "--out", tmp_path)
     assert rc == 0, err
     assert sorted(p.name for p in tmp_path.iterdir()) == FILES  # no stale recording, no temporaries
     m = metrics(tmp_path)
@@ -96,9 +96,9 @@ def test_files_have_ordinary_permissions(tmp_path, capsys):
                          ids=["disk-full", "ctrl-c"])
 def test_failed_write_keeps_the_earlier_run(tmp_path, capsys, monkeypatch, fault):
     """A write that fails half-way (after the trace is staged) leaves the earlier run's files as they were."""
-    import pr_sim.runner as runner
+    import pr_sim.experiment.runner as runner
 
-    rc, _, err = main(capsys, *S, "--no-rerun", "--out", tmp_path)
+    rc, _, err = main(capsys, *S, "--no-recording", "--out", tmp_path)
     assert rc == 0, err
     before = snapshot(tmp_path)
 
@@ -106,7 +106,7 @@ def test_failed_write_keeps_the_earlier_run(tmp_path, capsys, monkeypatch, fault
         raise fault
 
     monkeypatch.setattr(runner, "json_text", broken)
-    rc, _, err = main(capsys, *S, "--no-rerun", "--seed", "3", "--overwrite", "--out", tmp_path)
+    rc, _, err = main(capsys, *S, "--no-recording", "--seed", "3", "--overwrite", "--out", tmp_path)
     if isinstance(fault, OSError):
         assert rc == 1
         assert err.count("\n") == 1 and "cannot write the outputs to" in err and "No space left" in err
@@ -117,7 +117,7 @@ def test_failed_write_keeps_the_earlier_run(tmp_path, capsys, monkeypatch, fault
 
 
 def test_atomic_write_never_exposes_a_partial_file(tmp_path):
-    from pr_sim.output import atomic_write
+    from pr_sim.io.atomic import atomic_write
 
     target = tmp_path / "metrics.json"
     target.write_text("old\n")
@@ -137,8 +137,8 @@ def test_atomic_write_never_exposes_a_partial_file(tmp_path):
 
 
 def test_recording_is_renamed_into_place(tmp_path, capsys, monkeypatch):
-    """pr_sim.recording writes recording.rrd under a hidden temporary name and renames it (os.replace)."""
-    import pr_sim.recording as recording
+    """pr_sim.io.recording writes recording.rrd under a hidden temporary name and renames it (os.replace)."""
+    import pr_sim.io.recording as recording
 
     moves: list[tuple[str, str]] = []
     real = os.replace
@@ -164,9 +164,9 @@ def test_metrics_store_what_repeats_the_run(tmp_path, capsys):
     import mujoco
 
     from pr_sim import __version__
-    from pr_sim.params import PARAMS
+    from pr_sim.experiment.params import PARAMS
 
-    rc, _, err = main(capsys, *S, "--no-rerun", "--seed", "11", "--set", "v_ref=0.2", "--out", tmp_path)
+    rc, _, err = main(capsys, *S, "--no-recording", "--seed", "11", "--set", "v_ref=0.2", "--out", tmp_path)
     assert rc == 0, err
     m = metrics(tmp_path)
     assert m["seed"] == 11 and m["params"]["seed"] == 11
@@ -181,7 +181,7 @@ def test_metrics_store_what_repeats_the_run(tmp_path, capsys):
 
 
 def test_same_seed_same_trace_other_seed_other_noise(tmp_path):
-    from pr_sim.runner import execute
+    from pr_sim.experiment.runner import execute
 
     a = execute("stand-still", {"duration": 0.3, "seed": 1}, from_text=False)
     b = execute("stand-still", {"duration": 0.3, "seed": 1}, from_text=False)
@@ -193,25 +193,25 @@ def test_same_seed_same_trace_other_seed_other_noise(tmp_path):
 
 
 def test_rerun_in_another_process_is_bit_identical(tmp_path, capsys):
-    """`pr-sim run` in a subprocess, then `pr-sim rerun` here: the trace is the same bit for bit."""
+    """`pr-sim run` in a subprocess, then `pr-sim replay` here: the trace is the same bit for bit."""
     run_dir = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "pr_sim.cli", *S, "--no-rerun", "--seed", "5", "--out", str(run_dir)],
+    r = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", *S, "--no-recording", "--seed", "5", "--out", str(run_dir)],
                        capture_output=True, text=True, env=ENV, timeout=120)
     assert r.returncode == 0, r.stderr
     before = snapshot(run_dir)
-    rc, out, err = main(capsys, "rerun", run_dir)
+    rc, out, err = main(capsys, "replay", run_dir)
     assert rc == 0, (out, err)
     assert "trace identical bit for bit (300 rows" in out and "seed 5" in out
     assert err == ""
     assert snapshot(run_dir) == before  # rerun without --out writes nothing
 
-    rc, out, err = main(capsys, "rerun", run_dir, "--out", tmp_path / "again", "--no-rerun")
+    rc, out, err = main(capsys, "replay", run_dir, "--out", tmp_path / "again", "--no-recording")
     assert rc == 0, err
     m = metrics(tmp_path / "again")
     assert m["rerun_of"] == str(run_dir.resolve()) and m["rerun_identical"] is True
     assert m["overrides"] == metrics(run_dir)["overrides"]
     assert bits_equal(trace(run_dir), trace(tmp_path / "again"))
-    rc, out, err = main(capsys, "rerun", run_dir, "--out", tmp_path / "again", "--no-rerun")
+    rc, out, err = main(capsys, "replay", run_dir, "--out", tmp_path / "again", "--no-recording")
     assert rc == 2 and "already holds a run" in err
 
 
@@ -219,14 +219,14 @@ def test_rerun_detects_a_changed_trace(tmp_path, capsys):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    rc, _, err = main(capsys, *S, "--no-rerun", "--out", tmp_path)
+    rc, _, err = main(capsys, *S, "--no-recording", "--out", tmp_path)
     assert rc == 0, err
     t = pq.read_table(tmp_path / "trace.parquet")
     roll = t.column("roll").to_numpy().copy()
     roll[123] = np.nextafter(roll[123], np.inf)  # one bit
     t = t.set_column(t.column_names.index("roll"), "roll", pa.array(roll))
     pq.write_table(t, tmp_path / "trace.parquet")
-    rc, out, err = main(capsys, "rerun", tmp_path)
+    rc, out, err = main(capsys, "replay", tmp_path)
     assert rc == 1
     assert "trace DIFFERS" in out and "column roll: 1 of 300 values differ, first at row 123" in out
 
@@ -239,14 +239,14 @@ def test_rerun_warns_on_other_versions_and_changed_files(tmp_path, capsys, monke
     work.mkdir()
     shutil.copy(ctrl, work / "mine.py")
     monkeypatch.chdir(work)  # a relative controller path, resolved later against this folder
-    rc, _, err = main(capsys, *S, "--no-rerun", "--set", "roll_controller=mine.py:Zero", "--out", tmp_path / "run")
+    rc, _, err = main(capsys, *S, "--no-recording", "--set", "roll_controller=mine.py:Zero", "--out", tmp_path / "run")
     assert rc == 0, err
     monkeypatch.chdir(tmp_path)
     m = metrics(tmp_path / "run")
     m["version"], m["mujoco_version"] = "0.0.1", "1.0.0"
     (tmp_path / "run" / "metrics.json").write_text(json.dumps(m))
     (work / "mine.py").write_text((work / "mine.py").read_text() + "\n# edited\n")
-    rc, out, err = main(capsys, "rerun", tmp_path / "run")
+    rc, out, err = main(capsys, "replay", tmp_path / "run")
     assert rc == 0, (out, err)  # a comment does not change the run
     assert "made with pr-sim 0.0.1" in err and "made with MuJoCo 1.0.0" in err
     assert "roll controller file" in err and "has changed since the run" in err
@@ -259,13 +259,13 @@ def test_rerun_of_a_scenario_file_with_disturbances(tmp_path, capsys):
     scen.write_text('description = "a push"\n[params]\nduration = 0.6\n'
                     '[[disturbances]]\nkind = "push"\nt = 0.2\nduration = 0.1\nforce = [0.0, 60.0, 0.0]\n'
                     "[bounds]\nmax_abs_roll = { max = 0.5 }\n")
-    rc, out, err = main(capsys, "run", scen, "--no-rerun", "--seed", "9", "--out", tmp_path / "run")
+    rc, out, err = main(capsys, "run", scen, "--no-recording", "--seed", "9", "--out", tmp_path / "run")
     assert rc == 0, err
     m = metrics(tmp_path / "run")
     assert m["scenario_path"] == str(scen.resolve()) and m["disturbances"][0]["force"] == [0.0, 60.0, 0.0]
     assert any(c["metric"] == "max_abs_roll" for c in m["checks"])
     scen.unlink()
-    rc, out, err = main(capsys, "rerun", tmp_path / "run", "--out", tmp_path / "again", "--no-rerun")
+    rc, out, err = main(capsys, "replay", tmp_path / "run", "--out", tmp_path / "again", "--no-recording")
     assert rc == 0, (out, err)
     assert "my-push" in out and "identical bit for bit" in out
     m2 = metrics(tmp_path / "again")
@@ -276,6 +276,6 @@ def test_temporaries_of_a_killed_run_are_removed(tmp_path, capsys):
     (tmp_path / ".trace.parquet.k1ll3d.tmp").write_bytes(b"half a parquet")
     (tmp_path / ".recording.rrd.4242.tmp").write_bytes(b"half a recording")
     (tmp_path / "notes.txt").write_text("mine")
-    rc, _, err = main(capsys, *S, "--no-rerun", "--out", tmp_path)
+    rc, _, err = main(capsys, *S, "--no-recording", "--out", tmp_path)
     assert rc == 0, err
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(FILES + ["notes.txt"])

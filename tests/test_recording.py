@@ -1,7 +1,7 @@
-"""Tests of pr_sim.recording: write .rrd files, read them back with Rerun's own reader.
+"""Tests of pr_sim.io.recording: write .rrd files, read them back with Rerun's own reader.
 
 The reading side uses only ``rr.chunk.RrdReader`` and pyarrow (no code from
-pr_sim.recording), so a writer bug cannot hide behind a shared helper.
+pr_sim.io.recording), so a writer bug cannot hide behind a shared helper.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import pyarrow as pa
 import pytest
 import rerun as rr
 
-from pr_sim.recording import RunRecord, write_recording
+from pr_sim.io.recording import RunRecord, write_recording
 
 MJCF = """
 <mujoco model="recording-test">

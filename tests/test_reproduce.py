@@ -22,7 +22,7 @@ def _png_size(path: Path) -> tuple[int, int]:
 def reproduced(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("reproduce")
     root = Path(__file__).resolve().parent.parent
-    p = subprocess.run([sys.executable, "-m", "pr_sim.cli", "reproduce", "--out", str(out)], cwd=root,
+    p = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", "reproduce", "--out", str(out)], cwd=root,
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-2000:]
     assert "running" in p.stderr  # the progress display

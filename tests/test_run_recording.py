@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from pr_sim.output import read_parquet
-from tests.test_recording import Rrd, expected_ns, line_index
+from pr_sim.io.atomic import read_parquet
+from test_recording import Rrd, expected_ns, line_index
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pr_sim.cli", *args], cwd=cwd, capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "pr_sim.cli.main", *args], cwd=cwd, capture_output=True, text=True,
                           timeout=300)
 
 

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from pr_sim.scenario import available, load
+from pr_sim.experiment.scenario import available, load
 
 
 @pytest.mark.parametrize("name", available())

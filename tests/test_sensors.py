@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from pr_sim.build import build
-from pr_sim.params import resolve
-from pr_sim.sensors import MEAS_FIELDS
+from pr_sim.experiment.assembly import build
+from pr_sim.experiment.params import resolve
+from pr_sim.sim.sensors import MEAS_FIELDS
 
 
 class RollStep:
@@ -69,7 +69,7 @@ def test_noise_statistics_and_quantisation(run_scenario) -> None:
 
 
 def test_same_seed_same_trace_bit_for_bit(run_scenario) -> None:
-    from pr_sim.runner import execute
+    from pr_sim.experiment.runner import execute
 
     a = execute("straight", {"duration": 3.0, "seed": 7}, from_text=False)
     b = execute("straight", {"duration": 3.0, "seed": 7}, from_text=False)

@@ -5,9 +5,9 @@ import csv
 
 import pytest
 
-from pr_sim.cli import main
+from pr_sim.cli.main import main
 from pr_sim.errors import InputError
-from pr_sim.sweep import combinations, folder_name, parse_axes
+from pr_sim.experiment.sweep import combinations, folder_name, parse_axes
 
 SETS = ["--set", "duration=2", "--set", "seed=1,2", "--set", "v_ref=0.5,1.0"]
 FOLDERS = [f"duration=2,seed={s},v_ref={v}" for s in (1, 2) for v in ("0.5", "1.0")]
@@ -36,7 +36,7 @@ def test_one_and_two_workers_give_identical_results(tmp_path, capsys):
         assert (tmp_path / "w1" / name / "metrics.json").is_file()
         assert not (tmp_path / "w1" / name / "recording.rrd").exists()  # recording is off by default
     # a sweep's run is bit for bit the same run made in this process (`pr-sim run`)
-    from pr_sim.runner import execute, write
+    from pr_sim.experiment.runner import execute, write
 
     run = execute("straight", {"duration": "2", "seed": "2", "v_ref": "1.0"})
     write(run, tmp_path / "here", recording=False)

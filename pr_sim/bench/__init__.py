@@ -1,0 +1,1 @@
+"""`pr-sim bench`: the loop against bare physics, start-up time and a profile."""

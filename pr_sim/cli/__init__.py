@@ -1,0 +1,1 @@
+"""The `pr-sim` command line: one module per subcommand."""

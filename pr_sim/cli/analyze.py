@@ -1,0 +1,33 @@
+"""`pr-sim analyze [--out DIR]`: Nyquist diagram (Fig. 7) and margins of the roll loop."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``analyze`` subcommand."""
+    p = sub.add_parser("analyze", help="frequency-domain analysis of the roll loop (Fig. 7): "
+                                       "Nyquist PNG and margins JSON")
+    p.add_argument("--out", type=Path, default=Path("out/analyze"),
+                   help="output directory (default: out/analyze)")
+    p.add_argument("--paper-only", action="store_true",
+                   help="analyse only the paper's 1-DOF model (skip the linearised MuJoCo plant)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write nyquist.png and analysis.json; exit 0 if the compensated loop is stable on every plant.
+
+    Exit status 1 if any compensated (derived-k) loop is unstable; the k = 0
+    loops are expected to be unstable and do not count.
+    """
+    from pr_sim.design import analysis as an
+
+    cases = an.plant_cases(include_mujoco=not args.paper_only)
+    result = an.write_report(args.out, cases=cases)
+    for line in an.summary_lines(result):
+        print(line)
+    print(f"wrote {args.out / 'nyquist.png'} and {args.out / 'analysis.json'}")
+    bad = [n for n, e in result["loops"].items() if n.endswith("/derived") and not e["stable"]]
+    return 1 if bad else 0

@@ -1,0 +1,46 @@
+"""`pr-sim bench`: the closed loop's speed against the physics limit, start-up time, and a profile."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from pr_sim.cli.args import add_set_args, overrides
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="measure the closed loop against bare physics (and start-up, profile)",
+                       description="Time bare MuJoCo physics, the closed loop, and the closed loop with the "
+                                   "Rerun recording on one scenario, in this process; median of --repeat runs.")
+    p.add_argument("--scenario", default="flat-turn", help="scenario to measure (default flat-turn)")
+    add_set_args(p)
+    p.add_argument("--repeat", type=int, default=5, metavar="N", help="repetitions per row (default 5)")
+    p.add_argument("--profile", action="store_true",
+                   help="also show where the closed loop's time goes (sensors, each controller block, "
+                        "bookkeeping, physics)")
+    p.add_argument("--json", type=Path, default=None, metavar="FILE", help="write every figure to FILE")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from pr_sim.errors import InputError
+
+    if args.repeat < 1:
+        raise InputError(f"--repeat must be >= 1, got {args.repeat}")
+    if args.json is not None:
+        parent = args.json.parent if str(args.json.parent) else Path(".")
+        if not parent.is_dir():
+            raise InputError(f"--json: folder {parent} does not exist")
+        if args.json.is_dir():
+            raise InputError(f"--json: {args.json} is a folder")
+    from pr_sim.bench.harness import format_report, run_bench
+
+    res = run_bench(args.scenario, args.repeat, overrides=overrides(args), profile=args.profile,
+                    log=lambda s: print(f"bench: {s}", file=sys.stderr, flush=True))
+    print(format_report(res))
+    if args.json is not None:
+        from pr_sim.io.atomic import write_json
+
+        write_json(args.json, res)
+        print(f"\n-> {args.json}")
+    return 0

@@ -1,0 +1,35 @@
+"""`pr-sim list`: the scenarios with a one-line description (and --params: every parameter)."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("list", help="list scenarios (or --params: every scenario parameter)")
+    p.add_argument("--params", action="store_true", help="list every parameter with its range and default")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from pr_sim.experiment.params import PARAMS
+    from pr_sim.experiment.scenario import available, load
+
+    if args.params:
+        for k, p in PARAMS.items():
+            print(f"{k:26s} {p.type.__name__:5s} {p.describe_range():28s} default {p.default!r}: {p.help}")
+        return 0
+    from pr_sim.errors import InputError
+
+    bad = 0
+    for name in available():
+        try:
+            desc = load(name).description
+        except InputError as exc:  # one broken file must not hide the others
+            bad += 1
+            desc = "INVALID: " + " ".join(str(exc).split())
+        print(f"{name:28s} {desc}")
+    if bad:
+        print(f"pr-sim: error: {bad} scenario file(s) are invalid (see above)", file=sys.stderr)
+        return 2
+    return 0

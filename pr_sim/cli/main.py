@@ -1,0 +1,72 @@
+"""The `pr-sim` command line. Each subcommand lives in pr_sim/commands/NAME.py.
+
+Every input problem ends with a one-line message on stderr and exit status 2,
+never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from pr_sim import __version__
+from pr_sim.errors import InputError
+
+COMMANDS = ("run", "list", "check", "analyze", "bench", "sweep", "reproduce", "replay")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own errors: one line, status 2
+        self.exit(2, f"pr-sim: error: {message}\n")
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="pr-sim", description="MuJoCo personal-robot simulator (lateral-acceleration roll control)")
+    ap.add_argument("--version", action="version", version=f"pr-sim {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name in COMMANDS:
+        try:
+            mod = importlib.import_module(f"pr_sim.cli.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"pr_sim.cli.{name}":
+                continue
+            raise
+        mod.register(sub)
+    return ap
+
+
+def one_line(exc: BaseException | str) -> str:
+    """A message on one line (a user's exception text or MuJoCo's may hold newlines)."""
+    return " ".join(str(exc).split())
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one subcommand; return its exit status.
+
+    0 = done (and every bound held); 1 = a bound failed, the run ended early,
+    or its outputs could not be written; 2 = bad input, refused before
+    anything ran or was written; 128 + signal number = interrupted outside
+    the simulation loop (inside it, a run ends as status "interrupted", exit 1).
+    """
+    from pr_sim.io.atomic import OutputError
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["rerun"]:
+        print("pr-sim: note: `pr-sim rerun` is now `pr-sim replay`", file=sys.stderr)
+        argv[0] = "replay"
+    args = parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"pr-sim: error: {one_line(exc)}", file=sys.stderr)
+        return 2
+    except OutputError as exc:
+        print(f"pr-sim: error: {one_line(exc)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as exc:
+        print("pr-sim: interrupted", file=sys.stderr)
+        return 128 + getattr(exc, "signum", 2)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

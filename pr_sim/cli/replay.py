@@ -1,0 +1,221 @@
+"""`pr-sim replay DIR [--out DIR2] [--overwrite] [--no-recording]`: repeat a run from its own output.
+
+Reads ``DIR/metrics.json`` (written by ``pr-sim run``), warns on stderr if it
+was written by another pr-sim, MuJoCo or NumPy version or if a model or
+controller file it read has changed since, runs the same scenario again with
+the stored parameters, disturbances, bounds and seed, and compares the new
+trace with ``DIR/trace.parquet`` bit for bit.
+
+Everything the run needs is taken from metrics.json: the scenario file need
+not exist any more (nor be unchanged). Relative paths of a model or a
+controller file are resolved against the folder the first run was started
+from (``cwd`` in metrics.json).
+
+Nothing is written unless ``--out`` is given. Exit status: 0 = identical,
+1 = the traces differ, 2 = DIR does not hold a readable run (or bad input).
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pr_sim.cli.args import add_no_recording
+from pr_sim.errors import InputError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("replay", help="repeat a run from DIR/metrics.json and check its trace is bit-identical")
+    p.add_argument("dir", type=Path, metavar="DIR", help="output folder of an earlier `pr-sim run`")
+    p.add_argument("--out", type=Path, default=None,
+                   help="also write the repeated run into this folder (default: write nothing)")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier run in the --out folder")
+    add_no_recording(p, "with --out: do not write recording.rrd")
+    p.set_defaults(func=main)
+
+
+def load_record(d: Path) -> dict[str, Any]:
+    """``d/metrics.json`` as a dict; :class:`InputError` if it is missing, unreadable or not a pr-sim run."""
+    path = d / "metrics.json"
+    if not d.is_dir():
+        raise InputError(f"run folder not found: {d}")
+    if not path.is_file():
+        raise InputError(f"{d} holds no metrics.json: not the output folder of a `pr-sim run`")
+    try:
+        rec = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read {path}: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path} is not valid JSON: {exc}") from None
+    if not isinstance(rec, dict):
+        raise InputError(f"{path} is not a pr-sim metrics.json")
+    missing = [k for k in ("scenario", "params", "disturbances", "version", "mujoco_version") if k not in rec]
+    if missing or not isinstance(rec.get("params"), dict):
+        raise InputError(f"{path} lacks {', '.join(missing) or 'params'}: not written by `pr-sim run` "
+                         "(or by a version too old to repeat)")
+    return rec
+
+
+def _absolute(key: str, value: str, cwd: Path | None) -> str:
+    """A relative model path, or the FILE of a FILE.py:CLASS controller, made absolute against ``cwd``."""
+    from pr_sim.experiment.runner import is_file_ref
+
+    if not value or cwd is None:
+        return value
+    if key == "model":
+        return value if Path(value).is_absolute() else str(cwd / value)
+    if is_file_ref(value):
+        file, _, cls = value.rpartition(":")
+        return f"{file if Path(file).is_absolute() else cwd / file}:{cls}"
+    return value  # a built-in controller's name
+
+
+def replay_inputs(rec: dict[str, Any], d: Path):
+    """The :class:`Scenario` and the typed parameters that repeat the run recorded in ``rec``."""
+    from pr_sim.sim.disturbances import validate
+    from pr_sim.experiment.params import PARAMS
+    from pr_sim.experiment.scenario import SCENARIO_DIR, Scenario, load
+
+    where = f"{d / 'metrics.json'}"
+    cwd = Path(rec["cwd"]) if isinstance(rec.get("cwd"), str) else None
+    params: dict[str, Any] = {}
+    for k, v in rec["params"].items():
+        if v is None and k in PARAMS and PARAMS[k].type is float:
+            v = math.nan  # NaN is stored as null
+        if k in ("model", "controller", "roll_controller") and isinstance(v, str):
+            v = _absolute(k, v, cwd)
+        params[k] = v
+    name = str(rec["scenario"])
+    path = Path(rec.get("scenario_path") or SCENARIO_DIR / f"{name}.toml")
+    bounds = rec.get("bounds")
+    if bounds is None:  # written before bounds were stored: take them from the scenario file if it is there
+        try:
+            bounds = load(str(path)).bounds
+        except InputError:
+            bounds = {}
+    if not isinstance(bounds, dict) or not isinstance(rec["disturbances"], list):
+        raise InputError(f"{where}: 'bounds' or 'disturbances' is malformed")
+    try:
+        dist = validate(rec["disturbances"], where)
+    except (AttributeError, TypeError):
+        raise InputError(f"{where}: 'disturbances' is malformed") from None
+    sc = Scenario(name, path, str(rec.get("scenario_description") or ""), {}, dist, bounds)
+    return sc, params
+
+
+def version_warnings(rec: dict[str, Any]) -> list[str]:
+    """One line per version that differs from the one that wrote ``rec``."""
+    import mujoco
+
+    from pr_sim import __version__
+
+    now = {"version": ("pr-sim", __version__), "mujoco_version": ("MuJoCo", mujoco.__version__),
+           "numpy_version": ("NumPy", np.__version__)}
+    out = []
+    for key, (what, version) in now.items():
+        if key in rec and rec[key] != version:
+            out.append(f"the run was made with {what} {rec[key]}, this is {what} {version}: "
+                       "the trace may differ")
+    return out
+
+
+def file_warnings(rec: dict[str, Any]) -> list[str]:
+    """One line per model or controller file that is missing or changed since the run."""
+    out = []
+    files = rec.get("input_files")
+    if not isinstance(files, dict):
+        return out
+    for role, info in files.items():
+        if role == "scenario" or not isinstance(info, dict) or not info.get("path"):
+            continue  # the scenario's content is taken from metrics.json
+        p = Path(info["path"])
+        try:
+            digest = hashlib.sha256(p.read_bytes()).hexdigest()
+        except OSError:
+            out.append(f"{role.replace('_', ' ')} file {p} is missing now")
+            continue
+        if info.get("sha256") and digest != info["sha256"]:
+            out.append(f"{role.replace('_', ' ')} file {p} has changed since the run: the trace may differ")
+    return out
+
+
+def compare_traces(old: dict[str, np.ndarray], new: dict[str, np.ndarray]) -> list[str]:
+    """Differences between two traces, bit for bit (empty if identical)."""
+    diffs: list[str] = []
+    if list(old) != list(new):
+        only_old = sorted(set(old) - set(new))
+        only_new = sorted(set(new) - set(old))
+        diffs.append(f"columns differ (only before: {', '.join(only_old) or '-'}; only now: "
+                     f"{', '.join(only_new) or '-'}; or their order)")
+    t_old = np.asarray(old.get("t", []), dtype=np.float64)
+    for c in old:
+        if c not in new:
+            continue
+        a = np.ascontiguousarray(old[c], dtype=np.float64)
+        b = np.ascontiguousarray(new[c], dtype=np.float64)
+        if a.shape != b.shape:
+            diffs.append(f"column {c}: {len(a)} rows before, {len(b)} now")
+            continue
+        ne = a.view(np.uint64) != b.view(np.uint64)
+        if ne.any():
+            i = int(np.argmax(ne))
+            t = f" (t = {t_old[i]:.3f} s)" if i < len(t_old) else ""
+            with np.errstate(invalid="ignore"):
+                dmax = float(np.nanmax(np.abs(a - b))) if np.isfinite(a - b).any() else math.nan
+            diffs.append(f"column {c}: {int(ne.sum())} of {len(a)} values differ, first at row {i}{t}: "
+                         f"{a[i]!r} before, {b[i]!r} now (max |difference| {dmax:.3g})")
+    return diffs
+
+
+def main(args: argparse.Namespace) -> int:
+    from pr_sim.io.atomic import prepare_dir, read_parquet
+    from pr_sim.experiment.runner import finish, hold_signals, prepare, write
+
+    d: Path = args.dir
+    rec = load_record(d)
+    trace_path = d / "trace.parquet"
+    if not trace_path.is_file():
+        raise InputError(f"{d} holds no trace.parquet to compare with")
+    try:
+        old = read_parquet(trace_path)
+    except Exception as exc:  # pyarrow raises its own error types
+        raise InputError(f"cannot read {trace_path}: {' '.join(str(exc).split())}") from None
+    for w in version_warnings(rec) + file_warnings(rec):
+        print(f"pr-sim: warning: {w}", file=sys.stderr)
+    sc, params = replay_inputs(rec, d)
+    try:
+        sc, params, sim = prepare(sc, params, from_text=False)
+    except InputError as exc:
+        raise InputError(f"cannot repeat the run in {d}: {exc}") from None
+    if args.out is not None:
+        prepare_dir(args.out, args.overwrite)
+    overrides = rec.get("overrides") if isinstance(rec.get("overrides"), dict) else {}
+    with hold_signals(defer=False) as hold:  # as in `pr-sim run`: after the loop, a Ctrl-C waits for the files
+        run = finish(sc, overrides, params, sim, after_loop=hold.defer)
+        diffs = compare_traces(old, run.trace)
+        run.extra.update({"rerun_of": str(d.resolve()), "rerun_identical": not diffs})
+        if args.out is not None:
+            write(run, args.out, overwrite=True, recording=not args.no_recording)
+    if run.result.status == "interrupted" and rec.get("status") != "interrupted":
+        print(f"pr-sim: rerun of {d} interrupted at t = {run.metrics['t_end']:.3f} s: no verdict", file=sys.stderr)
+        return 1
+    n = len(next(iter(old.values()))) if old else 0
+    m = run.metrics
+    head = f"rerun of {d} ({sc.name}, seed {params['seed']}): status={m['status']} t_end={m['t_end']:.3f} s"
+    if rec.get("status") not in (None, m["status"]):
+        head += f" (was {rec['status']})"
+    if not diffs:
+        print(f"{head}: trace identical bit for bit ({n} rows x {len(old)} columns)")
+        return 0
+    print(f"{head}: trace DIFFERS ({len(diffs)} difference(s))")
+    for line in diffs[:10]:
+        print(f"  {line}")
+    if len(diffs) > 10:
+        print(f"  ... and {len(diffs) - 10} more")
+    return 1

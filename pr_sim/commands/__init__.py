@@ -1,1 +1,0 @@
-"""Subcommands of `pr-sim`; each module has register(subparsers)."""

@@ -1,0 +1,1 @@
+"""Experiments: parameters, scenarios, assembling a run, metrics, runs, sweeps, comparisons and the reproduction."""

@@ -1,0 +1,1 @@
+"""Files: atomic outputs, the trace, and the Rerun recording."""

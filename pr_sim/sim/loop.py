@@ -1,0 +1,382 @@
+"""The 1 kHz loop: sample sensors, run the controller, hold its command, step physics.
+
+Timing, per control period k (t_k = k dt, dt = 1 ms, physics timestep dt / n_sub):
+
+1. The model holds state x_k and the command u_{k-1} (zero-order hold).
+   ``mj_step1`` has computed positions, velocities and the position/velocity
+   sensors (gyro, attitude, encoders) of x_k; the acceleration stage
+   (``mj_fwdActuation``, ``mj_fwdAcceleration``, ``mj_fwdConstraint``,
+   ``mj_sensorAcc``) has computed the accelerometer and wheel loads of x_k
+   under u_{k-1}. So every IMU channel describes the same instant t_k, under
+   the command held during the last period, as a real IMU sampled just
+   before the next command would see it.
+2. The sensor models turn that into hardware readings; the controller
+   computes u_k; actuator limits are applied.
+3. ``mj_step2`` recomputes the acceleration stage under u_k and integrates
+   to x_{k+1} (then ``mj_step`` for the remaining substeps), and step 1
+   runs again for t_{k+1}.
+
+The loop records raw arrays (qpos, qvel, sensordata, applied torques,
+measurements, controller probes, body poses every ``pose_stride`` steps)
+into preallocated buffers; derived ground-truth columns are computed after
+the run, vectorised, in :mod:`pr_sim.sim.truth`.
+
+A run ends early, at the step where it happens, on a MuJoCo warning (a
+diverging simulation: MuJoCo would silently reset the state), a non-finite
+sensor value, a controller exception or non-finite output, a fall, or an
+interrupt (SIGINT/SIGTERM). Everything up to that step is kept.
+"""
+from __future__ import annotations
+
+import math
+import signal
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from pr_sim.sim.actuators import ActuatorLimits
+from pr_sim.interface import Command, Controller, Measurements, References, RobotInfo
+from pr_sim.sim.model import Handles
+from pr_sim.sim.sensors import MEAS_FIELDS, SensorParams, SensorSuite
+
+CONTROL_DT = 1e-3
+"""The control period [s]: the loop runs at 1 kHz."""
+
+FATAL_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                  mujoco.mjtWarning.mjWARN_BADQPOS)
+
+
+class ActuatorFault:
+    """An actuator fault in force: ``stuck`` holds a torque, ``saturated`` pins it, ``limited`` caps it.
+
+    ``index``: 0 left wheel, 1 right wheel, 2 roll. ``value``: the held or
+    pinned torque [N m] (stuck/saturated) or the reduced limit (limited).
+    """
+
+    __slots__ = ("index", "kind", "value")
+
+    def __init__(self, index: int, kind: str, value: float) -> None:
+        self.index, self.kind, self.value = index, kind, value
+
+    def apply(self, tau: list[float]) -> None:
+        i, v = self.index, self.value
+        if self.kind == "limited":
+            tau[i] = max(-v, min(v, tau[i]))
+        else:
+            tau[i] = v
+
+
+@dataclass
+class LoopContext:
+    """What an event may act on besides the model and data."""
+
+    sensors: SensorSuite
+    actuator_faults: list[ActuatorFault]
+    actuators: tuple[int, int, int]
+    """Actuator indices of the left wheel, right wheel and roll motors."""
+    gears: tuple[float, float, float]
+
+    def applied_torque(self, d: mujoco.MjData, i: int) -> float:
+        """Torque at the joint held during the last period [N m] (0 left, 1 right, 2 roll): d.ctrl x gear."""
+        return float(d.ctrl[self.actuators[i]] * self.gears[i])
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something the scenario does to the plant at a given control step (push, payload, fault)."""
+
+    step: int
+    apply: Callable[[mujoco.MjModel, mujoco.MjData, LoopContext], None]
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """Loop settings."""
+
+    n_steps: int
+    """Control periods to run."""
+    control_dt: float = CONTROL_DT
+    """Control period [s]."""
+    pose_stride: int = 10
+    """Body poses are recorded every this many control steps (for 3D playback)."""
+    fall_angle: float = 0.7
+    """The robot has fallen when the upper body or the axle housing tilts more than this from vertical [rad],
+    or when any of its geoms other than the tyres touches the floor or terrain (checked every 10 ms)."""
+    seed: int = 0
+    """Seed of the sensor noise."""
+
+
+@dataclass
+class RunResult:
+    """Raw record of a run. Row k is the control instant t_k (state x_k, command u_k)."""
+
+    status: str
+    """ok, fell, diverged, controller-error or interrupted."""
+    reason: str
+    n: int
+    """Rows recorded (control steps completed)."""
+    t: np.ndarray
+    qpos: np.ndarray
+    qvel: np.ndarray
+    sensordata: np.ndarray
+    tau: np.ndarray
+    """Applied torques after limits (tau_left, tau_right at the wheels; tau_roll at the joint) [N m]."""
+    meas: np.ndarray
+    """What the controller was given, columns :data:`pr_sim.sim.sensors.MEAS_FIELDS`."""
+    probe: np.ndarray
+    probe_names: tuple[str, ...]
+    refs: np.ndarray
+    """v_ref, omega_ref."""
+    body_pos: np.ndarray
+    body_quat: np.ndarray
+    pose_stride: int
+    turn_on_bias: np.ndarray = field(default_factory=lambda: np.zeros(8))
+
+    @property
+    def t_end(self) -> float:
+        return float(self.t[self.n - 1]) if self.n else 0.0
+
+
+class _Interrupt:
+    """SIGINT/SIGTERM set a flag the loop checks; the run then ends cleanly as 'interrupted'."""
+
+    def __init__(self) -> None:
+        self.hit = False
+        self._old: dict[int, object] = {}
+
+    def __enter__(self) -> _Interrupt:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handler)
+            except ValueError:  # not in the main thread
+                pass
+        return self
+
+    def _handler(self, signum: int, frame: object) -> None:
+        self.hit = True
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+_STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
+
+
+def _acc_stage(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """Accelerations, constraint forces and acceleration sensors under the current d.ctrl.
+
+    ``mj_forwardSkip`` from the velocity stage: mj_fwdActuation, mj_fwdAcceleration,
+    mj_fwdConstraint and mj_sensorAcc in one call (positions and velocities are
+    those mj_step1 just computed).
+    """
+    mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 0)
+
+
+def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot: RobotInfo,
+             refs: np.ndarray, cfg: LoopConfig, sensor_params: SensorParams = SensorParams(),
+             limits: ActuatorLimits | None = None, events: Sequence[Event] = (),
+             handles: Handles | None = None) -> RunResult:
+    """Run the closed loop from the state in ``d`` for ``cfg.n_steps`` control periods.
+
+    ``refs`` is (n_steps, 2): v_ref [m/s], omega_ref [rad/s] at each step.
+    """
+    h = handles or Handles.resolve(m)
+    n = cfg.n_steps
+    dt = cfg.control_dt
+    n_sub = round(dt / m.opt.timestep)
+    if n_sub < 1 or abs(n_sub * m.opt.timestep - dt) > 1e-12:
+        raise ValueError(f"physics timestep {m.opt.timestep} s does not divide the control period {dt} s")
+    if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+        raise ValueError("the RK4 integrator cannot be split into mj_step1/mj_step2; use implicitfast")
+    limits = limits or ActuatorLimits.from_model(m, h)
+    sensors = SensorSuite(sensor_params, h.sadr, n, dt, cfg.seed)
+    meas, ref, cmd = Measurements(), References(), Command()
+    try:
+        controller.reset(robot)
+    except (Exception, SystemExit) as exc:
+        return _empty(m, n, "controller-error", f"controller reset raised {type(exc).__name__}: {exc}", cfg)
+    probe = getattr(controller, "probe", None)
+    probe_names = tuple(getattr(controller, "probe_names", ()))
+    stride = max(1, cfg.pose_stride)
+
+    # Preallocated record.
+    T = np.round(np.arange(n) * dt, 9)
+    Q = np.zeros((n, m.nq))
+    V = np.zeros((n, m.nv))
+    S = np.zeros((n, m.nsensordata))
+    nm = len(MEAS_FIELDS)
+    UM = np.zeros((n, nm + 3))  # measurements, then applied torques (one row write per step)
+    P = np.full((n, len(probe_names)), np.nan)
+    XP = np.zeros(((n + stride - 1) // stride, m.nbody, 3))
+    XQ = np.zeros(((n + stride - 1) // stride, m.nbody, 4))
+
+    # Locals for the hot loop (names resolved once).
+    ctrl = d.ctrl
+    sd = d.sensordata
+    qpos, qvel = d.qpos, d.qvel
+    xmat, xpos, xquat = d.xmat, d.xpos, d.xquat
+    w0, w1, w2 = (d.warning[w] for w in FATAL_WARNINGS)
+    a_wl, a_wr, a_roll = h.act_wheel_left, h.act_wheel_right, h.act_roll
+    inv_gw, inv_gr = 1.0 / limits.wheel_gear, 1.0 / limits.roll_gear
+    v_wl, v_wr = h.vadr_wheel_left, h.vadr_wheel_right
+    wheel_limit = limits.wheel_torque
+    roll_lim = limits.roll_torque
+    upper, base = h.upper, h.base
+    cos_fall = math.cos(cfg.fall_angle)
+    body_geoms = _body_geoms(m, h)
+    ev = sorted(events, key=lambda e: e.step)
+    ev_i = 0
+    next_ev = ev[0].step if ev else -1
+    ctx = LoopContext(sensors, [], (a_wl, a_wr, a_roll), (limits.wheel_gear, limits.wheel_gear, limits.roll_gear))
+    act_faults: list[ActuatorFault] = ctx.actuator_faults
+    sample = sensors.sample
+    step1, step2, mstep, fwd_skip = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step, mujoco.mj_forwardSkip
+    peak, w_nl, knee = limits.wheel_peak, limits.wheel_no_load_speed, limits.knee
+    knee_speed = knee * w_nl
+    isfinite = math.isfinite
+    update = controller.update
+    refs_l = refs.tolist()
+
+    status, reason = "ok", ""
+    _WARNINGS.clear()
+    old_warning = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_capture_warning)
+    ctrl[:] = 0.0
+    mujoco.mj_step1(m, d)
+    _acc_stage(m, d)
+    sensors.reset_counts(sd)
+    k = 0
+    with _Interrupt() as intr:
+        for k in range(n):
+            t = k * dt
+            while k == next_ev:
+                ev[ev_i].apply(m, d, ctx)
+                ev_i += 1
+                next_ev = ev[ev_i].step if ev_i < len(ev) else -1
+                mujoco.mj_step1(m, d)  # an event may change the model: recompute this instant
+                _acc_stage(m, d)
+            # 1. sample all sensors at t_k (state x_k, command u_{k-1})
+            sample(sd, meas, t)
+            if not isfinite(meas.acc_y + meas.gyro_x + meas.att_pitch):  # a sum is finite iff all are
+                status, reason = "diverged", f"non-finite sensor reading at t = {t:.3f} s"
+                break
+            ref.v_ref, ref.omega_ref = refs_l[k]
+            # 2. controller
+            try:
+                update(meas, ref, cmd)
+                tl, tr, tq = cmd.tau_left, cmd.tau_right, cmd.tau_roll
+                finite = isfinite(tl + tr + tq)
+            except KeyboardInterrupt:
+                status, reason = "interrupted", f"interrupted at t = {t:.3f} s"
+                break
+            except (Exception, SystemExit) as exc:  # a user's controller failing must not crash the run
+                status, reason = "controller-error", f"controller raised {type(exc).__name__}: {exc} at t = {t:.3f} s"
+                break
+            if not finite:
+                status, reason = "controller-error", f"controller output is not finite at t = {t:.3f} s"
+                break
+            # wheel torque-speed envelope (ActuatorLimits.wheel_torque, inlined for the common case)
+            sl, sr = qvel[v_wl], qvel[v_wr]
+            if -knee_speed < sl < knee_speed:
+                tl = peak if tl > peak else (-peak if tl < -peak else tl)
+            else:
+                tl = wheel_limit(tl, sl)
+            if -knee_speed < sr < knee_speed:
+                tr = peak if tr > peak else (-peak if tr < -peak else tr)
+            else:
+                tr = wheel_limit(tr, sr)
+            tq = roll_lim if tq > roll_lim else (-roll_lim if tq < -roll_lim else tq)
+            if act_faults:
+                tau = [tl, tr, tq]
+                for f in act_faults:
+                    f.apply(tau)
+                tl, tr, tq = tau
+            ctrl[a_wl] = tl * inv_gw
+            ctrl[a_wr] = tr * inv_gw
+            ctrl[a_roll] = tq * inv_gr
+            # record row k
+            Q[k] = qpos
+            V[k] = qvel
+            S[k] = sd
+            UM[k] = sensors.values + [tl, tr, tq]
+            if probe is not None:
+                P[k] = probe
+            if k % stride == 0:
+                XP[k // stride] = xpos
+                XQ[k // stride] = xquat
+            # 3. hold u_k over the period and integrate
+            step2(m, d)
+            for _ in range(n_sub - 1):
+                mstep(m, d)
+            step1(m, d)
+            fwd_skip(m, d, _STAGE_VEL, 0)
+            if w0.number or w1.number or w2.number:
+                status, reason = "diverged", _warning_reason(d, t + dt)
+                k += 1
+                break
+            if xmat[upper, 8] < cos_fall or xmat[base, 8] < cos_fall:
+                status, reason = "fell", f"tilt beyond {cfg.fall_angle} rad at t = {t + dt:.3f} s"
+                k += 1
+                break
+            if k % 10 == 9 and d.ncon:
+                contact_geom = _touching(m, d, body_geoms)
+                if contact_geom is not None:
+                    status, reason = "fell", f"'{contact_geom}' touched the ground at t = {t + dt:.3f} s"
+                    k += 1
+                    break
+            if intr.hit:
+                status, reason = "interrupted", f"interrupted by signal at t = {t + dt:.3f} s"
+                k += 1
+                break
+        else:
+            k = n
+            if any(w.number for w in d.warning):
+                status, reason = "diverged", _warning_reason(d, n * dt)
+    mujoco.set_mju_user_warning(old_warning)
+    nrec = k
+    npose = (nrec + stride - 1) // stride
+    return RunResult(status, reason, nrec, T[:nrec], Q[:nrec], V[:nrec], S[:nrec], UM[:nrec, nm:], UM[:nrec, :nm],
+                     P[:nrec], probe_names, refs[:nrec], XP[:npose], XQ[:npose], stride,
+                     turn_on_bias=sensors.turn_on_bias)
+
+
+def _warning_reason(d: mujoco.MjData, t: float) -> str:
+    names = [mujoco.mjtWarning(i).name for i in range(len(d.warning)) if d.warning[i].number]
+    text = f" ({_WARNINGS[-1]})" if _WARNINGS else ""
+    return f"MuJoCo warning {', '.join(names)}{text} at t = {t:.3f} s (simulation diverged)"
+
+
+_WARNINGS: list[str] = []
+
+
+def _capture_warning(msg: str) -> None:
+    """MuJoCo's warning text goes into the run's reason, not to stderr and MUJOCO_LOG.TXT."""
+    _WARNINGS.append(" ".join(str(msg).split()))
+
+
+def _body_geoms(m: mujoco.MjModel, h: Handles) -> dict[int, str]:
+    """The robot's collision geoms other than the tyres: touching the ground with one is a fall."""
+    robot_bodies = {i for i in range(m.nbody) if m.body_rootid[i] == m.body_rootid[h.base]}
+    return {g: (m.geom(g).name or f"geom {g}") for g in range(m.ngeom)
+            if m.geom_bodyid[g] in robot_bodies and g not in (h.tyre_left, h.tyre_right)
+            and (m.geom_contype[g] or m.geom_conaffinity[g])}
+
+
+def _touching(m: mujoco.MjModel, d: mujoco.MjData, body_geoms: dict[int, str]) -> str | None:
+    for i in range(d.ncon):
+        g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
+        if g1 in body_geoms:
+            return body_geoms[g1]
+        if g2 in body_geoms:
+            return body_geoms[g2]
+    return None
+
+
+def _empty(m: mujoco.MjModel, n: int, status: str, reason: str, cfg: LoopConfig) -> RunResult:
+    z = lambda *shape: np.zeros((0, *shape))
+    return RunResult(status, reason, 0, np.zeros(0), z(m.nq), z(m.nv), z(m.nsensordata), z(3), z(14),
+                     z(0), (), z(2), z(m.nbody, 3), z(m.nbody, 4), max(1, cfg.pose_stride))

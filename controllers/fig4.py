@@ -1,47 +1,50 @@
-"""The whole control system of Fig. 4: R, C_WIP, C_omega, Q and a pluggable C_roll."""
+"""The whole control system of Fig. 4: R, C_WIP, C_omega, Q and a pluggable C_roll, wired as a diagram."""
 from __future__ import annotations
 
-import math
-
-import numpy as np
-
-from pr_sim.controllers.mixer import mix
-from pr_sim.controllers.reference import roll_reference
+from pr_sim.controllers.mixer import Mixer
+from pr_sim.controllers.reference import ReferenceGenerator
 from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.yaw_rate import YawRateController
-from pr_sim.interface import Command, Measurements, References, RobotInfo, RollController
+from pr_sim.interface import Command, Measurements, References, RobotInfo, RollController, signals_of
 
 
 class Fig4Controller:
-    """Controller protocol implementation wiring the blocks of Fig. 4.
+    """The :class:`~pr_sim.interface.Controller` of Fig. 4, made of blocks of one protocol.
 
-    ``probe`` holds internal signals recorded into the trace each step
-    (names in ``probe_names``): the roll reference, the roll block's a_d if
-    it has one, and the encoder estimates of v and omega.
+    Signal flow per control period: R maps (v_ref, omega_ref) to theta_ref
+    (eq. 2); C_WIP maps v_ref to tau_v; C_omega maps omega_ref to tau_omega;
+    Q mixes them into (tau_L, tau_R) (eq. 1); C_roll maps theta_ref to
+    tau_roll. ``signals`` is every block's signals in that order, and
+    ``probe`` their values after the last update.
     """
 
-    probe_names = ("roll_ref", "a_d", "v_est", "omega_est")
-
-    def __init__(self, wip: WipController, yaw: YawRateController, roll: RollController) -> None:
+    def __init__(self, wip: WipController, yaw: YawRateController, roll: RollController,
+                 reference: ReferenceGenerator | None = None, mixer: Mixer | None = None) -> None:
+        self.reference = reference or ReferenceGenerator()
         self.wip, self.yaw, self.roll = wip, yaw, roll
-        self.probe = np.zeros(len(self.probe_names))
+        self.mixer = mixer or Mixer()
+        self.blocks = (self.reference, self.wip, self.yaw, self.mixer, self.roll)
+        self.signals = tuple(s for b in self.blocks for s in signals_of(b))
+        self.probe = [0.0] * len(self.signals)
+        self._slices: tuple[tuple[object, int, int], ...] = ()
 
     def reset(self, robot: RobotInfo) -> None:
-        self.robot = robot
-        self.wip.reset()
-        self.yaw.reset()
-        self.roll.reset(robot)
-        self._has_ad = hasattr(self.roll, "a_d")
-        self._r, self._d, self._g = robot.wheel_radius, robot.tread, robot.g
+        for b in self.blocks:
+            b.reset(robot)
+        spans, i = [], 0
+        for b in self.blocks:
+            n = len(signals_of(b))
+            if n:
+                spans.append((b, i, i + n))
+            i += n
+        self._slices = tuple(spans)
 
     def update(self, meas: Measurements, ref: References, out: Command) -> None:
-        theta_ref = roll_reference(ref.v_ref, ref.omega_ref, self._g)
+        theta_ref = self.reference.update(meas, ref)
         tau_v = self.wip.update(meas, ref.v_ref)
         tau_w = self.yaw.update(meas, ref.omega_ref)
-        out.tau_left, out.tau_right = mix(tau_v, tau_w, self._r, self._d)
+        out.tau_left, out.tau_right = self.mixer.update(meas, (tau_v, tau_w))
         out.tau_roll = self.roll.update(meas, theta_ref)
         p = self.probe
-        p[0] = theta_ref
-        p[1] = self.roll.a_d if self._has_ad else math.nan
-        p[2] = self.wip.v
-        p[3] = self.yaw.omega
+        for b, i, j in self._slices:
+            p[i:j] = b.probe

@@ -31,10 +31,13 @@ class RollAngleParams:
 
 
 class RollAngleController:
-    """RollController on the attitude roll (error) and the gyro rate about x (damping)."""
+    """Block C_roll on the attitude roll (error) and the gyro rate about x (damping)."""
+
+    signals: tuple[str, ...] = ()
 
     def __init__(self, p: RollAngleParams = RollAngleParams()) -> None:
         self.p = p
+        self.probe: list[float] = []
 
     def reset(self, robot: RobotInfo) -> None:
         p = self.p

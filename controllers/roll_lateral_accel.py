@@ -41,6 +41,10 @@ TWO_PI = 2.0 * math.pi
 INPUTS = ("a_y", "gyro_x", "theta_ref", "tau_prev")
 """Inputs of the open form of the controller (``state_space(tau_input=True)``)."""
 
+SIGNALS = ("a_d", "tau_dis_hat", "tau_ff")
+"""Internal signals the block exposes: a_d (eq. 12) [m/s^2], the observer's disturbance
+estimate tau_dis_hat (eq. 16) [N m] and the feed-forward torque tau_ff (eq. 18) [N m]."""
+
 
 @dataclass(frozen=True, slots=True)
 class LateralAccelParams:
@@ -170,12 +174,14 @@ def _tustin(sys: SS, dt: float) -> tuple[np.ndarray, ...]:
     return ad, bd, cd, dd
 
 
-def discrete_matrices(p: LateralAccelParams, dt: float, g: float) -> tuple[np.ndarray, ...]:
+def discrete_matrices(p: LateralAccelParams, dt: float, g: float,
+                      signals: bool = False) -> tuple[np.ndarray, ...]:
     """(A, B, C, D) of the open form: inputs [a_y, gyro_x, theta_ref, tau_prev], output tau.
 
     ``p`` must be resolved (no ``None``). State order: [gyro_prev, C_b/C_ff1
     block (4), C_fb block, Q block (2)]. tau_prev is the command applied
-    during the last period; the output is the unsaturated command.
+    during the last period; the output is the unsaturated command. With
+    ``signals``, C and D get one more row per :data:`SIGNALS` entry after tau.
     """
     fa, fb, fc, fd = _tustin(feedforward_ct(p, g), dt)
     ca, cb, cc, cd = _tustin(feedback_ct(p), dt)
@@ -209,7 +215,8 @@ def discrete_matrices(p: LateralAccelParams, dt: float, g: float) -> tuple[np.nd
     nxt[jf:jf + nf, u["theta_ref"]] = fb[:, 0]
     nxt[jc:jc + nc] = np.outer(cb[:, 0], e); nxt[jc:jc + nc, jc:jc + nc] += ca
     nxt[jq:jq + nq] = np.outer(qb[:, 0], w); nxt[jq:jq + nq, jq:jq + nq] += qa
-    return nxt[:, :n], nxt[:, n:], tau[None, :n], tau[None, n:]
+    out = np.vstack([tau, a_d, tau_dis, tau_ff] if signals else [tau])
+    return nxt[:, :n], nxt[:, n:], out[:, :n], out[:, n:]
 
 
 def controller_state_space(p: LateralAccelParams, robot: RobotInfo,
@@ -238,7 +245,7 @@ def controller_state_space(p: LateralAccelParams, robot: RobotInfo,
 
 
 class LateralAccelRollController:
-    """The paper's C_roll (Fig. 6) as a :class:`pr_sim.interface.RollController`.
+    """The paper's C_roll (Fig. 6) as a :class:`pr_sim.interface.RollController` block.
 
     One discrete state-space step per call: z = [x; a_y, gyro_x, theta_ref,
     tau_prev], [x_next; tau] = M z, computed with numpy into one of two
@@ -248,26 +255,27 @@ class LateralAccelRollController:
     state itself overflows are therefore survivable too.
     """
 
+    signals = SIGNALS
+
     def __init__(self, params: LateralAccelParams | None = None) -> None:
         self.params = LateralAccelParams() if params is None else params
         self._robot: RobotInfo | None = None
+        self.probe = [0.0] * len(SIGNALS)
 
     def reset(self, robot: RobotInfo) -> None:
         """Build the discrete matrices for ``robot`` and clear the state."""
         self._robot = robot
         self._p = resolve(self.params, robot)
-        a, b, c, d = discrete_matrices(self._p, robot.dt, robot.g)
+        a, b, c, d = discrete_matrices(self._p, robot.dt, robot.g, signals=True)
         n = a.shape[0]
         self._n = n
-        self._M = np.ascontiguousarray(np.block([[a, b], [c, d]]))
+        self._M = np.ascontiguousarray(np.block([[a, b], [c, d]]))  # (n + 4) x (n + 4): x', tau, signals
         self._buf = [np.zeros(n + 4), np.zeros(n + 4)]
-        self._head = [self._buf[0][:n + 1], self._buf[1][:n + 1]]
         self._cur = 0
         self._tau = 0.0
         self._lim = float(self._p.torque_limit)
-        self._k_dt = float(self._p.k) / robot.dt
-        self.a_d = 0.0
-        """The compensated lateral acceleration a_d of the last call, eq. (12) [m/s^2]."""
+        self.probe = [0.0] * len(SIGNALS)
+        """Values of :data:`SIGNALS` after the last call."""
         self.rejected = 0
         """Number of calls whose inputs or result were not finite."""
         self._guard_rate = self._p.lift_guard_rate
@@ -307,10 +315,10 @@ class LateralAccelRollController:
         z[n + 1] = gx
         z[n + 2] = theta_ref
         z[n + 3] = self._tau
-        self.a_d = ay + self._k_dt * (gx - z.item(0))  # z[0] = gyro_x of the last call
         nxt = 1 - cur
-        np.dot(self._M, z, out=self._head[nxt])
-        tau = self._buf[nxt].item(n)
+        out = self._buf[nxt]
+        np.dot(self._M, z, out=out)
+        tau = out.item(n)
         if not math.isfinite(tau):
             # overflow: keep the old state unless it is itself corrupt, then restart from zero
             self.rejected += 1
@@ -321,6 +329,10 @@ class LateralAccelRollController:
         tau = lim if tau > lim else (-lim if tau < -lim else tau)
         self._cur = nxt
         self._tau = tau
+        pr = self.probe
+        pr[0] = out.item(n + 1)
+        pr[1] = out.item(n + 2)
+        pr[2] = out.item(n + 3)
         return tau
 
     @property

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pr_sim.interface import Measurements
+from pr_sim.interface import Measurements, RobotInfo
 
 
 @dataclass(frozen=True)
@@ -44,14 +44,26 @@ class WipParams:
 
 
 class WipController:
-    """tau_v [N m] from measurements and v_ref (discrete, one update per control period)."""
+    """Block C_WIP: v_ref [m/s] -> tau_v [N m] (discrete, one update per control period).
+
+    Signals: ``v_est`` (forward speed from the encoders [m/s]) and ``pitch_est``
+    (the complementary filter's pitch [rad]).
+    """
+
+    signals = ("v_est", "pitch_est")
 
     def __init__(self, p: WipParams) -> None:
         self.p = p
         self._alpha = p.pitch_filter_tau / (p.pitch_filter_tau + p.dt)
-        self.reset()
+        self.probe = [0.0, 0.0]
+        self._clear()
 
-    def reset(self) -> None:
+    def reset(self, robot: RobotInfo) -> None:
+        """Clear the state (the gains and the nominal r come from the design, see :class:`WipParams`)."""
+        self._clear()
+
+    def _clear(self) -> None:
+        self.probe[0] = self.probe[1] = 0.0
         self.pitch = 0.0
         """Filtered pitch estimate [rad]."""
         self.v = 0.0
@@ -73,6 +85,9 @@ class WipController:
         self.pitch = a * (self.pitch + pitch_rate * p.dt) + (1.0 - a) * s.att_pitch
         wheel_rate = 0.5 * (s.wheel_speed_left + s.wheel_speed_right) + pitch_rate
         self.v = p.wheel_radius * wheel_rate
+        pr = self.probe
+        pr[0] = self.v
+        pr[1] = self.pitch
         i = self._int + (self.v - v_ref) * p.dt
         self._int = max(-p.int_limit, min(p.int_limit, i))
         return -(p.k_pitch * self.pitch + p.k_wheel_rate * (wheel_rate - v_ref / p.wheel_radius)

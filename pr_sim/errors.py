@@ -1,15 +1,33 @@
-"""Errors the command line turns into one-line messages with exit status 2."""
+"""The package's errors, and the one-line messages the command line and the API give.
+
+Every bad input, through the command line or the Python API, raises
+:class:`InputError` before anything runs or is written; the command line
+prints its message on one line and exits with status 2.
+"""
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
 
-class InputError(Exception):
-    """Bad input refused before a run starts (unknown key, bad value, bad file)."""
+
+class PrSimError(Exception):
+    """Base of pr-sim's own exceptions."""
 
 
-class RunFault(Exception):
-    """A fault that ends a run early (MuJoCo warning, NaN, controller exception)."""
+class InputError(PrSimError, ValueError):
+    """Bad input refused before a run starts (unknown key, bad value, bad file or path)."""
 
-    def __init__(self, status: str, reason: str) -> None:
-        super().__init__(reason)
-        self.status = status
-        self.reason = reason
+
+class OutputError(PrSimError):
+    """The outputs could not be written (disk full, no permission); earlier files are kept."""
+
+
+def one_line(text: object) -> str:
+    """``text`` (an exception, MuJoCo's or a user's message) on one line, runs of whitespace collapsed."""
+    return " ".join(str(text).split())
+
+
+def closest(name: str, options: Iterable[str]) -> str:
+    """' (did you mean: a, b?)' for a mistyped name, or ''."""
+    near = difflib.get_close_matches(name, list(options), n=3, cutoff=0.5)
+    return f" (did you mean: {', '.join(near)}?)" if near else ""

@@ -20,7 +20,8 @@ expecting it to change; read the floats each step.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol, runtime_checkable
 
 
 @dataclass(slots=True)
@@ -112,13 +113,35 @@ class RobotInfo:
     """Wheel motor torque limit at the wheel [N m]."""
     roll_torque_limit: float
     """Roll actuator torque limit [N m]."""
-    g: float = 9.81
-    """Gravitational acceleration [m/s^2]."""
+    g: float
+    """Gravitational acceleration [m/s^2], read from the model's ``opt.gravity``."""
+
+
+@runtime_checkable
+class Block(Protocol):
+    """One block of Fig. 4 or Fig. 6 (R, C_WIP, C_omega, Q, C_roll, or a user's own).
+
+    Every block has the same shape: ``reset(robot)`` clears its discrete
+    state before the first step, and ``update(meas, u)`` maps the
+    measurements and the block's input ``u`` (a reference, or the signals of
+    the blocks before it) to its output, once per control period.
+
+    ``signals`` names the internal signals the block exposes (for example
+    ``a_d`` and ``tau_dis_hat`` of C_roll); after each ``update``, ``probe``
+    holds their values in the same order. The trace and the recording pick
+    them up by these names. A block that exposes nothing may omit both.
+    """
+
+    def reset(self, robot: RobotInfo) -> None:
+        """Clear the discrete state; called once before the first step."""
+
+    def update(self, meas: Measurements, u: Any) -> Any:
+        """The block's output for the next control period."""
 
 
 @runtime_checkable
 class RollController(Protocol):
-    """The C_roll block of Fig. 4: measurements and theta_ref in, tau_roll out."""
+    """The C_roll block of Fig. 4: measurements and theta_ref [rad] in, tau_roll [N m] out."""
 
     def reset(self, robot: RobotInfo) -> None:
         """Clear the discrete state; called once before the first step."""
@@ -129,11 +152,12 @@ class RollController(Protocol):
 
 @runtime_checkable
 class Controller(Protocol):
-    """A whole robot controller: measurements and references in, torques out.
+    """A whole robot controller (Fig. 4, or a user's own): measurements and references in, torques out.
 
     ``update`` writes its result into ``out`` (reused every step). The
     simulator applies actuator limits after the controller, so a controller
-    that asks for too much is saturated, as on hardware.
+    that asks for too much is saturated, as on hardware. Like a
+    :class:`Block`, it may expose ``signals`` and ``probe``.
     """
 
     def reset(self, robot: RobotInfo) -> None:
@@ -141,3 +165,25 @@ class Controller(Protocol):
 
     def update(self, meas: Measurements, ref: References, out: Command) -> None:
         """Compute the commands for the next control period into ``out``."""
+
+
+def signals_of(block: object) -> tuple[str, ...]:
+    """The names of the internal signals ``block`` exposes (none if it declares none)."""
+    return tuple(getattr(block, "signals", ()))
+
+
+@dataclass(frozen=True)
+class BuildContext:
+    """What a controller factory gets when the simulator builds a block (see :mod:`pr_sim.controllers`).
+
+    ``params`` are the run's resolved scenario parameters (the block's own
+    settings: gains, filter corners; never the plant's state). ``build(slot)``
+    builds the block another slot names (Fig. 4 asks for its
+    ``roll_controller``). ``wheel_gains()`` returns the LQR gains of C_WIP and
+    C_omega designed on the nominal model (computed on first use).
+    """
+
+    robot: RobotInfo
+    params: Mapping[str, Any]
+    build: Callable[[str], Any]
+    wheel_gains: Callable[[], Any]

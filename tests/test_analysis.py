@@ -9,26 +9,25 @@ import control as ct
 import numpy as np
 import pytest
 
-from pr_sim.controllers.roll_lateral_accel import (LateralAccelParams, LateralAccelRollController,
-                                            uncompensated)
+from pr_sim.controllers.roll_lateral_accel import (SIGNALS, LateralAccelParams, LateralAccelRollController,
+                                                   uncompensated)
 from pr_sim.design import analysis as an
 from pr_sim.interface import Measurements
 from pr_sim.design.roll_design import DesignSpec
+from pr_sim.experiment import plants
 
 SPEC = DesignSpec()
-PAPER_CASES = an.plant_cases(include_mujoco=False)
+PAPER_CASES = an.paper_cases()
 CASE_NAMES = ("paper", "paper_hf", "mujoco_straight", "mujoco_turn")
 
 
 @functools.lru_cache(maxsize=None)
 def _cases() -> dict[str, an.PlantCase]:
     """Every plant by name; the MuJoCo ones are linearised once per session (about 1 s each)."""
-    return {c.name: c for c in an.plant_cases(include_mujoco=True)}
+    return {c.name: c for c in plants.plant_cases(include_mujoco=True)}
 
 
 def _case(name: str) -> an.PlantCase:
-    if name.startswith("mujoco_") and not an.mujoco_plant_available():
-        pytest.skip("pr_sim.design.linearize is not available")
     return _cases()[name]
 
 
@@ -45,16 +44,16 @@ def test_unstable_zero_of_eq11_is_4_95() -> None:
 def test_compensation_moves_zero_to_sqrt_g_over_h_minus_k(k: float) -> None:
     """Eq. (13): the zeros of a_d/tau are +/-sqrt(g/(h-k)), above sqrt(g/h)."""
     zeros = np.real(an.tf_compensated(k).zeros())
-    expected = math.sqrt(an.G / (0.40 - k))
+    expected = math.sqrt(an.PAPER.g / (0.40 - k))
     assert max(zeros) == pytest.approx(expected, rel=1e-6)
-    assert max(zeros) > math.sqrt(an.G / 0.40)
+    assert max(zeros) > math.sqrt(an.PAPER.g / 0.40)
 
 
 def test_ideal_compensation_has_no_zero_and_steady_gain_g() -> None:
     """Eq. (14): k = h leaves g/(J s^2 - M g h), i.e. (9) times g."""
     tf = an.tf_compensated(0.40)
     assert tf.zeros().size == 0
-    assert ct.dcgain(tf) == pytest.approx(an.G * ct.dcgain(an.tf_roll_angle()))
+    assert ct.dcgain(tf) == pytest.approx(an.PAPER.g * ct.dcgain(an.tf_roll_angle()))
 
 
 def test_discrete_paper_plant_matches_eq11_at_low_frequency() -> None:
@@ -218,7 +217,7 @@ def test_closed_loop_on_paper_plant_follows_cb_and_zeroes_ad() -> None:
         tau = c.update(meas, theta_ref)
         # exact ZOH step with the turn term as a constant torque
         x = Pd.A @ x + Pd.B[:, 0] * (tau + m.M * m.h * a)
-        log.append((x[0], c.a_d))
+        log.append((x[0], c.probe[SIGNALS.index("a_d")]))
     theta, a_d = np.array(log).T
     assert theta[-1] == pytest.approx(theta_ref, abs=1e-3)
     assert abs(a_d[-1]) < 0.01

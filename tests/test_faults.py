@@ -126,7 +126,7 @@ def main(capsys: pytest.CaptureFixture, *args: object) -> tuple[int, str, str]:
 
 def outputs(out: Path) -> tuple[dict, dict[str, np.ndarray]]:
     """metrics.json and the trace; checks no temporary file is left beside them."""
-    from pr_sim.io.atomic import read_parquet
+    from pr_sim.io.trace import read_parquet
 
     names = sorted(p.name for p in out.iterdir())
     assert names == ["metrics.json", "trace.parquet"], names
@@ -228,9 +228,9 @@ def test_fall(ctrl, tmp_path, capsys):
 
 def test_signal_while_writing_outputs(tmp_path, capsys, monkeypatch):
     """A Ctrl-C while the files are being written is held until they are complete."""
-    import pr_sim.experiment.runner as runner
+    import pr_sim.experiment.outputs as run_outputs
 
-    real_stage = runner.stage
+    real_stage = run_outputs.stage
 
     def stage_then_signal(path, write):
         tmp = real_stage(path, write)
@@ -238,7 +238,7 @@ def test_signal_while_writing_outputs(tmp_path, capsys, monkeypatch):
             os.kill(os.getpid(), signal.SIGINT)
         return tmp
 
-    monkeypatch.setattr(runner, "stage", stage_then_signal)
+    monkeypatch.setattr(run_outputs, "stage", stage_then_signal)
     rc, out, err = main(capsys, *S, "--set", "duration=0.2", "--out", tmp_path)
     assert rc == 130 and "pr-sim: interrupted" in err
     m, tr = outputs(tmp_path)

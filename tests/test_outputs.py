@@ -33,7 +33,7 @@ def snapshot(d: Path) -> dict[str, tuple[bytes, int]]:
 
 
 def trace(d: Path) -> dict[str, np.ndarray]:
-    from pr_sim.io.atomic import read_parquet
+    from pr_sim.io.trace import read_parquet
 
     return read_parquet(d / "trace.parquet")
 
@@ -96,7 +96,7 @@ def test_files_have_ordinary_permissions(tmp_path, capsys):
                          ids=["disk-full", "ctrl-c"])
 def test_failed_write_keeps_the_earlier_run(tmp_path, capsys, monkeypatch, fault):
     """A write that fails half-way (after the trace is staged) leaves the earlier run's files as they were."""
-    import pr_sim.experiment.runner as runner
+    import pr_sim.experiment.outputs as outputs
 
     rc, _, err = main(capsys, *S, "--no-recording", "--out", tmp_path)
     assert rc == 0, err
@@ -105,7 +105,7 @@ def test_failed_write_keeps_the_earlier_run(tmp_path, capsys, monkeypatch, fault
     def broken(data):
         raise fault
 
-    monkeypatch.setattr(runner, "json_text", broken)
+    monkeypatch.setattr(outputs, "json_text", broken)
     rc, _, err = main(capsys, *S, "--no-recording", "--seed", "3", "--overwrite", "--out", tmp_path)
     if isinstance(fault, OSError):
         assert rc == 1

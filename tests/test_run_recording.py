@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pr_sim.io.atomic import read_parquet
+from pr_sim.io.trace import read_parquet
 from test_recording import Rrd, expected_ns, line_index
 
 

@@ -36,7 +36,8 @@ def test_one_and_two_workers_give_identical_results(tmp_path, capsys):
         assert (tmp_path / "w1" / name / "metrics.json").is_file()
         assert not (tmp_path / "w1" / name / "recording.rrd").exists()  # recording is off by default
     # a sweep's run is bit for bit the same run made in this process (`pr-sim run`)
-    from pr_sim.experiment.runner import execute, write
+    from pr_sim.experiment.outputs import write
+    from pr_sim.experiment.runner import execute
 
     run = execute("straight", {"duration": "2", "seed": "2", "v_ref": "1.0"})
     write(run, tmp_path / "here", recording=False)

@@ -24,7 +24,9 @@ def run(args: argparse.Namespace) -> int:
     """
     from pr_sim.design import analysis as an
 
-    cases = an.plant_cases(include_mujoco=not args.paper_only)
+    from pr_sim.experiment.plants import plant_cases
+
+    cases = plant_cases(include_mujoco=not args.paper_only)
     result = an.write_report(args.out, cases=cases)
     for line in an.summary_lines(result):
         print(line)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pr_sim.status import Status
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +36,7 @@ def main(args: argparse.Namespace) -> int:
             if not r["pass"]:
                 failed.append((n, r))
         sys.stdout.flush()
-        if run.result.status == "interrupted":  # Ctrl-C / SIGTERM: stop here, do not start the next
+        if run.result.status == Status.INTERRUPTED:  # Ctrl-C / SIGTERM: stop here, do not start the next
             print(f"pr-sim: check interrupted during {n} ({run.result.reason})", file=sys.stderr)
             return 1
     if failed:

@@ -10,9 +10,9 @@ import importlib
 import sys
 
 from pr_sim import __version__
-from pr_sim.errors import InputError
+from pr_sim.errors import InputError, OutputError, one_line
 
-COMMANDS = ("run", "list", "check", "analyze", "bench", "sweep", "reproduce", "replay")
+COMMANDS = ("run", "list", "check", "check-model", "analyze", "design-roll", "bench", "sweep", "reproduce", "replay")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -25,19 +25,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--version", action="version", version=f"pr-sim {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name in COMMANDS:
-        try:
-            mod = importlib.import_module(f"pr_sim.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"pr_sim.cli.{name}":
-                continue
-            raise
-        mod.register(sub)
+        importlib.import_module(f"pr_sim.cli.{name.replace('-', '_')}").register(sub)
     return ap
-
-
-def one_line(exc: BaseException | str) -> str:
-    """A message on one line (a user's exception text or MuJoCo's may hold newlines)."""
-    return " ".join(str(exc).split())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,8 +37,6 @@ def main(argv: list[str] | None = None) -> int:
     anything ran or was written; 128 + signal number = interrupted outside
     the simulation loop (inside it, a run ends as status "interrupted", exit 1).
     """
-    from pr_sim.io.atomic import OutputError
-
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["rerun"]:
         print("pr-sim: note: `pr-sim rerun` is now `pr-sim replay`", file=sys.stderr)

@@ -28,6 +28,7 @@ import numpy as np
 
 from pr_sim.cli.args import add_no_recording
 from pr_sim.errors import InputError
+from pr_sim.status import Status
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -64,7 +65,7 @@ def load_record(d: Path) -> dict[str, Any]:
 
 def _absolute(key: str, value: str, cwd: Path | None) -> str:
     """A relative model path, or the FILE of a FILE.py:CLASS controller, made absolute against ``cwd``."""
-    from pr_sim.experiment.runner import is_file_ref
+    from pr_sim.userfile import is_file_ref
 
     if not value or cwd is None:
         return value
@@ -105,7 +106,7 @@ def replay_inputs(rec: dict[str, Any], d: Path):
         dist = validate(rec["disturbances"], where)
     except (AttributeError, TypeError):
         raise InputError(f"{where}: 'disturbances' is malformed") from None
-    sc = Scenario(name, path, str(rec.get("scenario_description") or ""), {}, dist, bounds)
+    sc = Scenario(name, str(rec.get("scenario_description") or ""), {}, dist, bounds, path)
     return sc, params
 
 
@@ -174,8 +175,11 @@ def compare_traces(old: dict[str, np.ndarray], new: dict[str, np.ndarray]) -> li
 
 
 def main(args: argparse.Namespace) -> int:
-    from pr_sim.io.atomic import prepare_dir, read_parquet
-    from pr_sim.experiment.runner import finish, hold_signals, prepare, write
+    from pr_sim.io.atomic import prepare_dir
+    from pr_sim.io.trace import read_parquet
+    from pr_sim.experiment.outputs import write
+    from pr_sim.experiment.runner import finish, prepare
+    from pr_sim.io.signals import hold_signals
 
     d: Path = args.dir
     rec = load_record(d)
@@ -202,7 +206,7 @@ def main(args: argparse.Namespace) -> int:
         run.extra.update({"rerun_of": str(d.resolve()), "rerun_identical": not diffs})
         if args.out is not None:
             write(run, args.out, overwrite=True, recording=not args.no_recording)
-    if run.result.status == "interrupted" and rec.get("status") != "interrupted":
+    if run.result.status == Status.INTERRUPTED and rec.get("status") != Status.INTERRUPTED:
         print(f"pr-sim: rerun of {d} interrupted at t = {run.metrics['t_end']:.3f} s: no verdict", file=sys.stderr)
         return 1
     n = len(next(iter(old.values()))) if old else 0

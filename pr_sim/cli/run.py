@@ -26,7 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from pr_sim.io.atomic import prepare_dir
-    from pr_sim.experiment.runner import finish, hold_signals, prepare, stream_to_viewer, write
+    from pr_sim.experiment.outputs import stream_to_viewer, write
+    from pr_sim.experiment.runner import finish, prepare
+    from pr_sim.io.signals import hold_signals
 
     ov = overrides(args)
     out = args.out or Path("out") / Path(args.scenario).stem

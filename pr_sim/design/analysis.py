@@ -27,8 +27,6 @@ import numpy as np
 from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, controller_state_space
 from pr_sim.interface import RobotInfo
 
-G = 9.81
-
 
 @dataclass(frozen=True, slots=True)
 class RollModel:
@@ -40,8 +38,8 @@ class RollModel:
     """Roll axis to centre of gravity [m] (also the accelerometer's height)."""
     J: float = 2.85
     """Roll-axis inertia [kg m^2]."""
-    g: float = G
-    """Gravity [m/s^2]."""
+    g: float = 9.81
+    """Gravity [m/s^2] (the paper's value; the simulator reads g from the model)."""
 
 
 PAPER = RollModel()
@@ -222,39 +220,6 @@ def paper_robot_info(m: RollModel = PAPER, dt: float = 0.001,
     return RobotInfo(dt=dt, wheel_radius=0.10, tread=0.40, upper_mass=m.M, cg_height=m.h,
                      roll_inertia=m.J, imu_height=m.h, wheel_torque_limit=20.0,
                      roll_torque_limit=roll_torque_limit, g=m.g)
-
-
-def mujoco_plant_available() -> bool:
-    """True if pr_sim.design.linearize (the linearised MuJoCo plant) can be imported."""
-    import importlib.util
-    return importlib.util.find_spec("pr_sim.design.linearize") is not None
-
-
-@functools.lru_cache(maxsize=8)
-def mujoco_plant(operating_point: str = "straight",
-                 roll_controller: str = "lateral-accel") -> ct.StateSpace:
-    """The linearised MuJoCo roll plant tau -> [a_y, gyro_x] (pr_sim.design.linearize.roll_plant).
-
-    The operating point (steady straight drive or turn 1) is reached by
-    simulating with ``roll_controller``: the lateral-acceleration loop
-    itself by default, so the turn is linearised at the lean this
-    controller settles to. Cached: each call simulates 12 s.
-    """
-    from pr_sim.design.linearize import roll_plant
-    plant = roll_plant(operating_point, roll_controller=roll_controller)
-    return getattr(plant, "sys", plant)
-
-
-def simulator_J_nominal() -> float:
-    """The nominal J the simulator gives C_roll by default (parameter J_nominal, the paper's 2.85)."""
-    from pr_sim.experiment.params import PARAMS
-    return float(PARAMS["J_nominal"].default)
-
-
-def mujoco_robot_info() -> RobotInfo:
-    """Model-derived RobotInfo of the default scene (pr_sim.sim.model)."""
-    from pr_sim.sim.model import compile_spec, load_spec, robot_info
-    return robot_info(compile_spec(load_spec()))
 
 
 # ---------------------------------------------------------------- the loop
@@ -439,38 +404,18 @@ class PlantCase:
         return params
 
 
-def plant_cases(include_mujoco: bool = True) -> list[PlantCase]:
-    """Paper model, paper model with HF feed-through and (if present) MuJoCo straight/turn."""
+def paper_cases() -> list[PlantCase]:
+    """The paper's 1-DOF model (eq. 13), and the same with a high-frequency feed-through of a_y."""
     paper_robot = paper_robot_info()
-    cases = [PlantCase("paper", paper_plant(), paper_robot),
-             PlantCase("paper_hf", paper_plant(hf_gain=0.08), paper_robot)]
-    if include_mujoco and mujoco_plant_available():
-        cases += mujoco_cases()
-    return cases
-
-
-def mujoco_cases(J_nominal: float | str | None = "simulator") -> list[PlantCase]:
-    """Linearised MuJoCo plants (straight, turn) with the model's RobotInfo.
-
-    J_nominal "simulator" (default): the simulator's default nominal J (the
-    paper's 2.85, below the model's 3.21), as `pr-sim run` gives the
-    controller; None: the model's roll inertia; a number: that value.
-    """
-    robot = mujoco_robot_info()
-    j = simulator_J_nominal() if J_nominal == "simulator" else J_nominal
-    cases = []
-    for op in ("straight", "turn"):
-        plant, dropped = drop_hidden_modes(mujoco_plant(op))
-        cases.append(PlantCase(f"mujoco_{op}", plant, robot, j, tuple(dropped)))
-    return cases
-    return cases
+    return [PlantCase("paper", paper_plant(), paper_robot),
+            PlantCase("paper_hf", paper_plant(hf_gain=0.08), paper_robot)]
 
 
 def analyse(params: LateralAccelParams | None = None,
             cases: list[PlantCase] | None = None) -> dict[str, Any]:
     """Nyquist/margins for the derived k (params.k or robot.imu_height) and k = 0 on every plant."""
     params = LateralAccelParams() if params is None else params
-    cases = plant_cases() if cases is None else cases
+    cases = paper_cases() if cases is None else cases
     result: dict[str, Any] = {"transfer_functions": transfer_function_table(),
                               "controller": asdict(params), "loops": {}}
     for case in cases:
@@ -542,7 +487,7 @@ def write_report(out_dir: Path, params: LateralAccelParams | None = None,
                  cases: list[PlantCase] | None = None) -> dict[str, Any]:
     """Write nyquist.png and analysis.json into out_dir; return the summary."""
     params = LateralAccelParams() if params is None else params
-    cases = plant_cases() if cases is None else cases
+    cases = paper_cases() if cases is None else cases
     out_dir.mkdir(parents=True, exist_ok=True)
     result = analyse(params, cases)
     panels = {}

@@ -1,7 +1,7 @@
 """Linear models of the simulated robot from ``mujoco.mjd_transitionFD``.
 
 :func:`open_loop` linearises the bare plant (no controller) at a state.
-:func:`roll_plant` gives the roll loop's plant as the roll controller sees
+:func:`closed_loop_roll_plant` gives the roll loop's plant as the roll controller sees
 it: input tau_roll [N m], outputs the noise-free IMU readings
 [a_y (m/s^2), gyro_x (rad/s)], with
 
@@ -31,9 +31,7 @@ import control as ct
 import mujoco
 import numpy as np
 
-from pr_sim.experiment.assembly import build
-from pr_sim.interface import Measurements, References
-from pr_sim.experiment.params import resolve
+from pr_sim.interface import Measurements, References, RobotInfo
 from pr_sim.sim.sensors import quat_roll_pitch
 
 OPERATING_POINTS: dict[str, dict[str, Any]] = {
@@ -84,16 +82,12 @@ class RollPlant:
 _MEAS = tuple(f.name for f in fields(Measurements) if f.name != "t")
 
 
-def _meas_vec(s: Measurements) -> np.ndarray:
-    return np.array([getattr(s, n) for n in _MEAS])
-
-
 def _set_meas(s: Measurements, v: np.ndarray) -> None:
     for n, x in zip(_MEAS, v):
         setattr(s, n, float(x))
 
 
-def _wheel_controller_fd(ctrl: Any, meas0: np.ndarray, ref: References, eps: float = 1e-6):
+def _wheel_controller_fd(ctrl: Any, robot: RobotInfo, meas0: np.ndarray, ref: References, eps: float = 1e-6):
     """Jacobians of the Fig. 4 wheel blocks (C_WIP, C_omega, Q) around their current state.
 
     Controller state c = (pitch filter, speed integral, yaw-rate integral);
@@ -103,7 +97,7 @@ def _wheel_controller_fd(ctrl: Any, meas0: np.ndarray, ref: References, eps: flo
     from pr_sim.controllers.mixer import mix
 
     wip, yaw = ctrl.wip, ctrl.yaw
-    r, dtr = ctrl._r, ctrl._d
+    r, dtr = robot.wheel_radius, robot.tread
 
     def f(c: np.ndarray, mv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         w, y = copy.copy(wip), copy.copy(yaw)
@@ -190,26 +184,13 @@ def _remove_inert(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, to
     return A[np.ix_(keep, keep)], B[keep], C[:, keep], D
 
 
-def roll_plant(operating_point: str = "straight", **overrides: Any) -> ct.StateSpace:
-    """The roll loop's plant (see module docstring): discrete, tau_roll -> [a_y, gyro_x].
+def closed_loop_roll_plant(sim: Any, res: Any, operating_point: str) -> RollPlant:
+    """The roll plant tau_roll -> [a_y, gyro_x] around the state a finished run left in ``sim.data``.
 
-    It keeps one marginal mode near z = 1: the heading, which the world-frame
-    velocity coordinates of the free joint couple weakly to the rest.
+    ``sim`` is a built simulation (:class:`pr_sim.experiment.assembly.Simulation`) that has just
+    run to its operating point and ``res`` that run's :class:`~pr_sim.sim.loop.RunResult`; the
+    wheel controllers of Fig. 4 are closed around the plant, the roll loop is left open.
     """
-    return roll_operating_point(operating_point, **overrides).sys
-
-
-def roll_operating_point(operating_point: str = "straight", t_op: float = 12.0,
-                         roll_controller: str = "roll-angle", **overrides: Any) -> RollPlant:
-    """The roll plant at ``operating_point`` after ``t_op`` seconds, with where it was linearised."""
-    if operating_point not in OPERATING_POINTS:
-        raise ValueError(f"operating_point must be one of {', '.join(OPERATING_POINTS)}")
-    p = resolve({}, {**OPERATING_POINTS[operating_point], "duration": t_op, "noise": False,
-                     "roll_controller": roll_controller, **overrides}, from_text=False)
-    sim = build(p)
-    res = sim.run()
-    if res.status != "ok":
-        raise RuntimeError(f"reaching the operating point failed: {res.status} {res.reason}")
     m, d, h = sim.model, sim.data, sim.handles
     # d now holds x_n with u_{n-1} in d.ctrl: linearise there.
     A, B, C, D = transition_fd(m, d)
@@ -218,7 +199,7 @@ def roll_operating_point(operating_point: str = "straight", t_op: float = 12.0,
     meas0 = Ms @ d.sensordata
     meas0 += Mx @ np.concatenate([np.zeros(m.nv), d.qvel])
     ref = References(float(sim.refs[-1, 0]), float(sim.refs[-1, 1]))
-    Ac, Bc, Cc, Dc = _wheel_controller_fd(sim.controller, meas0, ref)
+    Ac, Bc, Cc, Dc = _wheel_controller_fd(sim.controller, sim.robot, meas0, ref)
     gw, gr = sim.limits.wheel_gear, sim.limits.roll_gear
     Gw = np.zeros((m.nu, 2))
     Gw[h.act_wheel_left, 0] = 1.0 / gw
@@ -252,6 +233,6 @@ def roll_operating_point(operating_point: str = "straight", t_op: float = 12.0,
     col = res.n - 1
     from pr_sim.sim.truth import trace_columns
 
-    tr = trace_columns(res, h, sim.facts.cg_height, sim.facts.imu_height)
+    tr = trace_columns(res, h, sim.facts.cg_height, sim.facts.imu_height, sim.robot.g)
     return RollPlant(sys, operating_point, float(np.mean(tr["v"][-500:])), float(np.mean(tr["omega"][-500:])),
                      float(tr["roll"][col]), sim.facts.imu_height)

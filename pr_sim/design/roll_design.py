@@ -37,13 +37,13 @@ Objective (``DesignSpec.objective``):
   edge of the grid with hundreds of N m of torque noise; it is not the default.
 
 Ties go to the larger worst-case normalised margin.
-``python -m pr_sim.design.roll_design`` re-runs it and prints the result.
+``pr-sim design-roll`` re-runs it on the linearised MuJoCo plants and prints the result.
 """
 from __future__ import annotations
 
 import itertools
-import math
 import sys
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -101,13 +101,6 @@ class Candidate:
                        v["pm_deg"] / spec.pm_deg) for v in self.loops.values())
 
 
-def design_cases() -> list[an.PlantCase]:
-    """The plants the design must hold on: MuJoCo straight and turn if present, else the paper's."""
-    if an.mujoco_plant_available():
-        return an.mujoco_cases()
-    return an.plant_cases(include_mujoco=False)
-
-
 @dataclass(frozen=True)
 class _Prepared:
     """A design case with its plant's frequency response computed once."""
@@ -160,14 +153,14 @@ def _score(c: Candidate, spec: DesignSpec) -> tuple[float, float]:
     return (primary, c.margin_ratio(spec))
 
 
-def design_gains(cases: list[an.PlantCase] | None = None, spec: DesignSpec = DesignSpec(),
+def design_gains(cases: list[an.PlantCase], spec: DesignSpec = DesignSpec(),
                  base: LateralAccelParams = LateralAccelParams(),
                  verbose: bool = False) -> tuple[Candidate, list[Candidate]]:
     """Grid search of (roll-off, Kd, Kp); returns the best feasible candidate and all feasible ones.
 
     Raises RuntimeError if no grid point meets the specification.
     """
-    prepared = _prepare(design_cases() if cases is None else cases, spec)
+    prepared = _prepare(cases, spec)
     feasible: list[Candidate] = []
     for fr, zr in itertools.product(spec.rolloff_hz, spec.rolloff_zeta):
         if fr is None and zr != spec.rolloff_zeta[0]:
@@ -198,17 +191,3 @@ def report(best: Candidate, extra: list[an.PlantCase] | None = None,
     if extra:
         out["other_loops"] = evaluate(p, extra, spec).loops
     return out
-
-
-def main() -> int:
-    """Re-run the design on the default plants and print the chosen gains and margins."""
-    import json
-    best, feasible = design_gains(verbose=True)
-    paper = an.plant_cases(include_mujoco=False)
-    print(json.dumps(an._jsonable(report(best, paper)), indent=2))
-    print(f"{len(feasible)} feasible grid points", file=sys.stderr)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -6,21 +6,20 @@ change only the simulated plant, as on a real robot.
 """
 from __future__ import annotations
 
-import importlib.util
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import mujoco
 import numpy as np
 
 from pr_sim.sim.actuators import ActuatorLimits
-from pr_sim.errors import InputError
-from pr_sim.interface import Controller, RobotInfo, RollController
+from pr_sim.interface import BuildContext, Controller, RobotInfo
 from pr_sim.sim.loop import CONTROL_DT, Event, LoopConfig, RunResult, simulate
 from pr_sim.sim.model import DEFAULT_SCENE, Handles, ModelFacts, compile_spec, load_spec, model_facts, robot_info
-from pr_sim.experiment.params import ROLL_CONTROLLERS
 from pr_sim.sim.sensors import ChannelParams, EncoderParams, SensorParams
 from pr_sim.sim.terrain import add_bump
 from pr_sim.design.lqr import WheelGains, design_wheel_gains
@@ -86,89 +85,28 @@ def sensor_params(p: dict[str, Any]) -> SensorParams:
     )
 
 
-def _load_user_class(ref: str, what: str) -> Any:
-    """Instantiate CLASS from 'FILE.py:CLASS' (the user's own file, no edit of pr_sim needed)."""
-    path, _, cls = ref.rpartition(":")
-    file = Path(path)
-    if not file.is_file():
-        raise InputError(f"{what} file not found: {file}")
-    spec = importlib.util.spec_from_file_location(f"user_{file.stem}", file)
-    mod = importlib.util.module_from_spec(spec)
-    try:
-        spec.loader.exec_module(mod)
-    except Exception as exc:
-        raise InputError(f"{what} file {file} failed to import: {type(exc).__name__}: {exc}") from None
-    if not hasattr(mod, cls):
-        raise InputError(f"{what} file {file} has no class '{cls}'")
-    try:
-        return getattr(mod, cls)()
-    except Exception as exc:
-        raise InputError(f"{what} class {cls} failed to construct: {type(exc).__name__}: {exc}") from None
+def build_controller(p: Mapping[str, Any], robot: RobotInfo, nominal: mujoco.MjModel,
+                     blocks: Mapping[str, Any] | None = None) -> Controller:
+    """The controller for slot ``controller`` (Fig. 4 with the chosen C_roll by default), from the registry.
 
+    ``blocks`` maps a slot to a Python object (an instance, class or factory)
+    given through the API; otherwise each slot's parameter names the block.
+    """
+    from pr_sim.controllers import registry
 
-def _nan_none(x: float) -> float | None:
-    return None if math.isnan(x) else x
+    given = dict(blocks or {})
+    gains: list[WheelGains] = []
 
+    def wheel_gains() -> WheelGains:
+        if not gains:
+            gains.append(design_wheel_gains(nominal, robot.dt))
+        return gains[0]
 
-def make_roll_controller(p: dict[str, Any]) -> RollController:
-    """C_roll by name (``roll_controller``) or from a user's file."""
-    name = p["roll_controller"]
-    if name in ("lateral-accel", "lateral-accel-uncompensated"):
-        from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, LateralAccelRollController
+    def build_slot(slot: str) -> Any:
+        return registry.build(slot, given.get(slot, p[slot]), ctx)
 
-        kw: dict[str, Any] = dict(J=p["J_nominal"], omega_ob=p["omega_ob"], zeta_ob=p["zeta_ob"],
-                                  omega_a=p["omega_a"], omega_b=p["omega_b"], zeta_b=p["zeta_b"],
-                                  k=0.0 if name.endswith("uncompensated") else _nan_none(p["k"]),
-                                  torque_limit=_nan_none(p["roll_torque_limit"]))
-        for g in ("Kp", "Kd"):
-            if not math.isnan(p[g]):
-                kw[g] = p[g]
-        if not math.isnan(p["omega_r"]):
-            kw["omega_r"] = p["omega_r"] if p["omega_r"] > 0 else None
-        if not math.isnan(p["zeta_r"]):
-            kw["zeta_r"] = p["zeta_r"]
-        if not math.isnan(p["lift_guard_rate"]):
-            kw["lift_guard_rate"] = p["lift_guard_rate"] if p["lift_guard_rate"] > 0 else None
-        return LateralAccelRollController(LateralAccelParams(**kw))
-    if name == "roll-angle":
-        from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
-
-        return RollAngleController(RollAngleParams(omega_c=p["roll_angle_omega_c"],
-                                                    torque_limit=_nan_none(p["roll_torque_limit"])))
-    if name == "locked":
-        from pr_sim.controllers.roll_locked import LockedRoll
-
-        return LockedRoll()
-    if ":" in name and name.rpartition(":")[0].endswith(".py"):
-        obj = _load_user_class(name, "roll controller")
-        if not isinstance(obj, RollController):
-            raise InputError(f"roll controller {name} lacks reset(robot) / update(meas, theta_ref)")
-        return obj
-    from pr_sim.experiment.params import closest
-
-    raise InputError(f"unknown roll_controller '{name}'{closest(name, ROLL_CONTROLLERS)}; "
-                     f"accepted: {', '.join(ROLL_CONTROLLERS)}, or FILE.py:CLASS")
-
-
-def make_controller(p: dict[str, Any], gains: WheelGains, robot: RobotInfo) -> Controller:
-    """The whole controller: Fig. 4 with the chosen C_roll, or a user's own."""
-    name = p["controller"]
-    if name == "fig4":
-        from pr_sim.controllers.fig4 import Fig4Controller
-        from pr_sim.controllers.wip import WipController, WipParams
-        from pr_sim.controllers.yaw_rate import YawParams, YawRateController
-
-        wip = WipController(WipParams(gains.k_pitch, gains.k_wheel_rate, gains.k_pitch_rate, gains.k_int,
-                                      robot.wheel_radius, robot.dt))
-        yaw = YawRateController(YawParams(gains.k_yaw_rate, gains.k_yaw_int, robot.wheel_radius, robot.tread,
-                                          robot.dt))
-        return Fig4Controller(wip, yaw, make_roll_controller(p))
-    if ":" in name and name.rpartition(":")[0].endswith(".py"):
-        obj = _load_user_class(name, "controller")
-        if not isinstance(obj, Controller):
-            raise InputError(f"controller {name} lacks reset(robot) / update(meas, ref, out)")
-        return obj
-    raise InputError(f"unknown controller '{name}'; accepted: fig4, or FILE.py:CLASS")
+    ctx = BuildContext(robot=robot, params=MappingProxyType(dict(p)), build=build_slot, wheel_gains=wheel_gains)
+    return build_slot("controller")
 
 
 def _set_tyre_radius(spec: mujoco.MjSpec, side: str, radius: float) -> None:
@@ -198,10 +136,12 @@ def _add_payload(m: mujoco.MjModel, body: int, mass: float, height: float) -> No
     m.body_inertia[body] = I0 + shift(M0, d0) + shift(mass, d1)
 
 
-def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = ()) -> Simulation:
+def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
+          blocks: Mapping[str, Any] | None = None) -> Simulation:
     """Build the model, controller, references and events for resolved parameters ``p``.
 
-    ``disturbances`` are the scenario's ``[[disturbances]]`` tables (see :mod:`pr_sim.sim.disturbances`).
+    ``disturbances`` are the scenario's ``[[disturbances]]`` tables (see :mod:`pr_sim.sim.disturbances`);
+    ``blocks`` are controller objects given through the Python API, by slot.
     """
     model_path = Path(p["model"]) if p["model"] else DEFAULT_SCENE
     spec = load_spec(model_path)
@@ -210,10 +150,8 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = ()) -> S
     h_nom = Handles.resolve(nominal)
     facts = model_facts(nominal, h_nom)
     robot = robot_info(nominal, CONTROL_DT, h_nom)
-    gains = design_wheel_gains(nominal, CONTROL_DT)
-    controller = make_controller(p, gains, robot)
-    roll_block = getattr(controller, "roll", None)
-    locked = bool(getattr(roll_block, "locks_roll_joint", False))
+    controller = build_controller(p, robot, nominal, blocks)
+    locked = bool(p["roll_lock"])
 
     # The plant: the nominal model plus what the scenario changes.
     radii = {"left": p["wheel_radius"] * p["wheel_radius_left_scale"],

@@ -34,7 +34,8 @@ def run_compare(scenario: str, overrides: dict[str, Any], spec: str, out: Path, 
                 spawn: bool = False, connect: str | None = None, recording: bool = True) -> int:
     """Run every variant; exit status 0 if all passed their bounds, 1 otherwise."""
     from pr_sim.experiment.record import record_runs
-    from pr_sim.experiment.runner import finish, prepare, write
+    from pr_sim.experiment.outputs import write
+    from pr_sim.experiment.runner import finish, prepare
 
     key, values = parse_compare(spec)
     if key in overrides:

@@ -11,11 +11,10 @@ import math
 from typing import Any
 
 import numpy as np
-
-G = 9.81
+from pr_sim.status import Status
 
 METRICS: dict[str, str] = {
-    "status": "ok, fell, diverged, controller-error or interrupted",
+    "status": "how the run ended: " + ", ".join(s.value for s in Status if s is not Status.NOT_RUN),
     "fell": "true if the upper body or the axle housing tilted beyond fall_angle from vertical",
     "t_end": "simulated time reached [s]",
     "max_abs_roll": "max |roll| of the upper body over the whole run [rad]",
@@ -48,14 +47,14 @@ def _mean(x: np.ndarray, sel: np.ndarray) -> float:
     return float(np.mean(x[sel])) if sel.any() else math.nan
 
 
-def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: float,
+def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: float, g: float,
             roll_stop: float = math.inf, dt: float = 1e-3) -> dict[str, Any]:
     """All metrics of :data:`METRICS` for one run (NaN where a window is empty).
 
-    ``roll_stop``: the roll joint's mechanical limit [rad]; ``dt``: the trace's step [s].
+    ``g``: gravity of the model [m/s^2]; ``roll_stop``: the roll joint's mechanical limit [rad]; ``dt``: the trace's step [s].
     """
     t = col["t"]
-    out: dict[str, Any] = {"status": status, "fell": status == "fell", "t_end": float(t[-1]) if len(t) else 0.0}
+    out: dict[str, Any] = {"status": status, "fell": status == Status.FELL, "t_end": float(t[-1]) if len(t) else 0.0}
     out["max_abs_roll"] = float(np.max(np.abs(col["roll"]))) if len(t) else math.nan
     out["min_fz_left"] = float(col["fz_left"].min()) if len(t) else math.nan
     out["min_fz_right"] = float(col["fz_right"].min()) if len(t) else math.nan
@@ -66,13 +65,13 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
     dx, dy = col["base_x"] - col["base_x"][:1], col["base_y"] - col["base_y"][:1]
     out["max_drift"] = float(np.max(np.hypot(dx, dy))) if len(t) else math.nan
     # The steady window only counts if the run reached its planned end.
-    complete = status == "ok"
+    complete = status == Status.OK
     s = (t >= p["steady_start"] - 1e-9) & complete
     out["steady_roll"] = _mean(col["roll"], s)
     out["steady_roll_ref"] = _mean(col["roll_ref"], s)
     a_cg = _mean(col["a_cg_lat"], s)
     out["steady_a_cg"] = a_cg
-    out["steady_roll_balance"] = -math.atan2(a_cg, G) if math.isfinite(a_cg) else math.nan
+    out["steady_roll_balance"] = -math.atan2(a_cg, g) if math.isfinite(a_cg) else math.nan
     out["steady_roll_error"] = out["steady_roll"] - out["steady_roll_balance"]
     out["steady_roll_ref_error"] = out["steady_roll"] - out["steady_roll_ref"]
     out["steady_a_y"] = _mean(col["a_y"], s)
@@ -99,7 +98,7 @@ def implicit_bounds(p: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """Bounds every scenario has: no MuJoCo warning or fault, and no fall unless one is expected."""
     if p["expect_fall"]:
         return {"unstable": {"equals": True}}
-    return {"status": {"equals": "ok"}}
+    return {"status": {"equals": Status.OK.value}}
 
 
 def check(metrics: dict[str, Any], bounds: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:

@@ -6,12 +6,11 @@ starts with a one-line error naming the key (and the closest known keys).
 """
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass
 from typing import Any
 
-from pr_sim.errors import InputError
+from pr_sim.errors import InputError, closest
 
 
 @dataclass(frozen=True)
@@ -46,8 +45,6 @@ def _fmt_int(x: float) -> str:
     return str(n)
 
 
-ROLL_CONTROLLERS = ("lateral-accel", "lateral-accel-uncompensated", "roll-angle", "locked")
-
 P = Param
 PARAMS: dict[str, Param] = {
     # run
@@ -66,9 +63,11 @@ PARAMS: dict[str, Param] = {
     "omega_ramp_end": P(float, 7.0, "end of the omega_ref ramp [s]", 0.0, 3600.0),
     "initial_speed": P(float, 0.0, "forward speed at t = 0 [m/s] (v_ref is held there until its ramp)", -2.5, 2.5),
     # controllers
-    "controller": P(str, "fig4", "whole controller: fig4, or FILE.py:CLASS of your own (Controller protocol)"),
-    "roll_controller": P(str, "lateral-accel", "C_roll: " + ", ".join(ROLL_CONTROLLERS)
-                         + ", or FILE.py:CLASS of your own (RollController protocol)"),
+    "controller": P(str, "fig4", "whole controller: a registered name (fig4), or FILE.py:NAME of your own "
+                    "(Controller protocol); `pr-sim list --controllers` lists them"),
+    "roll_controller": P(str, "lateral-accel", "C_roll: a registered name (lateral-accel, "
+                         "lateral-accel-uncompensated, roll-angle, none), or FILE.py:NAME of your own "
+                         "(RollController protocol)"),
     "k": P(float, math.nan, "unstable-zero compensation gain k of eq. 12 [m]; nan = IMU height from the model",
            0.0, 2.0),
     "J_nominal": P(float, 2.85, "nominal roll inertia J in the observer and feed-forward [kg m^2] (paper: 2.85)",
@@ -92,6 +91,8 @@ PARAMS: dict[str, Param] = {
     # plant
     "wheel_torque_limit": P(float, 20.0, "peak wheel torque [N m]", 0.0, 200.0),
     "roll_actuator_limit": P(float, 35.0, "peak roll-actuator torque [N m]", 0.0, 500.0),
+    "roll_lock": P(bool, False, "hold the roll joint rigid (a robot without posture actuator; the roll "
+                   "actuator's limit is then 0)"),
     "wheel_radius": P(float, 0.10, "TRUE tyre radius of both wheels [m] (controllers keep the nominal 0.10)",
                       0.0, 0.5, open_lo=True),
     "wheel_radius_left_scale": P(float, 1.0, "true left tyre radius / nominal (a worn or soft tyre)", 0.5, 1.5),
@@ -125,12 +126,6 @@ PARAMS: dict[str, Param] = {
     "window_end": P(float, math.nan, "end of that window [s]", 0.0, 3600.0),
     "expect_fall": P(bool, False, "the scenario is expected to be unstable: fall or roll to the stop (e.g. k = 0)"),
 }
-
-
-def closest(name: str, options: list[str] | tuple[str, ...]) -> str:
-    """' (did you mean: a, b?)' for a mistyped name, or ''."""
-    near = difflib.get_close_matches(name, list(options), n=3, cutoff=0.5)
-    return f" (did you mean: {', '.join(near)}?)" if near else ""
 
 
 def coerce(key: str, value: Any, from_text: bool = False) -> Any:

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from pr_sim.experiment.runner import Run
+    from pr_sim.experiment.run import Run
 
 
 def run_record(run: Run, name: str | None = None):

@@ -17,9 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from pr_sim.design.analysis import PAPER as PAPER_MODEL
 from pr_sim.io.atomic import atomic_write, write_json
-
-G = 9.81
 
 
 @dataclass(frozen=True)
@@ -57,7 +56,8 @@ def _progress(msg: str, t0: float) -> None:
 
 def _run_one(exp: Experiment, out: Path) -> dict[str, Any]:
     """Worker: run one experiment, write its folder, return what the figures and report need."""
-    from pr_sim.experiment.runner import execute, write
+    from pr_sim.experiment.outputs import write
+    from pr_sim.experiment.runner import execute
 
     run = execute(exp.scenario, dict(exp.overrides), from_text=False)
     write(run, out / "runs" / exp.key, overwrite=True, recording=True)
@@ -183,7 +183,9 @@ def nyquist_fig7(path: Path, t0: float) -> dict[str, Any]:
     """Fig. 7 from the linearised MuJoCo plant and from the paper's model; returns the analysis."""
     from pr_sim.design import analysis as an
 
-    cases = an.plant_cases(include_mujoco=True)
+    from pr_sim.experiment.plants import plant_cases
+
+    cases = plant_cases(include_mujoco=True)
     cases = [c for c in cases if c.name in ("paper", "mujoco_straight", "mujoco_turn")]
     result = an.analyse(cases=cases)
     from pr_sim.controllers.roll_lateral_accel import LateralAccelParams
@@ -239,7 +241,7 @@ def report_rows(analysis: dict[str, Any], results: dict[str, dict[str, Any]]) ->
                      f"{la['steady_a_cg']:.3f} at the cg", "the cg moves inward by h sin(abs roll): omega^2 (R - h sin(abs roll))"))
         rows.append((f"{label}: steady a_y, proposed loop [m/s^2]", "0 (controlled to zero)",
                      _f(la["steady_a_y_true"], 4), ""))
-        rows.append((f"{label}: steady roll, proposed loop [rad]", f"{-math.atan(a_paper / G):.3f} (eq. 3 with v omega)",
+        rows.append((f"{label}: steady roll, proposed loop [rad]", f"{-math.atan(a_paper / PAPER_MODEL.g):.3f} (eq. 3 with v omega)",
                      f"{la['steady_roll']:.4f} (balance {la['steady_roll_balance']:.4f})",
                      "leans to the true balance -atan(a_cg/g), not eq. 3: the 'small steady error' of Fig. 8(b)"))
         rows.append((f"{label}: steady roll, roll-angle loop [rad]", "follows eq. (2)",

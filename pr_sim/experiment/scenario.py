@@ -25,28 +25,76 @@ from __future__ import annotations
 
 import os
 import tomllib
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from pr_sim.sim.disturbances import validate as validate_disturbances
 from pr_sim.errors import InputError
-from pr_sim.experiment.params import PARAMS, closest, coerce
+from pr_sim.errors import closest
+from pr_sim.experiment.params import coerce
 
 from pr_sim.scenarios import DIRECTORY as SCENARIO_DIR
 BOUND_OPS = ("max", "min", "abs_max", "equals")
 
 
+TOP_LEVEL = ("description", "params", "disturbances", "bounds")
+"""The tables and keys a scenario file may have."""
+
+
 @dataclass(frozen=True)
 class Scenario:
-    """A parsed, checked scenario file."""
+    """A checked scenario: from a TOML file (:func:`load`) or built in Python.
+
+    Built in Python, every field is checked as a file's would be, and a bad
+    one raises :class:`~pr_sim.errors.InputError` with the same message::
+
+        Scenario("my-turn", "a tighter turn", params={"v_ref": 1.2, "omega_ref": 2.0, "duration": 12.0},
+                 bounds={"steady_a_y_true": {"abs_max": 0.05}})
+    """
 
     name: str
-    path: Path
-    description: str
-    params: dict[str, Any]
-    disturbances: tuple[dict[str, Any], ...] = ()
-    bounds: dict[str, dict[str, Any]] = field(default_factory=dict)
+    description: str = ""
+    params: Mapping[str, Any] = field(default_factory=dict)
+    disturbances: Sequence[Mapping[str, Any]] = ()
+    bounds: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    path: Path | None = None
+    """The file it was read from (None when built in Python)."""
+
+    def __post_init__(self) -> None:
+        where = f"scenario {self.name}"
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise InputError("a scenario needs a non-empty name")
+        if not isinstance(self.description, str):
+            raise InputError(f"{where}: 'description' must be text")
+        if not isinstance(self.params, Mapping):
+            raise InputError(f"{where}: [params] must be a table")
+        try:
+            params = {k: coerce(k, v) for k, v in self.params.items()}
+        except InputError as exc:
+            raise InputError(f"{where}: {exc}") from None
+        dist = self.disturbances
+        if isinstance(dist, (str, bytes)) or not isinstance(dist, Sequence) or \
+                not all(isinstance(d, Mapping) for d in dist):
+            raise InputError(f"{where}: 'disturbances' must be an array of tables ([[disturbances]])")
+        _check_bounds(self.bounds, where)
+        object.__setattr__(self, "params", params)
+        object.__setattr__(self, "disturbances", validate_disturbances([dict(d) for d in dist], where))
+        object.__setattr__(self, "bounds", {k: dict(v) for k, v in self.bounds.items()})
+        object.__setattr__(self, "description", self.description.strip())
+
+    @classmethod
+    def from_mapping(cls, raw: Mapping[str, Any], name: str, path: Path | None = None) -> Scenario:
+        """A scenario from the parsed tables of a file (or any mapping of the same layout)."""
+        where = f"scenario {name}"
+        unknown = set(raw) - set(TOP_LEVEL)
+        if unknown:
+            raise InputError(f"{where}: unknown top-level key '{sorted(unknown)[0]}'; accepted: {', '.join(TOP_LEVEL)}")
+        desc = raw.get("description", "")
+        if not isinstance(desc, str) or not desc.strip():
+            raise InputError(f"{where}: needs a one-line 'description'")
+        return cls(name, desc, raw.get("params", {}), raw.get("disturbances", []), raw.get("bounds", {}), path)
 
 
 def available(directory: Path = SCENARIO_DIR) -> list[str]:
@@ -81,44 +129,20 @@ def load(name: str, directory: Path = SCENARIO_DIR) -> Scenario:
         raise InputError(f"cannot read scenario file {path}: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"scenario file {path} is not valid TOML: {exc}") from None
-    where = f"scenario {path.stem}"
-    unknown = set(raw) - {"description", "params", "disturbances", "bounds"}
-    if unknown:
-        raise InputError(f"{where}: unknown top-level key '{sorted(unknown)[0]}'; "
-                         "accepted: description, params, disturbances, bounds")
-    desc = raw.get("description", "")
-    if not isinstance(desc, str) or not desc.strip():
-        raise InputError(f"{where}: needs a one-line 'description'")
-    params = raw.get("params", {})
-    if not isinstance(params, dict):
-        raise InputError(f"{where}: [params] must be a table")
-    try:
-        params = {k: coerce(k, v) for k, v in params.items()}
-    except InputError as exc:
-        raise InputError(f"{where}: {exc}") from None
-    dist_raw = raw.get("disturbances", [])
-    if not isinstance(dist_raw, list) or not all(isinstance(d, dict) for d in dist_raw):
-        raise InputError(f"{where}: 'disturbances' must be an array of tables ([[disturbances]])")
-    dist = validate_disturbances(dist_raw, where)
-    bounds = raw.get("bounds", {})
-    _check_bounds(bounds, where)
-    return Scenario(path.stem, path, desc.strip(), params, dist, bounds)
+    return Scenario.from_mapping(raw, path.stem, path)
 
 
 def _check_bounds(bounds: Any, where: str) -> None:
     from pr_sim.experiment.metrics import METRICS
 
-    if not isinstance(bounds, dict):
+    if not isinstance(bounds, Mapping):
         raise InputError(f"{where}: [bounds] must be a table")
     for metric, spec in bounds.items():
         if metric not in METRICS:
             raise InputError(f"{where}: bound on unknown metric '{metric}'{closest(metric, list(METRICS))}")
-        if not isinstance(spec, dict) or not spec or any(op not in BOUND_OPS for op in spec):
+        if not isinstance(spec, Mapping) or not spec or any(op not in BOUND_OPS for op in spec):
             raise InputError(f"{where}: bound '{metric}' must be a table of {', '.join(BOUND_OPS)}")
         for op, v in spec.items():
             ok = isinstance(v, bool) if op == "equals" else (isinstance(v, (int, float)) and not isinstance(v, bool))
             if not ok:
                 raise InputError(f"{where}: bound '{metric}.{op}' has a bad value {v!r}")
-
-
-__all__ = ["Scenario", "available", "find", "load", "PARAMS"]

@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from pr_sim.errors import InputError
+from pr_sim.status import Status
 
 SUMMARY_METRICS = ("max_abs_roll", "steady_roll", "steady_roll_balance", "steady_a_y_true", "steady_v",
                    "steady_omega", "min_fz")
@@ -148,12 +149,13 @@ def _row(index: int, status: str, reason: str = "") -> dict[str, Any]:
 def run_one(task: dict[str, Any]) -> dict[str, Any]:
     """Run and write one combination; return its summary (never raises: a failure is a row)."""
     if _STOP is not None and _STOP.is_set():
-        return _row(task["index"], "not-run", "interrupted before it started")
+        return _row(task["index"], Status.NOT_RUN, "interrupted before it started")
     t0 = time.perf_counter()
     row = _row(task["index"], "error")
     try:
         os.chdir(task["cwd"])  # relative paths (a user's controller file) as the parent sees them
-        from pr_sim.experiment.runner import execute, write
+        from pr_sim.experiment.outputs import write
+        from pr_sim.experiment.runner import execute
 
         run = execute(task["scenario"], task["overrides"])
         row.update(status=run.metrics["status"], passed=run.passed, reason=run.result.reason,
@@ -167,7 +169,7 @@ def run_one(task: dict[str, Any]) -> dict[str, Any]:
         except KeyboardInterrupt:
             pass  # runner.write holds a signal until the outputs are complete, then raises it
     except KeyboardInterrupt:
-        row.update(status="interrupted", passed=False, reason="interrupted")
+        row.update(status=Status.INTERRUPTED.value, passed=False, reason="interrupted")
     except Exception as exc:  # reported as a failed row; the other runs go on
         row.update(status="error", passed=False, reason=f"{type(exc).__name__}: {exc}")
     row["wall_s"] = time.perf_counter() - t0
@@ -415,7 +417,7 @@ def _run_sweep(scenario: str, keys: list[str], combos: list[dict[str, str]], nam
                 except Exception as exc:  # a worker died (BrokenProcessPool) or could not unpickle
                     row = _row(i, "error", f"{type(exc).__name__}: {exc}")
                 rows[i] = row
-                verdict = "" if row["passed"] else (" (a bound failed)" if row["status"] == "ok" else " FAILED")
+                verdict = "" if row["passed"] else (" (a bound failed)" if row["status"] == Status.OK else " FAILED")
                 bar.update(f"{names[i]}: {row['status']}{verdict}", row["passed"])
         except KeyboardInterrupt:
             interrupted = True
@@ -429,9 +431,9 @@ def _run_sweep(scenario: str, keys: list[str], combos: list[dict[str, str]], nam
                     rows[i] = fut.result() if exc is None else _row(i, "error", f"{type(exc).__name__}: {exc}")
     bar.close()
     run_wall = time.perf_counter() - t_run
-    done = [r if r is not None else _row(i, "not-run", "interrupted before it started") for i, r in enumerate(rows)]
+    done = [r if r is not None else _row(i, Status.NOT_RUN, "interrupted before it started") for i, r in enumerate(rows)]
     for f, r in zip(folders, done):
-        if r["status"] == "not-run":
+        if r["status"] == Status.NOT_RUN:
             with contextlib.suppress(OSError):
                 f.rmdir()  # only if empty: a run never started leaves no folder behind
 

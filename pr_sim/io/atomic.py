@@ -18,14 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from pr_sim.errors import InputError
+from pr_sim.errors import InputError, OutputError
 
 OUTPUT_FILES = ("metrics.json", "trace.parquet", "recording.rrd")
 TEMP_SUFFIX = ".tmp"
-
-
-class OutputError(Exception):
-    """The outputs of a finished run could not be written (disk full, folder removed, ...): exit status 1."""
 
 
 def _current_umask() -> int:
@@ -173,26 +169,3 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     """JSON with NaN/inf written as null."""
     text = json_text(data)
     atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
-
-
-def parquet_writer(columns: dict[str, np.ndarray], metadata: dict[str, str] | None = None) -> Callable[[Path], None]:
-    """A ``write(path)`` function writing one row per control step, float64 columns."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    table = pa.table({k: np.asarray(v, dtype=np.float64) for k, v in columns.items()})
-    if metadata:
-        table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in metadata.items()})
-    return lambda p: pq.write_table(table, p, compression="zstd")
-
-
-def write_parquet(path: Path, columns: dict[str, np.ndarray], metadata: dict[str, str] | None = None) -> None:
-    """One row per control step, float64 columns."""
-    atomic_write(path, parquet_writer(columns, metadata))
-
-
-def read_parquet(path: Path) -> dict[str, np.ndarray]:
-    import pyarrow.parquet as pq
-
-    t = pq.read_table(path)
-    return {name: t.column(name).to_numpy() for name in t.column_names}

@@ -37,9 +37,11 @@ import mujoco
 import numpy as np
 
 from pr_sim.sim.actuators import ActuatorLimits
-from pr_sim.interface import Command, Controller, Measurements, References, RobotInfo
+from pr_sim.errors import one_line
+from pr_sim.interface import Command, Controller, Measurements, References, RobotInfo, signals_of
 from pr_sim.sim.model import Handles
 from pr_sim.sim.sensors import MEAS_FIELDS, SensorParams, SensorSuite
+from pr_sim.status import Status
 
 CONTROL_DT = 1e-3
 """The control period [s]: the loop runs at 1 kHz."""
@@ -113,8 +115,7 @@ class LoopConfig:
 class RunResult:
     """Raw record of a run. Row k is the control instant t_k (state x_k, command u_k)."""
 
-    status: str
-    """ok, fell, diverged, controller-error or interrupted."""
+    status: Status
     reason: str
     n: int
     """Rows recorded (control steps completed)."""
@@ -127,6 +128,7 @@ class RunResult:
     meas: np.ndarray
     """What the controller was given, columns :data:`pr_sim.sim.sensors.MEAS_FIELDS`."""
     probe: np.ndarray
+    """The controller's exposed internal signals, one column per name in ``probe_names``."""
     probe_names: tuple[str, ...]
     refs: np.ndarray
     """v_ref, omega_ref."""
@@ -176,172 +178,232 @@ def _acc_stage(m: mujoco.MjModel, d: mujoco.MjData) -> None:
     mujoco.mj_forwardSkip(m, d, _STAGE_VEL, 0)
 
 
+class ClosedLoop:
+    """The closed loop of one run, steppable: :meth:`start`, then :meth:`advance` until :attr:`done`.
+
+    ``refs`` is (n_steps, 2): v_ref [m/s], omega_ref [rad/s] at each step.
+    The record is preallocated for ``cfg.n_steps`` rows; :meth:`result`
+    returns the rows recorded so far.
+    """
+
+    def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot: RobotInfo,
+                 refs: np.ndarray, cfg: LoopConfig, sensor_params: SensorParams = SensorParams(),
+                 limits: ActuatorLimits | None = None, events: Sequence[Event] = (),
+                 handles: Handles | None = None) -> None:
+        self.m, self.d, self.controller, self.robot, self.cfg = m, d, controller, robot, cfg
+        self.h = handles or Handles.resolve(m)
+        n, dt = cfg.n_steps, cfg.control_dt
+        self.n_sub = round(dt / m.opt.timestep)
+        if self.n_sub < 1 or abs(self.n_sub * m.opt.timestep - dt) > 1e-12:
+            raise ValueError(f"physics timestep {m.opt.timestep} s does not divide the control period {dt} s")
+        if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+            raise ValueError("the RK4 integrator cannot be split into mj_step1/mj_step2; use implicitfast")
+        self.refs = refs
+        self._refs_l = refs.tolist()
+        self.limits = limits or ActuatorLimits.from_model(m, self.h)
+        self.sensors = SensorSuite(sensor_params, self.h.sadr, n, dt, cfg.seed)
+        self.meas, self.ref, self.cmd = Measurements(), References(), Command()
+        self.events = sorted(events, key=lambda e: e.step)
+        self.ctx = LoopContext(self.sensors, [], (self.h.act_wheel_left, self.h.act_wheel_right, self.h.act_roll),
+                               (self.limits.wheel_gear, self.limits.wheel_gear, self.limits.roll_gear))
+        self.status, self.reason = Status.OK, ""
+        self.k = 0
+        """Control steps completed."""
+        self.done = False
+        self._ev_i = 0
+        self._body_geoms = _body_geoms(m, self.h)
+        self.signal_names: tuple[str, ...] = ()
+        self._started = False
+
+    def _allocate(self) -> None:
+        m, n = self.m, self.cfg.n_steps
+        stride = max(1, self.cfg.pose_stride)
+        self.T = np.round(np.arange(n) * self.cfg.control_dt, 9)
+        self.Q, self.V, self.S = np.zeros((n, m.nq)), np.zeros((n, m.nv)), np.zeros((n, m.nsensordata))
+        self.UM = np.zeros((n, len(MEAS_FIELDS) + 3))  # measurements, then applied torques (one row write)
+        self.P = np.full((n, len(self.signal_names)), np.nan)
+        self.XP = np.zeros(((n + stride - 1) // stride, m.nbody, 3))
+        self.XQ = np.zeros(((n + stride - 1) // stride, m.nbody, 4))
+
+    def start(self) -> None:
+        """Reset the controller and compute the first sampling instant (t = 0) under zero command."""
+        self._started = True
+        try:
+            self.controller.reset(self.robot)
+            self.signal_names = signals_of(self.controller)
+        except BaseException as exc:  # a user's controller failing must not crash the run
+            self.signal_names = ()
+            self._allocate()
+            self._end(Status.CONTROLLER_ERROR, f"controller reset raised {type(exc).__name__}: {one_line(exc)}")
+            return
+        self._allocate()
+        m, d = self.m, self.d
+        d.ctrl[:] = 0.0
+        mujoco.mj_step1(m, d)
+        _acc_stage(m, d)
+        self.sensors.reset_counts(d.sensordata)
+        if self.cfg.n_steps <= 0:
+            self.done = True
+
+    def _end(self, status: Status, reason: str) -> None:
+        self.status, self.reason, self.done = status, reason, True
+
+    def advance(self, n_steps: int | None = None) -> int:
+        """Run up to ``n_steps`` more control periods (all that remain by default); return how many ran.
+
+        The hot loop: every name it uses is bound to a local before it starts
+        (no attribute look-up, no allocation per step beyond the record row).
+        It is one function on purpose (over the usual 80 lines): splitting
+        it into calls would add their cost to every step.
+        """
+        if not self._started:
+            self.start()
+        if self.done:
+            return 0
+        m, d, h, cfg, lim = self.m, self.d, self.h, self.cfg, self.limits
+        n = cfg.n_steps
+        k = self.k
+        k_stop = n if n_steps is None else min(n, k + max(0, n_steps))
+        dt, n_sub = cfg.control_dt, self.n_sub
+        stride = max(1, cfg.pose_stride)
+        Q, V, S, UM, P, XP, XQ = self.Q, self.V, self.S, self.UM, self.P, self.XP, self.XQ
+        sensors, meas, ref, cmd = self.sensors, self.meas, self.ref, self.cmd
+        ctrl, sd, qpos, qvel = d.ctrl, d.sensordata, d.qpos, d.qvel
+        xmat, xpos, xquat = d.xmat, d.xpos, d.xquat
+        w0, w1, w2 = (d.warning[w] for w in FATAL_WARNINGS)
+        a_wl, a_wr, a_roll = h.act_wheel_left, h.act_wheel_right, h.act_roll
+        inv_gw, inv_gr = 1.0 / lim.wheel_gear, 1.0 / lim.roll_gear
+        v_wl, v_wr = h.vadr_wheel_left, h.vadr_wheel_right
+        wheel_limit, roll_lim = lim.wheel_torque, lim.roll_torque
+        peak, knee_speed = lim.wheel_peak, lim.knee * lim.wheel_no_load_speed
+        upper, base = h.upper, h.base
+        cos_fall = math.cos(cfg.fall_angle)
+        body_geoms = self._body_geoms
+        ev, ev_i = self.events, self._ev_i
+        next_ev = ev[ev_i].step if ev_i < len(ev) else -1
+        ctx = self.ctx
+        act_faults = ctx.actuator_faults
+        sample = sensors.sample
+        step1, step2, mstep, fwd_skip = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step, mujoco.mj_forwardSkip
+        isfinite = math.isfinite
+        update = self.controller.update
+        probe = getattr(self.controller, "probe", None) if self.signal_names else None
+        refs_l = self._refs_l
+        k0 = k
+        status, reason = Status.OK, ""
+        _WARNINGS.clear()
+        old_warning = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(_capture_warning)
+        with _Interrupt() as intr:
+            while k < k_stop:
+                t = k * dt
+                while k == next_ev:
+                    ev[ev_i].apply(m, d, ctx)
+                    ev_i += 1
+                    next_ev = ev[ev_i].step if ev_i < len(ev) else -1
+                    step1(m, d)  # an event may change the model: recompute this instant
+                    fwd_skip(m, d, _STAGE_VEL, 0)
+                # 1. sample all sensors at t_k (state x_k, command u_{k-1})
+                sample(sd, meas, t)
+                if not isfinite(meas.acc_y + meas.gyro_x + meas.att_pitch):  # a sum is finite iff all are
+                    status, reason = Status.DIVERGED, f"non-finite sensor reading at t = {t:.3f} s"
+                    break
+                ref.v_ref, ref.omega_ref = refs_l[k]
+                # 2. controller
+                try:
+                    update(meas, ref, cmd)
+                    tl, tr, tq = cmd.tau_left, cmd.tau_right, cmd.tau_roll
+                    finite = isfinite(tl + tr + tq)
+                except BaseException as exc:  # a user's controller failing must not crash the run
+                    status, reason = Status.CONTROLLER_ERROR, (f"controller raised {type(exc).__name__}: "
+                                                               f"{one_line(exc)} at t = {t:.3f} s")
+                    break
+                if not finite:
+                    status, reason = Status.CONTROLLER_ERROR, f"controller output is not finite at t = {t:.3f} s"
+                    break
+                # wheel torque-speed envelope (ActuatorLimits.wheel_torque, inlined for the common case)
+                sl, sr = qvel[v_wl], qvel[v_wr]
+                if -knee_speed < sl < knee_speed:
+                    tl = peak if tl > peak else (-peak if tl < -peak else tl)
+                else:
+                    tl = wheel_limit(tl, sl)
+                if -knee_speed < sr < knee_speed:
+                    tr = peak if tr > peak else (-peak if tr < -peak else tr)
+                else:
+                    tr = wheel_limit(tr, sr)
+                tq = roll_lim if tq > roll_lim else (-roll_lim if tq < -roll_lim else tq)
+                if act_faults:
+                    tau = [tl, tr, tq]
+                    for f in act_faults:
+                        f.apply(tau)
+                    tl, tr, tq = tau
+                ctrl[a_wl] = tl * inv_gw
+                ctrl[a_wr] = tr * inv_gw
+                ctrl[a_roll] = tq * inv_gr
+                # record row k
+                Q[k] = qpos
+                V[k] = qvel
+                S[k] = sd
+                UM[k] = sensors.values + [tl, tr, tq]
+                if probe is not None:
+                    P[k] = probe
+                if k % stride == 0:
+                    XP[k // stride] = xpos
+                    XQ[k // stride] = xquat
+                # 3. hold u_k over the period and integrate
+                step2(m, d)
+                for _ in range(n_sub - 1):
+                    mstep(m, d)
+                step1(m, d)
+                fwd_skip(m, d, _STAGE_VEL, 0)
+                k += 1
+                if w0.number or w1.number or w2.number:
+                    status, reason = Status.DIVERGED, _warning_reason(d, t + dt)
+                    break
+                if xmat[upper, 8] < cos_fall or xmat[base, 8] < cos_fall:
+                    status, reason = Status.FELL, f"tilt beyond {cfg.fall_angle} rad at t = {t + dt:.3f} s"
+                    break
+                if k % 10 == 0 and d.ncon:
+                    contact_geom = _touching(d, body_geoms)
+                    if contact_geom is not None:
+                        status, reason = Status.FELL, f"'{contact_geom}' touched the ground at t = {t + dt:.3f} s"
+                        break
+                if intr.hit:
+                    status, reason = Status.INTERRUPTED, f"interrupted by signal at t = {t + dt:.3f} s"
+                    break
+            else:
+                if k >= n and any(w.number for w in d.warning):
+                    status, reason = Status.DIVERGED, _warning_reason(d, n * dt)
+        mujoco.set_mju_user_warning(old_warning)
+        self.k, self._ev_i = k, ev_i
+        if status is not Status.OK:
+            self._end(status, reason)
+        elif k >= n:
+            self.done = True
+        return k - k0
+
+    def result(self) -> RunResult:
+        """The raw record of the steps run so far."""
+        if not self._started:
+            self.start()
+        nrec, stride = self.k, max(1, self.cfg.pose_stride)
+        npose = (nrec + stride - 1) // stride
+        nm = len(MEAS_FIELDS)
+        return RunResult(self.status, self.reason, nrec, self.T[:nrec], self.Q[:nrec], self.V[:nrec],
+                         self.S[:nrec], self.UM[:nrec, nm:], self.UM[:nrec, :nm], self.P[:nrec],
+                         self.signal_names, self.refs[:nrec], self.XP[:npose], self.XQ[:npose], stride,
+                         turn_on_bias=self.sensors.turn_on_bias)
+
+
 def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot: RobotInfo,
              refs: np.ndarray, cfg: LoopConfig, sensor_params: SensorParams = SensorParams(),
              limits: ActuatorLimits | None = None, events: Sequence[Event] = (),
              handles: Handles | None = None) -> RunResult:
-    """Run the closed loop from the state in ``d`` for ``cfg.n_steps`` control periods.
-
-    ``refs`` is (n_steps, 2): v_ref [m/s], omega_ref [rad/s] at each step.
-    """
-    h = handles or Handles.resolve(m)
-    n = cfg.n_steps
-    dt = cfg.control_dt
-    n_sub = round(dt / m.opt.timestep)
-    if n_sub < 1 or abs(n_sub * m.opt.timestep - dt) > 1e-12:
-        raise ValueError(f"physics timestep {m.opt.timestep} s does not divide the control period {dt} s")
-    if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
-        raise ValueError("the RK4 integrator cannot be split into mj_step1/mj_step2; use implicitfast")
-    limits = limits or ActuatorLimits.from_model(m, h)
-    sensors = SensorSuite(sensor_params, h.sadr, n, dt, cfg.seed)
-    meas, ref, cmd = Measurements(), References(), Command()
-    try:
-        controller.reset(robot)
-    except (Exception, SystemExit) as exc:
-        return _empty(m, n, "controller-error", f"controller reset raised {type(exc).__name__}: {exc}", cfg)
-    probe = getattr(controller, "probe", None)
-    probe_names = tuple(getattr(controller, "probe_names", ()))
-    stride = max(1, cfg.pose_stride)
-
-    # Preallocated record.
-    T = np.round(np.arange(n) * dt, 9)
-    Q = np.zeros((n, m.nq))
-    V = np.zeros((n, m.nv))
-    S = np.zeros((n, m.nsensordata))
-    nm = len(MEAS_FIELDS)
-    UM = np.zeros((n, nm + 3))  # measurements, then applied torques (one row write per step)
-    P = np.full((n, len(probe_names)), np.nan)
-    XP = np.zeros(((n + stride - 1) // stride, m.nbody, 3))
-    XQ = np.zeros(((n + stride - 1) // stride, m.nbody, 4))
-
-    # Locals for the hot loop (names resolved once).
-    ctrl = d.ctrl
-    sd = d.sensordata
-    qpos, qvel = d.qpos, d.qvel
-    xmat, xpos, xquat = d.xmat, d.xpos, d.xquat
-    w0, w1, w2 = (d.warning[w] for w in FATAL_WARNINGS)
-    a_wl, a_wr, a_roll = h.act_wheel_left, h.act_wheel_right, h.act_roll
-    inv_gw, inv_gr = 1.0 / limits.wheel_gear, 1.0 / limits.roll_gear
-    v_wl, v_wr = h.vadr_wheel_left, h.vadr_wheel_right
-    wheel_limit = limits.wheel_torque
-    roll_lim = limits.roll_torque
-    upper, base = h.upper, h.base
-    cos_fall = math.cos(cfg.fall_angle)
-    body_geoms = _body_geoms(m, h)
-    ev = sorted(events, key=lambda e: e.step)
-    ev_i = 0
-    next_ev = ev[0].step if ev else -1
-    ctx = LoopContext(sensors, [], (a_wl, a_wr, a_roll), (limits.wheel_gear, limits.wheel_gear, limits.roll_gear))
-    act_faults: list[ActuatorFault] = ctx.actuator_faults
-    sample = sensors.sample
-    step1, step2, mstep, fwd_skip = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step, mujoco.mj_forwardSkip
-    peak, w_nl, knee = limits.wheel_peak, limits.wheel_no_load_speed, limits.knee
-    knee_speed = knee * w_nl
-    isfinite = math.isfinite
-    update = controller.update
-    refs_l = refs.tolist()
-
-    status, reason = "ok", ""
-    _WARNINGS.clear()
-    old_warning = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(_capture_warning)
-    ctrl[:] = 0.0
-    mujoco.mj_step1(m, d)
-    _acc_stage(m, d)
-    sensors.reset_counts(sd)
-    k = 0
-    with _Interrupt() as intr:
-        for k in range(n):
-            t = k * dt
-            while k == next_ev:
-                ev[ev_i].apply(m, d, ctx)
-                ev_i += 1
-                next_ev = ev[ev_i].step if ev_i < len(ev) else -1
-                mujoco.mj_step1(m, d)  # an event may change the model: recompute this instant
-                _acc_stage(m, d)
-            # 1. sample all sensors at t_k (state x_k, command u_{k-1})
-            sample(sd, meas, t)
-            if not isfinite(meas.acc_y + meas.gyro_x + meas.att_pitch):  # a sum is finite iff all are
-                status, reason = "diverged", f"non-finite sensor reading at t = {t:.3f} s"
-                break
-            ref.v_ref, ref.omega_ref = refs_l[k]
-            # 2. controller
-            try:
-                update(meas, ref, cmd)
-                tl, tr, tq = cmd.tau_left, cmd.tau_right, cmd.tau_roll
-                finite = isfinite(tl + tr + tq)
-            except KeyboardInterrupt:
-                status, reason = "interrupted", f"interrupted at t = {t:.3f} s"
-                break
-            except (Exception, SystemExit) as exc:  # a user's controller failing must not crash the run
-                status, reason = "controller-error", f"controller raised {type(exc).__name__}: {exc} at t = {t:.3f} s"
-                break
-            if not finite:
-                status, reason = "controller-error", f"controller output is not finite at t = {t:.3f} s"
-                break
-            # wheel torque-speed envelope (ActuatorLimits.wheel_torque, inlined for the common case)
-            sl, sr = qvel[v_wl], qvel[v_wr]
-            if -knee_speed < sl < knee_speed:
-                tl = peak if tl > peak else (-peak if tl < -peak else tl)
-            else:
-                tl = wheel_limit(tl, sl)
-            if -knee_speed < sr < knee_speed:
-                tr = peak if tr > peak else (-peak if tr < -peak else tr)
-            else:
-                tr = wheel_limit(tr, sr)
-            tq = roll_lim if tq > roll_lim else (-roll_lim if tq < -roll_lim else tq)
-            if act_faults:
-                tau = [tl, tr, tq]
-                for f in act_faults:
-                    f.apply(tau)
-                tl, tr, tq = tau
-            ctrl[a_wl] = tl * inv_gw
-            ctrl[a_wr] = tr * inv_gw
-            ctrl[a_roll] = tq * inv_gr
-            # record row k
-            Q[k] = qpos
-            V[k] = qvel
-            S[k] = sd
-            UM[k] = sensors.values + [tl, tr, tq]
-            if probe is not None:
-                P[k] = probe
-            if k % stride == 0:
-                XP[k // stride] = xpos
-                XQ[k // stride] = xquat
-            # 3. hold u_k over the period and integrate
-            step2(m, d)
-            for _ in range(n_sub - 1):
-                mstep(m, d)
-            step1(m, d)
-            fwd_skip(m, d, _STAGE_VEL, 0)
-            if w0.number or w1.number or w2.number:
-                status, reason = "diverged", _warning_reason(d, t + dt)
-                k += 1
-                break
-            if xmat[upper, 8] < cos_fall or xmat[base, 8] < cos_fall:
-                status, reason = "fell", f"tilt beyond {cfg.fall_angle} rad at t = {t + dt:.3f} s"
-                k += 1
-                break
-            if k % 10 == 9 and d.ncon:
-                contact_geom = _touching(m, d, body_geoms)
-                if contact_geom is not None:
-                    status, reason = "fell", f"'{contact_geom}' touched the ground at t = {t + dt:.3f} s"
-                    k += 1
-                    break
-            if intr.hit:
-                status, reason = "interrupted", f"interrupted by signal at t = {t + dt:.3f} s"
-                k += 1
-                break
-        else:
-            k = n
-            if any(w.number for w in d.warning):
-                status, reason = "diverged", _warning_reason(d, n * dt)
-    mujoco.set_mju_user_warning(old_warning)
-    nrec = k
-    npose = (nrec + stride - 1) // stride
-    return RunResult(status, reason, nrec, T[:nrec], Q[:nrec], V[:nrec], S[:nrec], UM[:nrec, nm:], UM[:nrec, :nm],
-                     P[:nrec], probe_names, refs[:nrec], XP[:npose], XQ[:npose], stride,
-                     turn_on_bias=sensors.turn_on_bias)
+    """Run the closed loop from the state in ``d`` for ``cfg.n_steps`` control periods."""
+    loop = ClosedLoop(m, d, controller, robot, refs, cfg, sensor_params, limits, events, handles)
+    loop.start()
+    loop.advance()
+    return loop.result()
 
 
 def _warning_reason(d: mujoco.MjData, t: float) -> str:
@@ -355,7 +417,7 @@ _WARNINGS: list[str] = []
 
 def _capture_warning(msg: str) -> None:
     """MuJoCo's warning text goes into the run's reason, not to stderr and MUJOCO_LOG.TXT."""
-    _WARNINGS.append(" ".join(str(msg).split()))
+    _WARNINGS.append(one_line(msg))
 
 
 def _body_geoms(m: mujoco.MjModel, h: Handles) -> dict[int, str]:
@@ -366,7 +428,7 @@ def _body_geoms(m: mujoco.MjModel, h: Handles) -> dict[int, str]:
             and (m.geom_contype[g] or m.geom_conaffinity[g])}
 
 
-def _touching(m: mujoco.MjModel, d: mujoco.MjData, body_geoms: dict[int, str]) -> str | None:
+def _touching(d: mujoco.MjData, body_geoms: dict[int, str]) -> str | None:
     for i in range(d.ncon):
         g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
         if g1 in body_geoms:
@@ -374,9 +436,3 @@ def _touching(m: mujoco.MjModel, d: mujoco.MjData, body_geoms: dict[int, str]) -
         if g2 in body_geoms:
             return body_geoms[g2]
     return None
-
-
-def _empty(m: mujoco.MjModel, n: int, status: str, reason: str, cfg: LoopConfig) -> RunResult:
-    z = lambda *shape: np.zeros((0, *shape))
-    return RunResult(status, reason, 0, np.zeros(0), z(m.nq), z(m.nv), z(m.nsensordata), z(3), z(14),
-                     z(0), (), z(2), z(m.nbody, 3), z(m.nbody, 4), max(1, cfg.pose_stride))

@@ -13,7 +13,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from pr_sim.errors import InputError
+from pr_sim.errors import InputError, one_line
 from pr_sim.interface import RobotInfo
 
 from pr_sim.models import DEFAULT_SCENE
@@ -44,7 +44,7 @@ def load_spec(path: str | Path = DEFAULT_SCENE) -> mujoco.MjSpec:
     try:
         return mujoco.MjSpec.from_file(str(p))
     except Exception as exc:  # mujoco raises ValueError with its parser message
-        raise InputError(f"invalid model file {p}: {_one_line(exc)}") from None
+        raise InputError(f"invalid model file {p}: {one_line(exc)}") from None
 
 
 def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
@@ -52,7 +52,7 @@ def compile_spec(spec: mujoco.MjSpec) -> mujoco.MjModel:
     try:
         return spec.compile()
     except Exception as exc:
-        raise InputError(f"model does not compile: {_one_line(exc)}") from None
+        raise InputError(f"model does not compile: {one_line(exc)}") from None
 
 
 def check_simulable(m: mujoco.MjModel) -> None:
@@ -61,9 +61,6 @@ def check_simulable(m: mujoco.MjModel) -> None:
         raise InputError("model uses the RK4 integrator, which the loop cannot split into mj_step1/mj_step2; "
                          "use integrator=\"implicitfast\" (or Euler, implicit)")
 
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
 
 
 def _id(m: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:

@@ -25,8 +25,6 @@ from pr_sim.sim.loop import RunResult
 from pr_sim.sim.model import Handles
 from pr_sim.sim.sensors import MEAS_FIELDS
 
-G = 9.81
-
 
 def quat_to_mat(q: np.ndarray) -> np.ndarray:
     """(n, 4) w, x, y, z unit quaternions -> (n, 3, 3) rotation matrices."""
@@ -44,7 +42,7 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
     return R
 
 
-def trace_columns(r: RunResult, h: Handles, cg_height: float, imu_height: float, g: float = G) -> dict[str, np.ndarray]:
+def trace_columns(r: RunResult, h: Handles, cg_height: float, imu_height: float, g: float) -> dict[str, np.ndarray]:
     """All trace columns of a run, one value per control step."""
     qa, va = h.qadr_root, h.vadr_root
     Rb = quat_to_mat(r.qpos[:, qa + 3:qa + 7])

@@ -1,0 +1,76 @@
+"""The built-in blocks, registered by name in :mod:`pr_sim.controllers.registry`.
+
+Each factory reads its own settings from the run's resolved parameters
+(``ctx.params``; ``nan`` means "the designed default") and the robot's data
+sheet (``ctx.robot``).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from pr_sim.controllers.fig4 import Fig4Controller
+from pr_sim.controllers.registry import register
+from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
+from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, LateralAccelRollController
+from pr_sim.controllers.roll_none import NoRollTorque
+from pr_sim.controllers.wip import WipController, WipParams
+from pr_sim.controllers.yaw_rate import YawParams, YawRateController
+from pr_sim.interface import BuildContext
+
+
+def _set(value: float) -> float | None:
+    """A parameter's value, or None where it is nan (take the block's own default)."""
+    return None if math.isnan(value) else value
+
+
+def lateral_accel_params(p: Any, k: float | None = None) -> LateralAccelParams:
+    """:class:`LateralAccelParams` from the run's parameters (``k`` overrides the parameter ``k``)."""
+    kw: dict[str, Any] = dict(J=p["J_nominal"], omega_ob=p["omega_ob"], zeta_ob=p["zeta_ob"],
+                              omega_a=p["omega_a"], omega_b=p["omega_b"], zeta_b=p["zeta_b"],
+                              k=_set(p["k"]) if k is None else k, torque_limit=_set(p["roll_torque_limit"]))
+    for key in ("Kp", "Kd", "zeta_r"):
+        if _set(p[key]) is not None:
+            kw[key] = p[key]
+    if _set(p["omega_r"]) is not None:
+        kw["omega_r"] = p["omega_r"] if p["omega_r"] > 0 else None
+    if _set(p["lift_guard_rate"]) is not None:
+        kw["lift_guard_rate"] = p["lift_guard_rate"] if p["lift_guard_rate"] > 0 else None
+    return LateralAccelParams(**kw)
+
+
+def lateral_accel(ctx: BuildContext) -> LateralAccelRollController:
+    """The paper's C_roll (Fig. 6): lateral-acceleration feedback with k = the IMU's height."""
+    return LateralAccelRollController(lateral_accel_params(ctx.params))
+
+
+def lateral_accel_uncompensated(ctx: BuildContext) -> LateralAccelRollController:
+    """The paper's C_roll with k = 0: no unstable-zero compensation (Fig. 7, red; unstable)."""
+    return LateralAccelRollController(lateral_accel_params(ctx.params, k=0.0))
+
+
+def roll_angle(ctx: BuildContext) -> RollAngleController:
+    """The conventional roll-angle loop (PID on the IMU's roll, reference eq. 2): the baseline."""
+    p = ctx.params
+    return RollAngleController(RollAngleParams(omega_c=p["roll_angle_omega_c"],
+                                               torque_limit=_set(p["roll_torque_limit"])))
+
+
+def no_roll_torque(ctx: BuildContext) -> NoRollTorque:
+    """No roll torque (with roll_lock = true: the robot without posture actuator)."""
+    return NoRollTorque()
+
+
+def fig4(ctx: BuildContext) -> Fig4Controller:
+    """Fig. 4: R, C_WIP and C_omega (LQR on the nominal model), Q, and the scenario's roll_controller."""
+    g, r = ctx.wheel_gains(), ctx.robot
+    wip = WipController(WipParams(g.k_pitch, g.k_wheel_rate, g.k_pitch_rate, g.k_int, r.wheel_radius, r.dt))
+    yaw = YawRateController(YawParams(g.k_yaw_rate, g.k_yaw_int, r.wheel_radius, r.tread, r.dt))
+    return Fig4Controller(wip, yaw, ctx.build("roll_controller"))
+
+
+register("lateral-accel", lateral_accel)
+register("lateral-accel-uncompensated", lateral_accel_uncompensated)
+register("roll-angle", roll_angle)
+register("none", no_roll_torque)
+register("fig4", fig4, slot="controller")

@@ -137,8 +137,8 @@ def test_atomic_write_never_exposes_a_partial_file(tmp_path):
 
 
 def test_recording_is_renamed_into_place(tmp_path, capsys, monkeypatch):
-    """pr_sim.io.recording writes recording.rrd under a hidden temporary name and renames it (os.replace)."""
-    import pr_sim.io.recording as recording
+    """pr_sim.io.atomic writes recording.rrd under a hidden temporary name and renames it (os.replace)."""
+    import pr_sim.io.atomic as atomic
 
     moves: list[tuple[str, str]] = []
     real = os.replace
@@ -147,7 +147,7 @@ def test_recording_is_renamed_into_place(tmp_path, capsys, monkeypatch):
         moves.append((Path(src).name, Path(dst).name))
         real(src, dst)
 
-    monkeypatch.setattr(recording.os, "replace", spy)
+    monkeypatch.setattr(atomic.os, "replace", spy)
     rc, _, err = main(capsys, *S, "--set", "duration=0.05", "--out", tmp_path)
     assert rc == 0, err
     rrd_moves = [m for m in moves if "recording.rrd" in m[1]]

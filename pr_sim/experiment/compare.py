@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from pr_sim.errors import InputError
-from pr_sim.io.atomic import prepare_dir
+from pr_sim.io.atomic import atomic_write, prepare_dir
 from pr_sim.experiment.params import parse_set
 
 
@@ -55,6 +55,6 @@ def run_compare(scenario: str, overrides: dict[str, Any], spec: str, out: Path, 
         runs.append(run)
     if recording or spawn or connect:
         record_runs(runs, out / "recording.rrd" if recording else None, names=[variant_name(v) for v in values],
-                    spawn=spawn, connect=connect)
+                    spawn=spawn, connect=connect, save=atomic_write)
         print(f"recording with {len(runs)} variants -> {out / 'recording.rrd'}")
     return 0 if all(r.passed for r in runs) else 1

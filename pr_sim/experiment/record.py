@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from pr_sim.experiment.runner import Run
+    from pr_sim.io.recording.stream import Save
 
 
 def run_record(run: Run, name: str | None = None):
@@ -19,9 +20,14 @@ def run_record(run: Run, name: str | None = None):
 
 
 def record_runs(runs: Sequence[Run], path: Path | None, *, names: Sequence[str] | None = None,
-                spawn: bool = False, connect: str | None = None) -> None:
-    """Write one recording holding every run (variants side by side)."""
+                spawn: bool = False, connect: str | None = None, save: Save | None = None) -> None:
+    """Write one recording holding every run (variants side by side).
+
+    ``path`` is written in place unless ``save`` says otherwise (see
+    :func:`pr_sim.io.recording.write_recording`; for an atomic file pass
+    ``save=pr_sim.io.atomic.atomic_write``, or write to a staged temporary).
+    """
     from pr_sim.io.recording import write_recording
 
     recs = [run_record(r, names[i] if names else None) for i, r in enumerate(runs)]
-    write_recording(path, recs, spawn=spawn, connect=connect)
+    write_recording(path, recs, spawn=spawn, connect=connect, save=save)

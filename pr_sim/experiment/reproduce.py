@@ -96,7 +96,7 @@ def compare_recordings(out: Path, results: dict[str, dict[str, Any]]) -> None:
             _, _, sim = prepare(e.scenario, dict(e.overrides), from_text=False)
             recs.append(RunRecord(name=k, model=sim.model, t=res["trace"]["t"], body_pos=res["body_pos"],
                                   body_quat=res["body_quat"], pose_stride=res["pose_stride"], trace=res["trace"]))
-        write_recording(out / fname, recs)
+        atomic_write(out / fname, lambda p: write_recording(p, recs))
 
 
 # ------------------------------------------------------------------------------------------ figures

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -17,8 +17,10 @@ import mujoco
 import numpy as np
 
 from pr_sim.sim.actuators import ActuatorLimits
-from pr_sim.interface import BuildContext, Controller, RobotInfo
-from pr_sim.sim.loop import CONTROL_DT, Event, LoopConfig, RunResult, simulate
+from pr_sim.interface import BuildContext, Controller, Measurements, RobotInfo
+from pr_sim.sim.loop import CONTROL_DT, ClosedLoop, Event, LoopConfig, RunResult
+from pr_sim.sim.truth import trace_columns
+from pr_sim.status import Status
 from pr_sim.sim.model import DEFAULT_SCENE, Handles, ModelFacts, compile_spec, load_spec, model_facts, robot_info
 from pr_sim.sim.sensors import ChannelParams, EncoderParams, SensorParams
 from pr_sim.sim.terrain import add_bump
@@ -28,7 +30,14 @@ from pr_sim.design.lqr import WheelGains, design_wheel_gains
 
 @dataclass
 class Simulation:
-    """Everything one run needs, built but not yet run."""
+    """One run, built: the plant, the controller, the references and the events.
+
+    ``run()`` simulates to the end. To step it yourself (the Python API's
+    ``pr_sim.load``): ``step(n)`` advances n control periods (1 ms each),
+    ``measurements`` is what the controller was given at the latest step,
+    ``truth`` the ground truth there (never given to the controller),
+    ``reset()`` starts over (same seed, same run).
+    """
 
     params: dict[str, Any]
     model: mujoco.MjModel
@@ -43,10 +52,68 @@ class Simulation:
     sensors: SensorParams
     limits: ActuatorLimits
     events: list[Event]
+    inputs: tuple[Any, ...] = ()
+    """What :func:`build` was given (for :meth:`reset`)."""
+    loop: ClosedLoop | None = None
+    """The loop being stepped (None before the first step)."""
+
+    def _loop(self) -> ClosedLoop:
+        if self.loop is None:
+            self.loop = ClosedLoop(self.model, self.data, self.controller, self.robot, self.refs, self.config,
+                                   self.sensors, self.limits, self.events, self.handles)
+            self.loop.start()
+        return self.loop
 
     def run(self) -> RunResult:
-        return simulate(self.model, self.data, self.controller, self.robot, self.refs, self.config,
-                        self.sensors, self.limits, self.events, self.handles)
+        """Simulate every remaining step; the record of the whole run."""
+        loop = self._loop()
+        loop.advance()
+        return loop.result()
+
+    def step(self, n: int = 1) -> int:
+        """Advance ``n`` control periods (fewer if the run ends first); the number run."""
+        return self._loop().advance(n)
+
+    def reset(self) -> None:
+        """Back to t = 0: the model, data and controller rebuilt from the same inputs (same seed)."""
+        fresh = build(*self.inputs)
+        for f in fields(self):
+            setattr(self, f.name, getattr(fresh, f.name))
+
+    @property
+    def t(self) -> float:
+        """Time of the latest sampling instant [s]."""
+        return (self.loop.k if self.loop else 0) * self.config.control_dt
+
+    @property
+    def done(self) -> bool:
+        return bool(self.loop and self.loop.done)
+
+    @property
+    def status(self) -> Status:
+        return self.loop.status if self.loop else Status.OK
+
+    @property
+    def measurements(self) -> Measurements:
+        """A copy of the controller's inputs at the latest step (sensors only)."""
+        return replace(self._loop().meas)
+
+    @property
+    def truth(self) -> dict[str, float]:
+        """Ground truth at the latest completed step (the trace's columns; for metrics, never for control)."""
+        res = self._loop().result()
+        if res.n == 0:
+            return {}
+        last = _last_row(res)
+        cols = trace_columns(last, self.handles, self.facts.cg_height, self.facts.imu_height, self.robot.g)
+        return {k: float(v[-1]) for k, v in cols.items()}
+
+
+def _last_row(res: RunResult) -> RunResult:
+    """The record reduced to its last row (poses excluded)."""
+    sl = slice(res.n - 1, res.n)
+    return replace(res, n=1, t=res.t[sl], qpos=res.qpos[sl], qvel=res.qvel[sl], sensordata=res.sensordata[sl],
+                   tau=res.tau[sl], meas=res.meas[sl], probe=res.probe[sl], refs=res.refs[sl])
 
 
 def raised_cosine(t: np.ndarray, t0: float, t1: float, v0: float, v1: float) -> np.ndarray:
@@ -195,4 +262,5 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     n = max(1, round(p["duration"] / CONTROL_DT))
     cfg = LoopConfig(n_steps=n, control_dt=CONTROL_DT, pose_stride=p["pose_stride"], fall_angle=p["fall_angle"],
                      seed=p["seed"])
-    return Simulation(p, m, d, h, robot, facts, controller, references(p, n), cfg, sensor_params(p), limits, events)
+    return Simulation(p, m, d, h, robot, facts, controller, references(p, n), cfg, sensor_params(p), limits, events,
+                      (p, disturbances, blocks))

@@ -1,10 +1,13 @@
 """`pr-sim bench`: a smoke test (figures present and sane; no timing is asserted)."""
 from __future__ import annotations
 
+import collections
 import json
 import math
+import sys
+import types
 
-from pr_sim.bench.harness import ROWS
+from pr_sim.bench.timing import ROWS
 from pr_sim.cli.main import main
 
 
@@ -39,3 +42,61 @@ def test_bench_rows_startup_profile(tmp_path, capsys):
 def test_bench_bad_repeat(capsys):
     assert main(["bench", "--repeat", "0"]) == 2
     assert "--repeat" in capsys.readouterr().err
+
+
+def _mujoco_calls_of_a_run(scenario: str, overrides: dict) -> tuple[int, collections.Counter]:
+    """The MuJoCo functions one plain Simulation.run calls, as the interpreter sees them (whatever their binding)."""
+    import mujoco
+
+    from pr_sim.experiment.runner import prepare
+
+    names = {id(f): n for n, f in vars(mujoco).items() if callable(f)}
+    _, _, sim = prepare(scenario, overrides)
+    seen: collections.Counter = collections.Counter()
+
+    def hook(frame, event, arg):
+        if event == "c_call" and id(arg) in names:
+            seen[names[id(arg)]] += 1
+
+    sys.setprofile(hook)
+    try:
+        res = sim.run()
+    finally:
+        sys.setprofile(None)
+    return res.n, seen
+
+
+def test_profile_times_every_mujoco_call_of_the_loop():
+    from pr_sim.bench.profile import PHYSICS, profile_loop
+
+    ov = {"duration": 0.2}
+    steps, seen = _mujoco_calls_of_a_run("flat-turn", ov)
+    physics = {n: c for n, c in seen.items() if not n.startswith(("get_", "set_"))}  # not the warning hook
+    assert {"mj_step1", "mj_step2", "mj_forwardSkip"} <= set(physics)
+    pf = profile_loop("flat-turn", ov, 1)
+    assert pf["steps"] == steps
+    timed: collections.Counter = collections.Counter()
+    for p in pf["parts"]:
+        if p["part"].strip().startswith(PHYSICS):
+            timed[p["part"].strip()[len(PHYSICS):]] += round(p["calls_per_step"] * steps)
+    assert timed == physics, (f"the loop's MuJoCo calls {dict(physics)} != the profile's timed calls {dict(timed)}")
+
+
+def test_patch_functions_finds_every_binding():
+    import mujoco
+
+    from pr_sim.bench.instrument import Patches, patch_functions
+
+    fake = types.ModuleType("pr_sim._bench_fake")
+    fake.step = mujoco.mj_step  # as `from mujoco import mj_step as step` would bind it
+    fake.nothing = None
+    sys.modules[fake.__name__] = fake
+    try:
+        with Patches() as p:
+            patch_functions(p, [mujoco.mj_step], lambda f: (lambda *a: f(*a)))
+            assert fake.step is mujoco.mj_step
+            assert fake.step.__name__ == "<lambda>"
+            assert fake.nothing is None
+        assert fake.step is mujoco.mj_step and mujoco.mj_step.__name__ == "mj_step"
+    finally:
+        del sys.modules[fake.__name__]

@@ -33,7 +33,8 @@ def main(args: argparse.Namespace) -> int:
             raise InputError(f"--json: folder {parent} does not exist")
         if args.json.is_dir():
             raise InputError(f"--json: {args.json} is a folder")
-    from pr_sim.bench.harness import format_report, run_bench
+    from pr_sim.bench.report import format_report
+    from pr_sim.bench.run import run_bench
 
     res = run_bench(args.scenario, args.repeat, overrides=overrides(args), profile=args.profile,
                     log=lambda s: print(f"bench: {s}", file=sys.stderr, flush=True))

@@ -1,0 +1,111 @@
+"""The benchmark's figures (from :func:`pr_sim.bench.run.run_bench`) as text tables."""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+
+def table(head: Sequence[str], body: Sequence[Sequence[str]], left: int = 1) -> str:
+    """Columns padded to their widest cell: the first ``left`` left-aligned, the others right-aligned."""
+    widths = [max(len(h), *(len(b[i]) for b in body)) if body else len(h) for i, h in enumerate(head)]
+
+    def fmt(cells: Sequence[str]) -> str:
+        return "  ".join(c.ljust(w) if i < left else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths)))
+
+    return "\n".join([fmt(head), fmt(["-" * w for w in widths]), *(fmt(b) for b in body)])
+
+
+def _load(la: Any) -> str:
+    """The load averages, or n/a."""
+    return " ".join(f"{x:.2f}" for x in la) if la else "n/a"
+
+
+def _header(res: dict[str, Any]) -> list[str]:
+    """What was measured, and on which machine."""
+    m = res["machine"]
+    return [f"pr-sim bench: {res['scenario']}, {res['control_steps']} control steps "
+            f"({res['sim_time_s']:.3f} s simulated, {res['physics_substeps']} physics substep(s) of "
+            f"{res['physics_timestep_s'] * 1e3:g} ms), median of {res['repeat']} repetition(s)",
+            f"{m['cpu_count']} CPU(s) {m['cpu']}; {m['platform']}; Python {m['python']}; MuJoCo {m['mujoco']}; "
+            f"{m['date']}; load average {_load(m.get('load_average'))}", ""]
+
+
+def _rows(res: dict[str, Any]) -> list[str]:
+    """The three rows, then the loop alone, the recording alone, the rollout and the replay check."""
+    body = []
+    for r in res["rows"]:
+        us, rtf = r["us_per_step"], r["real_time_factor"]
+        body.append([r["name"], f"{us['median']:.1f}", f"{us['min']:.1f}-{us['max']:.1f}",
+                     f"{us['q1']:.1f}-{us['q3']:.1f}", f"{rtf['median']:.1f}", f"{rtf['min']:.1f}-{rtf['max']:.1f}",
+                     f"{r['ratio_to_bare']:.2f}"])
+    lines = [table(["row", "us/step", "min-max", "IQR", "real-time x", "min-max", "x bare"], body)]
+    cl = res["rows"][1].get("loop_only_us_per_step")
+    if cl:
+        lines.append(f"\nclosed loop alone (Simulation.run, without trace and metrics): {cl['median']:.1f} us/step")
+    rec = res["rows"][2].get("recording_only_s")
+    if rec:
+        lines.append(f"recording alone (record_runs): {rec['median']:.3f} s per run "
+                     f"({rec['median'] * 1e6 / res['control_steps']:.1f} us/step)")
+    ro = res.get("bare_rollout")
+    if ro:
+        lines.append(f"bare physics in C (mujoco.rollout, no Python per step): {ro['us_per_step']['median']:.1f} "
+                     f"us/step, {ro['real_time_factor']['median']:.0f}x real time")
+    b = res["rows"][0]
+    lines.append(f"bare physics replays the closed loop's controls ({b['replay']}); final qpos deviation "
+                 f"{b['replay_max_qpos_deviation']:.3g}")
+    return lines
+
+
+def _startup(su: dict[str, Any]) -> list[str]:
+    """Fresh interpreters, the first prepare() and the parts of a warm one [ms]."""
+    body = []
+    for r in su.get("subprocess", []):
+        w = r["wall_s"]
+        body.append([f"fresh python: {r['name']}", f"{w['median'] * 1e3:.0f}", f"{w['min'] * 1e3:.0f}-{w['max'] * 1e3:.0f}"])
+    body.append(["first prepare() in the process (lazy imports)", f"{su['first_prepare_s'] * 1e3:.0f}", ""])
+    for k, w in su["prepare"].items():
+        body.append([f"prepare(): {k}" if not k.startswith("total") and not k.startswith("controller reset")
+                     else k, f"{w['median'] * 1e3:.1f}", f"{w['min'] * 1e3:.1f}-{w['max'] * 1e3:.1f}"])
+    return ["", "start-up", table(["what", "ms", "min-max"], body)]
+
+
+def _profile(res: dict[str, Any]) -> list[str]:
+    """The attribution profile's parts, with their share of the loop."""
+    pf = res["profile"]
+    total = next((p["us_per_step"] for p in pf["parts"] if p["part"].startswith("loop total")), None)
+    lines = ["", f"profile of the closed loop (timing wrappers, their cost "
+                 f"{pf['wrapper_cost_ns']['inside'] + pf['wrapper_cost_ns']['outside']:.0f} ns/call subtracted; "
+                 f"median of {pf['runs']} run(s))"]
+    body = []
+    for p in pf["parts"]:
+        share = f"{100 * p['us_per_step'] / total:.0f} %" if total and "after the run" not in p["part"] \
+            and not p["part"].startswith("loop total") else ""
+        cps = f"{p['calls_per_step']:g}" if p.get("calls_per_step") else ""
+        body.append([p["part"], f"{p['us_per_step']:.2f}", share, cps])
+    lines.append(table(["part", "us/step", "of loop", "calls/step"], body))
+    est = pf.get("bookkeeping_estimate")
+    if est:
+        lines.append("of the bookkeeping, by a micro-benchmark of the same assignments: "
+                     + "; ".join(f"{k} {v:.2f} us" for k, v in est.items()))
+    cl = res["rows"][1].get("loop_only_us_per_step")
+    if cl:
+        lines.append(f"(the uninstrumented loop: {cl['median']:.1f} us/step)")
+    return lines
+
+
+def _cprofile(rows: list[dict[str, Any]]) -> list[str]:
+    """The cProfile table."""
+    body = [[r["function"], f"{r['own_us_per_step']:.2f}", f"{r['cum_us_per_step']:.2f}", f"{r['calls_per_step']:g}"]
+            for r in rows]
+    return ["", "cProfile of one closed loop (own time; inflated by the profiler's cost per call)",
+            table(["function", "own us/step", "cum us/step", "calls/step"], body)]
+
+
+def format_report(res: dict[str, Any]) -> str:
+    """The benchmark as text tables."""
+    lines = _header(res) + _rows(res) + _startup(res["startup"])
+    if res.get("profile"):
+        lines += _profile(res)
+    if res.get("cprofile"):
+        lines += _cprofile(res["cprofile"])
+    return "\n".join(lines)

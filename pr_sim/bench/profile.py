@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import gc
 import math
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -80,14 +79,15 @@ def python_blocks(sim: Simulation) -> list[tuple[object, str, str]]:
         out.append((suite, "sample", SENSORS))
     if "update" in vars(ctl_cls):
         out.append((ctl_cls, "update", CONTROLLER))
-    for attr, label in (("wip", "C_WIP"), ("yaw", "C_omega"), ("roll", "C_roll")):
-        blk = getattr(ctl, attr, None)
-        if blk is not None and "update" in vars(type(blk)):
-            out.append((type(blk), "update", f"{label} ({type(blk).__name__}.update)"))
-    cmod = sys.modules.get(ctl_cls.__module__)
-    for fname, label in (("roll_reference", "R (roll_reference, eq. 2)"), ("mix", "Q mixer (eq. 1)")):
-        if cmod is not None and callable(getattr(cmod, fname, None)):
-            out.append((cmod, fname, label))
+    roles = {getattr(ctl, "reference", None): "R (eq. 2)", getattr(ctl, "wip", None): "C_WIP",
+             getattr(ctl, "yaw", None): "C_omega", getattr(ctl, "mixer", None): "Q mixer (eq. 1)",
+             getattr(ctl, "roll", None): "C_roll"}
+    seen: set[type] = set()
+    for blk in getattr(ctl, "blocks", ()):  # the blocks of a diagram (Fig. 4), each one's update
+        cls = type(blk)
+        if cls not in seen and "update" in vars(cls):
+            seen.add(cls)
+            out.append((cls, "update", f"{roles.get(blk, 'block')} ({cls.__name__}.update)"))
     if "wheel_torque" in vars(ActuatorLimits):
         out.append((ActuatorLimits, "wheel_torque", LIMITS))
     return out
@@ -175,7 +175,7 @@ def _after_run(sim: Simulation, params: dict[str, Any], res: RunResult, steps: i
     cols = trace_columns(res, sim.handles, sim.facts.cg_height, sim.facts.imu_height, sim.robot.g)
     t_trace = time.perf_counter_ns() - t0
     t0 = time.perf_counter_ns()
-    compute(cols, params, res.status, sim.facts.tread, sim.facts.roll_stop)
+    compute(cols, params, res.status, sim.facts.tread, sim.robot.g, sim.facts.roll_stop)
     t_metrics = time.perf_counter_ns() - t0
     return [(TRACE, t_trace / steps / 1e3, None), (METRICS, t_metrics / steps / 1e3, None)]
 

@@ -8,6 +8,7 @@ import sys
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("list", help="list scenarios (or --params: every scenario parameter)")
     p.add_argument("--params", action="store_true", help="list every parameter with its range and default")
+    p.add_argument("--controllers", action="store_true", help="list the registered controller blocks by slot")
     p.set_defaults(func=main)
 
 
@@ -15,6 +16,13 @@ def main(args: argparse.Namespace) -> int:
     from pr_sim.experiment.params import PARAMS
     from pr_sim.experiment.scenario import available, load
 
+    if args.controllers:
+        from pr_sim.controllers.registry import SLOTS, entries
+
+        for slot in SLOTS:
+            for e in entries(slot):
+                print(f"{slot:16s} {e.name:28s} {e.description}")
+        return 0
     if args.params:
         for k, p in PARAMS.items():
             print(f"{k:26s} {p.type.__name__:5s} {p.describe_range():28s} default {p.default!r}: {p.help}")

@@ -361,14 +361,32 @@ def run_sweep(scenario: str, axes: Sequence[tuple[str, Sequence[str]]], out: Pat
                           t_start)
 
 
+def _claim_folders(out: Path, folders: list[Path], overwrite: bool) -> None:
+    """Refuse folders that hold an earlier sweep or run (unless ``overwrite``), then create them."""
+    from pr_sim.io.atomic import OUTPUT_FILES, prepare_dir
+
+    if not overwrite:
+        if (out / SUMMARY_FILE).exists():
+            raise InputError(f"output folder {out} already holds a sweep ({SUMMARY_FILE}); "
+                             "use --overwrite to replace it or choose another --out")
+        for f in folders:
+            existing = [x for x in OUTPUT_FILES if (f / x).exists()]
+            if existing:
+                raise InputError(f"output folder {f} already holds a run ({', '.join(existing)}); "
+                                 "use --overwrite to replace it or choose another --out")
+    prepare_dir(out, True)
+    for f in folders:
+        prepare_dir(f, overwrite)
+
+
 def _run_sweep(scenario: str, keys: list[str], combos: list[dict[str, str]], names: list[str], out: Path,
                fixed: dict[str, str], workers: int, overwrite: bool, recording: bool, progress: TextIO | None,
                t_start: float) -> SweepResult:
     ctx = _context()
     _start_forkserver(ctx)
 
-    from pr_sim.io.atomic import OUTPUT_FILES, atomic_write, prepare_dir
     from pr_sim.experiment.runner import prepare
+    from pr_sim.io.atomic import atomic_write
     from pr_sim.experiment.scenario import Scenario, load
 
     # 1. every input problem before anything runs or is written
@@ -382,18 +400,7 @@ def _run_sweep(scenario: str, keys: list[str], combos: list[dict[str, str]], nam
     validate_s = time.perf_counter() - t_val
     out = out.absolute()
     folders = [out / n for n in names]
-    if not overwrite:
-        if (out / SUMMARY_FILE).exists():
-            raise InputError(f"output folder {out} already holds a sweep ({SUMMARY_FILE}); "
-                             "use --overwrite to replace it or choose another --out")
-        for f in folders:
-            existing = [x for x in OUTPUT_FILES if (f / x).exists()]
-            if existing:
-                raise InputError(f"output folder {f} already holds a run ({', '.join(existing)}); "
-                                 "use --overwrite to replace it or choose another --out")
-    prepare_dir(out, True)
-    for f in folders:
-        prepare_dir(f, overwrite)
+    _claim_folders(out, folders, overwrite)
 
     # 2. the runs
     cwd = os.getcwd()

@@ -30,6 +30,9 @@ import numpy as np
 
 from pr_sim.interface import Measurements
 
+G0 = 9.80665
+"""The unit g of a data sheet's range (standard gravity, m/s^2), not the simulated gravity."""
+
 # IMU channel order in the internal vectors.
 IMU_CHANNELS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "att_roll", "att_pitch")
 ENCODER_CHANNELS = ("wheel_left", "wheel_right", "roll")
@@ -81,7 +84,7 @@ class SensorParams:
     bias (``bias_sigma``).
     """
 
-    accel: ChannelParams = ChannelParams(noise=0.01, bias_sigma=0.005, resolution=8 * 9.81 / 65536)
+    accel: ChannelParams = ChannelParams(noise=0.01, bias_sigma=0.005, resolution=8 * G0 / 65536)
     gyro: ChannelParams = ChannelParams(noise=0.0017, bias_sigma=2e-4, resolution=math.radians(400) / 65536)
     attitude: ChannelParams = ChannelParams(noise=0.001, bias_sigma=0.001, resolution=math.radians(360) / 65536,
                                             update_steps=10)

@@ -61,7 +61,7 @@ def test_noise_statistics_and_quantisation(run_scenario) -> None:
     true = run.trace["a_y_true"][500:]
     err = ay - true
     assert 0.006 < np.std(err) < 0.015  # default accelerometer noise 0.01 m/s^2
-    lsb = 8 * 9.81 / 65536
+    lsb = 8 * 9.80665 / 65536  # +/-4 g in 16 bit, g = standard gravity (the data sheet's unit)
     assert np.allclose(np.round(ay / lsb) * lsb, ay, atol=1e-12)
     ws = meas[:, MEAS_FIELDS.index("wheel_speed_left")]
     step = 2 * math.pi / 122_880 / 1e-3

@@ -27,7 +27,7 @@ def main(args: argparse.Namespace) -> int:
         for k, p in PARAMS.items():
             print(f"{k:26s} {p.type.__name__:5s} {p.describe_range():28s} default {p.default!r}: {p.help}")
         return 0
-    from pr_sim.errors import InputError
+    from pr_sim.errors import InputError, one_line
 
     bad = 0
     for name in available():
@@ -35,7 +35,7 @@ def main(args: argparse.Namespace) -> int:
             desc = load(name).description
         except InputError as exc:  # one broken file must not hide the others
             bad += 1
-            desc = "INVALID: " + " ".join(str(exc).split())
+            desc = "INVALID: " + one_line(exc)
         print(f"{name:28s} {desc}")
     if bad:
         print(f"pr-sim: error: {bad} scenario file(s) are invalid (see above)", file=sys.stderr)

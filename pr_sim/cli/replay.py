@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from pr_sim.cli.args import add_no_recording
-from pr_sim.errors import InputError
+from pr_sim.errors import InputError, one_line
 from pr_sim.status import Status
 
 
@@ -189,7 +189,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         old = read_parquet(trace_path)
     except Exception as exc:  # pyarrow raises its own error types
-        raise InputError(f"cannot read {trace_path}: {' '.join(str(exc).split())}") from None
+        raise InputError(f"cannot read {trace_path}: {one_line(exc)}") from None
     for w in version_warnings(rec) + file_warnings(rec):
         print(f"pr-sim: warning: {w}", file=sys.stderr)
     sc, params = replay_inputs(rec, d)

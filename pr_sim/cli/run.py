@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from pr_sim.cli.args import add_no_recording, add_set_args, overrides
-from pr_sim.errors import InputError
+from pr_sim.errors import InputError, one_line
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -62,7 +62,7 @@ def print_summary(run, out: Path) -> None:
             "steady_v", "steady_omega", "min_fz")
     print("  " + "  ".join(f"{k}={m[k]:.4g}" for k in keys if isinstance(m.get(k), float)))
     if run.result.reason:
-        print(f"  reason: {' '.join(run.result.reason.split())}")
+        print(f"  reason: {one_line(run.result.reason)}")
     for r in run.checks:
         if not r["pass"]:
             print(f"  FAILED bound {r['metric']} {r['op']} {r['limit']}: measured {r['value']}", file=sys.stderr)

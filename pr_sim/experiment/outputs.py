@@ -57,4 +57,4 @@ def stream_to_viewer(run: Run, spawn: bool = False, connect: str | None = None) 
     try:
         record_runs([run], None, spawn=spawn, connect=connect)
     except RuntimeError as exc:
-        print(f"pr-sim: warning: streaming to the viewer failed: {' '.join(str(exc).split())}", file=sys.stderr)
+        print(f"pr-sim: warning: streaming to the viewer failed: {one_line(exc)}", file=sys.stderr)

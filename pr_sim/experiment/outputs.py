@@ -3,12 +3,15 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pr_sim.errors import OutputError, one_line
-from pr_sim.experiment.run import Run
 from pr_sim.io.atomic import commit, discard, json_text, prepare_dir, stage
 from pr_sim.io.trace import parquet_writer
 from pr_sim.io.signals import hold_signals
+
+if TYPE_CHECKING:
+    from pr_sim.experiment.run import Run
 
 
 def trace_metadata(run: Run) -> dict[str, str]:

@@ -10,7 +10,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # numpy is imported when metrics are computed: a scenario's check of its bounds needs none
+    import numpy as np
 from pr_sim.status import Status
 
 METRICS: dict[str, str] = {
@@ -44,6 +47,8 @@ METRICS: dict[str, str] = {
 
 
 def _mean(x: np.ndarray, sel: np.ndarray) -> float:
+    import numpy as np
+
     return float(np.mean(x[sel])) if sel.any() else math.nan
 
 
@@ -53,6 +58,8 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
 
     ``g``: gravity of the model [m/s^2]; ``roll_stop``: the roll joint's mechanical limit [rad]; ``dt``: the trace's step [s].
     """
+    import numpy as np
+
     t = col["t"]
     out: dict[str, Any] = {"status": status, "fell": status == Status.FELL, "t_end": float(t[-1]) if len(t) else 0.0}
     out["max_abs_roll"] = float(np.max(np.abs(col["roll"]))) if len(t) else math.nan

@@ -21,15 +21,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
-
-import mujoco
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from pr_sim.errors import InputError
-from pr_sim.sim.loop import CONTROL_DT, ActuatorFault, Event, LoopContext
-from pr_sim.sim.model import Handles
-from pr_sim.sim.sensors import FAULT_CHANNELS, FAULT_KINDS, SensorFault
+from pr_sim.sim.channels import FAULT_CHANNELS, FAULT_KINDS
+
+if TYPE_CHECKING:  # the events need MuJoCo; validating a scenario does not
+    import mujoco
+
+    from pr_sim.sim.loop import Event, LoopContext
+    from pr_sim.sim.model import Handles
 
 
 KINDS: dict[str, dict[str, type]] = {
@@ -88,6 +89,11 @@ def validate(items: Sequence[dict[str, Any]], where: str) -> tuple[dict[str, Any
 
 def scenario_events(items: Sequence[dict[str, Any]], m: mujoco.MjModel, h: Handles) -> list[Event]:
     """Turn validated disturbance tables into loop events."""
+    import numpy as np
+
+    from pr_sim.sim.loop import CONTROL_DT, Event
+    from pr_sim.sim.sensors import SensorFault
+
     events: list[Event] = []
     for it in items:
         if it["kind"] == "push":
@@ -117,6 +123,8 @@ def scenario_events(items: Sequence[dict[str, Any]], m: mujoco.MjModel, h: Handl
 
 
 def _actuator_events(it: dict[str, Any]) -> list[Event]:
+    from pr_sim.sim.loop import CONTROL_DT, ActuatorFault, Event
+
     idx = ("left", "right", "roll").index(it["actuator"])
     kind = it["fault"]
     mag = float(it.get("magnitude", 0.0))

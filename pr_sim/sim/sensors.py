@@ -33,12 +33,7 @@ from pr_sim.interface import Measurements
 G0 = 9.80665
 """The unit g of a data sheet's range (standard gravity, m/s^2), not the simulated gravity."""
 
-# IMU channel order in the internal vectors.
-IMU_CHANNELS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "att_roll", "att_pitch")
-ENCODER_CHANNELS = ("wheel_left", "wheel_right", "roll")
-MEAS_FIELDS = IMU_CHANNELS + ("wheel_angle_left", "wheel_angle_right", "roll_joint_angle",
-                              "wheel_speed_left", "wheel_speed_right", "roll_joint_speed")
-"""Columns of the recorded measurement array: :attr:`SensorSuite.imu` then :attr:`SensorSuite.enc`."""
+from pr_sim.sim.channels import FAULT_CHANNELS, FAULT_KINDS, IMU_CHANNELS, MEAS_FIELDS  # noqa: F401 (re-exported)
 
 
 @dataclass(frozen=True)
@@ -105,8 +100,6 @@ def quat_roll_pitch(w: float, x: float, y: float, z: float) -> tuple[float, floa
     return math.atan2(r21, r22), math.asin(max(-1.0, min(1.0, -r20)))
 
 
-FAULT_KINDS = ("dropout", "freeze", "spike")
-FAULT_CHANNELS = IMU_CHANNELS + ("wheel_speed_left", "wheel_speed_right")
 
 
 @dataclass(frozen=True)

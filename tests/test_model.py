@@ -92,3 +92,25 @@ def test_open_loop_is_unstable(model: mujoco.MjModel) -> None:
     mujoco.mj_forward(model, d)
     s = open_loop(model, d)
     assert np.sum(s.real > 1.0) >= 2  # roll and pitch
+
+
+def test_lqr_numerics_match_scipy(model) -> None:
+    """The numpy expm and Riccati solver of the wheel-loop design agree with SciPy's on the design's own systems."""
+    import scipy.linalg
+
+    from pr_sim.design.lqr import WipWeights, _zoh, expm, reduced_models, sagittal_system, solve_dare
+
+    sag, _ = reduced_models(model)
+    A, B = sagittal_system(sag, 0.10)
+    M = np.block([[A, B], [np.zeros((1, 5))]]) * 1e-3
+    assert np.allclose(expm(M), scipy.linalg.expm(M), rtol=1e-12, atol=1e-15)
+    assert np.allclose(expm(M * 3000), scipy.linalg.expm(M * 3000), rtol=1e-9)  # scaling and squaring
+    Ad, Bd = _zoh(A, B, 1e-3)
+    w = WipWeights()
+    Q = np.diag([1 / w.pitch_max**2, 1 / w.wheel_rate_max**2, 1 / w.pitch_rate_max**2, 1 / w.int_max**2])
+    R = np.array([[1 / w.tau_max**2]])
+    P = solve_dare(Ad, Bd, Q, R)
+    P_ref = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R)
+    assert np.allclose(P, P_ref, rtol=1e-8)
+    K = np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
+    assert np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K))) < 1.0

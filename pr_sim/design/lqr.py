@@ -25,8 +25,6 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-import scipy.linalg
-
 from pr_sim.sim.model import Handles, model_facts
 
 
@@ -139,17 +137,63 @@ def reduced_models(m: mujoco.MjModel) -> tuple[ReducedModel, ReducedModel]:
     return sag, yaw
 
 
+def expm(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of the Taylor series (for the small matrices here).
+
+    Plain numpy, so a run does not import SciPy (about 0.3 s of start-up);
+    ``tests/test_model.py`` checks it against ``scipy.linalg.expm``.
+    """
+    norm = float(np.linalg.norm(M, 1))
+    s = max(0, int(np.ceil(np.log2(norm))) + 1) if norm > 0.5 else 0
+    A = M / 2.0**s
+    E = np.eye(len(M))
+    term = np.eye(len(M))
+    for k in range(1, 30):
+        term = term @ A / k
+        E = E + term
+        if np.linalg.norm(term, 1) <= 1e-17 * np.linalg.norm(E, 1):
+            break
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+def solve_dare(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, tol: float = 1e-13,
+               max_iter: int = 200) -> np.ndarray:
+    """The stabilising solution P of the discrete algebraic Riccati equation (structure-preserving doubling).
+
+    P = A'PA - A'PB (R + B'PB)^-1 B'PA + Q; quadratic convergence (Chu, Fan, Lin 2005).
+    Plain numpy for the same reason as :func:`expm`; checked against
+    ``scipy.linalg.solve_discrete_are`` in the tests.
+    """
+    n = len(A)
+    Ak, Gk, Hk = A.copy(), B @ np.linalg.solve(R, B.T), Q.copy()
+    eye = np.eye(n)
+    for _ in range(max_iter):
+        W = eye + Gk @ Hk
+        WA = np.linalg.solve(W, Ak)
+        WG = np.linalg.solve(W, Gk)
+        H_next = Hk + Ak.T @ Hk @ WA
+        Gk = Gk + Ak @ WG @ Ak.T
+        Ak = Ak @ WA
+        done = np.linalg.norm(H_next - Hk, 1) <= tol * max(1.0, np.linalg.norm(H_next, 1))
+        Hk = H_next
+        if done:
+            return 0.5 * (Hk + Hk.T)
+    raise RuntimeError("the discrete Riccati equation did not converge (is the system stabilisable?)")
+
+
 def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Zero-order-hold discretisation: expm([[A, B], [0, 0]] dt) = [[Ad, Bd], [0, I]]."""
     n, m = B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n], M[:n, n:] = A, B
-    E = scipy.linalg.expm(M * dt)
+    E = expm(M * dt)
     return E[:n, :n], E[:n, n:]
 
 
 def _dlqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
-    P = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    P = solve_dare(A, B, Q, R)
     return np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
 
 

@@ -1,63 +1,111 @@
-"""`pr-sim run SCENARIO`: one headless run into an output folder."""
+"""`pr-sim run SCENARIO`: one headless run into an output folder, ending with one verdict line."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
 from pr_sim.cli.args import add_no_recording, add_set_args, overrides
+from pr_sim.cli.progress import Progress, add_output_args, progress_enabled, quiet_stdout
+from pr_sim.experiment.verdict import default_out, steady_warning, verdict
 from pr_sim.errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("run", help="run a scenario headless and write metrics, trace and recording")
+    p = sub.add_parser("run", help="run a scenario headless and write metrics, trace and recording",
+                       description="Run a scenario and write metrics.json, trace.parquet and recording.rrd. "
+                                   "The last line is the verdict: PASS, FAIL (n of m bounds), or the status "
+                                   "(e.g. FELL); exit 0 for PASS, 1 otherwise, 2 for bad input.")
     p.add_argument("scenario", help="scenario name (see `pr-sim list`) or path to a .toml file")
     add_set_args(p)
-    p.add_argument("--out", type=Path, default=None, help="output folder (default out/SCENARIO)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default out/SCENARIO, or out/SCENARIO-HASH with --set or --compare)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier run in the output folder")
     add_no_recording(p, "do not write recording.rrd")
-    p.add_argument("--spawn", action="store_true", help="open the Rerun viewer on the run")
+    p.add_argument("--no-bounds", action="store_true",
+                   help="do not judge the scenario's bounds (exploratory work): the verdict is the status")
+    p.add_argument("--spawn", action="store_true", help="open a Rerun viewer (on 127.0.0.1) and stream the run to it")
     p.add_argument("--connect", nargs="?", const="rerun+http://127.0.0.1:9876/proxy", default=None,
                    metavar="ADDR", help="stream to a running Rerun viewer (default localhost)")
+    p.add_argument("--viewer-port", type=int, default=None, metavar="PORT",
+                   help="port of the viewer --spawn starts (default 9876; one already there is reused)")
     p.add_argument("--compare", default=None, metavar="KEY=V1,V2,...",
                    help="run each value of KEY and write all variants into one recording")
+    add_output_args(p)
     p.set_defaults(func=main)
 
 
+def _check_args(args: argparse.Namespace) -> None:
+    if args.viewer_port is not None and not 1 <= args.viewer_port <= 65535:
+        raise InputError(f"--viewer-port must be in [1, 65535], got {args.viewer_port}")
+    if args.viewer_port is not None and not args.spawn:
+        raise InputError("--viewer-port needs --spawn")
+
+
 def main(args: argparse.Namespace) -> int:
-    from pr_sim.io.atomic import prepare_dir
-    from pr_sim.experiment.outputs import stream_to_viewer, write
+    _check_args(args)
+    ov = overrides(args)
+    extra = " ".join(x for x in (f"--compare {args.compare}" if args.compare else "",
+                                 "--no-bounds" if args.no_bounds else "") if x)
+    out = args.out or default_out(args.scenario, ov, extra)
+    if args.compare:
+        from pr_sim.experiment.compare import run_compare
+
+        with quiet_stdout(args.quiet):
+            line, code = run_compare(args.scenario, ov, args.compare, out, overwrite=args.overwrite,
+                                     spawn=args.spawn, connect=args.connect, recording=not args.no_recording,
+                                     judge=not args.no_bounds, port=args.viewer_port,
+                                     progress=_bar_factory(args))
+        print(line)
+        return code
+    with quiet_stdout(args.quiet):
+        run = _run(args, ov, out)
+    if args.spawn or args.connect:  # streaming may wait for a viewer: interruptible
+        from pr_sim.experiment.outputs import stream_to_viewer
+
+        stream_to_viewer(run, args.spawn, args.connect, port=args.viewer_port, files=out, quiet=args.quiet)
+    line, code = verdict(run.status, run.result.reason, run.checks, judged=not args.no_bounds)
+    print(line)
+    return code
+
+
+def _bar_factory(args: argparse.Namespace):
+    """Progress lines for --compare's variants, or None when progress is off."""
+    if not progress_enabled(args):
+        return None
+    return lambda label: Progress(label, True, unit="s simulated")
+
+
+def _run(args: argparse.Namespace, ov: dict, out: Path):
+    from pr_sim.experiment.outputs import write
     from pr_sim.experiment.runner import finish, prepare
+    from pr_sim.io.atomic import prepare_dir
     from pr_sim.io.signals import hold_signals
 
-    ov = overrides(args)
-    out = args.out or Path("out") / Path(args.scenario).stem
-    if args.compare:
-        try:
-            from pr_sim.experiment.compare import run_compare
-        except ModuleNotFoundError as exc:
-            if exc.name != "pr_sim.experiment.compare":
-                raise
-            raise InputError("--compare is not available in this version of pr-sim (no pr_sim.experiment.compare)") from None
-
-        return run_compare(args.scenario, ov, args.compare, out, overwrite=args.overwrite,
-                           spawn=args.spawn, connect=args.connect)
     sc, params, sim = prepare(args.scenario, ov)  # every input error before anything is written
     prepare_dir(out, args.overwrite)  # an unwritable or occupied folder too, before the run
+    if args.no_bounds:
+        sc = dataclasses.replace(sc, bounds={})
+    warning = steady_warning(params)
+    if warning and not args.quiet:
+        print(f"pr-sim: warning: {warning}", file=sys.stderr)
+    bar = Progress(sc.name, progress_enabled(args), unit="s simulated")
     with hold_signals(defer=False) as hold:  # a Ctrl-C after the loop waits until the files are written
-        run = finish(sc, ov, params, sim, after_loop=hold.defer)
+        try:
+            run = finish(sc, ov, params, sim, after_loop=hold.defer, progress=bar.update if bar.enabled else None)
+        finally:
+            bar.close()
         write(run, out, overwrite=True, recording=not args.no_recording)
         print_summary(run, out)
-    if args.spawn or args.connect:  # streaming may wait for a viewer: interruptible
-        stream_to_viewer(run, args.spawn, args.connect)
-    return 0 if run.passed else 1
+    return run
 
 
 def print_summary(run, out: Path) -> None:
     m = run.metrics
     rt = m["t_end"] / run.wall_s if run.wall_s else float("nan")
     print(f"{run.scenario.name}: status={m['status']} t_end={m['t_end']:.3f} s "
-          f"({run.wall_s:.2f} s wall, {rt:.0f}x real time) -> {out}")
+          f"({run.wall_s:.2f} s wall, {rt:.0f}x real time)")
     keys = ("max_abs_roll", "steady_roll", "steady_roll_balance", "steady_a_y", "steady_a_y_true",
             "steady_v", "steady_omega", "min_fz")
     print("  " + "  ".join(f"{k}={m[k]:.4g}" for k in keys if isinstance(m.get(k), float)))
@@ -65,4 +113,5 @@ def print_summary(run, out: Path) -> None:
         print(f"  reason: {' '.join(run.result.reason.split())}")
     for r in run.checks:
         if not r["pass"]:
-            print(f"  FAILED bound {r['metric']} {r['op']} {r['limit']}: measured {r['value']}", file=sys.stderr)
+            print(f"  FAILED bound {r['metric']} {r['op']} {r['limit']}: measured {r['value']}")
+    print(f"  output: {out}")

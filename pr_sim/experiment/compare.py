@@ -7,7 +7,7 @@ holds every variant, named by its value (see :func:`variant_name`), on the same 
 from __future__ import annotations
 
 import re
-import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +31,19 @@ def variant_name(value: str) -> str:
 
 
 def run_compare(scenario: str, overrides: dict[str, Any], spec: str, out: Path, *, overwrite: bool = False,
-                spawn: bool = False, connect: str | None = None, recording: bool = True) -> int:
-    """Run every variant; exit status 0 if all passed their bounds, 1 otherwise."""
+                spawn: bool = False, connect: str | None = None, recording: bool = True, judge: bool = True,
+                port: int | None = None, progress: Callable[[str], Any] | None = None) -> tuple[str, int]:
+    """Run every variant; return the verdict line and exit status (0 if all passed their bounds, 1 otherwise).
+
+    ``judge=False`` (``--no-bounds``) drops the scenario's bounds; each
+    variant's own verdict is printed on its line. ``progress(label)``, if
+    given, makes a progress line (``update(t, duration)``, ``close()``) per variant.
+    """
+    import dataclasses
+
+    from pr_sim.experiment.verdict import compare_verdict, verdict
+    from pr_sim.experiment.outputs import stream_to_viewer, write
     from pr_sim.experiment.record import record_runs
-    from pr_sim.experiment.outputs import write
     from pr_sim.experiment.runner import finish, prepare
 
     key, values = parse_compare(spec)
@@ -42,20 +51,31 @@ def run_compare(scenario: str, overrides: dict[str, Any], spec: str, out: Path, 
         raise InputError(f"--compare {key}=... conflicts with --set {key}=...")
     prepared = [prepare(scenario, {**overrides, key: v}) for v in values]  # all input errors first
     prepare_dir(out, overwrite)
-    runs = []
+    runs, results = [], []
     for v, (sc, params, sim) in zip(values, prepared):
         ov = {**overrides, key: v}
-        run = finish(sc, ov, params, sim)
+        if not judge:
+            sc = dataclasses.replace(sc, bounds={})
+        bar = progress(f"{sc.name} [{key}={v}]") if progress else None
+        try:
+            run = finish(sc, ov, params, sim, progress=bar.update if bar else None)
+        finally:
+            if bar:
+                bar.close()
         write(run, out / f"{key}={v}", overwrite=True, recording=False)
         m = run.metrics
+        results.append(verdict(run.status, run.result.reason, run.checks, judged=judge))
         print(f"{sc.name} [{key}={v}]: status={m['status']} max_abs_roll={m['max_abs_roll']:.4g} "
-              f"steady_roll={m['steady_roll']:.4g} steady_a_y_true={m['steady_a_y_true']:.4g}")
+              f"steady_roll={m['steady_roll']:.4g} steady_a_y_true={m['steady_a_y_true']:.4g}: {results[-1][0]}")
         for r in run.checks:
             if not r["pass"]:
-                print(f"  FAILED bound {r['metric']} {r['op']} {r['limit']}: measured {r['value']}", file=sys.stderr)
+                print(f"  FAILED bound {r['metric']} {r['op']} {r['limit']}: measured {r['value']}")
         runs.append(run)
-    if recording or spawn or connect:
-        record_runs(runs, out / "recording.rrd" if recording else None, names=[variant_name(v) for v in values],
-                    spawn=spawn, connect=connect, save=atomic_write)
+    names = [variant_name(v) for v in values]
+    if recording:
+        record_runs(runs, out / "recording.rrd", names=names, save=atomic_write)
         print(f"recording with {len(runs)} variants -> {out / 'recording.rrd'}")
-    return 0 if all(r.passed for r in runs) else 1
+    print(f"  output: {out} (one folder per variant: {', '.join(f'{key}={v}' for v in values)})")
+    if spawn or connect:
+        stream_to_viewer(runs, spawn, connect, port=port, names=names, files=out)
+    return compare_verdict(results)

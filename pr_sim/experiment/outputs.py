@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from pr_sim.errors import OutputError, one_line
@@ -46,15 +47,37 @@ def write(run: Run, out: Path, *, overwrite: bool = False, recording: bool = Tru
         stream_to_viewer(run, spawn, connect)
 
 
-def stream_to_viewer(run: Run, spawn: bool = False, connect: str | None = None) -> None:
-    """Send the run to a Rerun viewer (a new one with ``spawn``, or the one at ``connect``).
+def stream_to_viewer(runs: Run | Sequence[Run], spawn: bool = False, connect: str | None = None, *,
+                     port: int | None = None, names: Sequence[str] | None = None,
+                     files: Path | None = None, quiet: bool = False) -> bool:
+    """Send the run(s) to a Rerun viewer (a new one with ``spawn``, and/or the one at ``connect``).
 
-    A viewer that does not answer gives a one-line warning, not an error:
-    the files are written already.
+    Returns True when the data was sent. A viewer that cannot start or does
+    not answer gives one line on stderr with the reason, not an error: the
+    files (``files``, the run's folder) are written already.
     """
     from pr_sim.experiment.record import record_runs
+    from pr_sim.io.recording.viewer import DEFAULT_PORT, spawn_viewer
 
+    runs = [runs] if isinstance(runs, Run) else list(runs)
     try:
-        record_runs([run], None, spawn=spawn, connect=connect)
+        targets = []
+        if spawn:
+            viewer = spawn_viewer(DEFAULT_PORT if port is None else port)
+            targets.append(viewer.url)
+            how = f"viewer pid {viewer.pid}, started by this run" if viewer.pid else "a viewer already running there"
+        if connect is not None:
+            from pr_sim.io.recording import grpc_url
+
+            if grpc_url(connect) not in targets:
+                targets.append(grpc_url(connect))
+        for url in targets:
+            record_runs(runs, None, names=names, connect=url)
+            if not quiet:
+                note = f" ({how})" if spawn and url == targets[0] else ""
+                print(f"pr-sim: streamed to the viewer at {url}{note}", file=sys.stderr)
+        return True
     except RuntimeError as exc:
-        print(f"pr-sim: warning: streaming to the viewer failed: {' '.join(str(exc).split())}", file=sys.stderr)
+        where = f"; the files are written to {files}" if files is not None else ""
+        print(f"pr-sim: warning: no viewer: {one_line(exc)}{where}", file=sys.stderr)
+        return False

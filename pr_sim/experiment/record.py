@@ -16,7 +16,15 @@ def run_record(run: Run, name: str | None = None):
 
     r = run.result
     return RunRecord(name=name or run.params["roll_controller"], model=run.sim.model, t=r.t,
-                     body_pos=r.body_pos, body_quat=r.body_quat, pose_stride=r.pose_stride, trace=run.trace)
+                     body_pos=r.body_pos, body_quat=r.body_quat, pose_stride=r.pose_stride, trace=run.trace,
+                     layout=layout_of(run))
+
+
+def layout_of(run: Run):
+    """The recording layout of a run's scenario (:func:`pr_sim.io.panels.layout_for`)."""
+    from pr_sim.io.panels import layout_for
+
+    return layout_for(run.scenario.name, run.params, run.scenario.bounds, run.scenario.recording)
 
 
 def record_runs(runs: Sequence[Run], path: Path | None, *, names: Sequence[str] | None = None,

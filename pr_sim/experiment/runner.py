@@ -65,6 +65,24 @@ def execute(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None
     return finish(sc, split_blocks(overrides or {})[0], params, sim)
 
 
+def _run_in_chunks(sim: Simulation, params: Mapping[str, Any], progress: Callable[[float, float], None]) -> Any:
+    """``sim.run()`` as chunks of :data:`PROGRESS_CHUNK_S`, calling ``progress`` after each."""
+    chunk = max(1, round(PROGRESS_CHUNK_S / sim.config.control_dt))
+    duration = float(params["duration"])
+    try:
+        while not sim.done:
+            if sim.step(chunk) == 0:
+                break
+            progress(sim.t, duration)
+    except KeyboardInterrupt:  # a signal between two chunks ends the run as one inside the loop would
+        if sim.loop is None:
+            raise
+        from pr_sim.status import Status
+
+        sim.loop._end(Status.INTERRUPTED, f"interrupted by signal at t = {sim.t:.3f} s")
+    return sim.loop.result() if sim.loop is not None else sim.run()
+
+
 def derive(sim: Simulation, params: Mapping[str, Any], res: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     """The trace columns and metrics of a finished loop (ground truth: never seen by a controller)."""
     cols = trace_columns(res, sim.handles, sim.facts.cg_height, sim.facts.imu_height, sim.robot.g)
@@ -72,15 +90,23 @@ def derive(sim: Simulation, params: Mapping[str, Any], res: Any) -> tuple[dict[s
     return cols, metrics
 
 
+PROGRESS_CHUNK_S = 0.5
+"""Simulated time between two progress calls [s] (500 control steps: the loop's set-up per call is negligible)."""
+
+
 def finish(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], sim: Simulation,
-           after_loop: Callable[[], None] | None = None) -> Run:
+           after_loop: Callable[[], None] | None = None,
+           progress: Callable[[float, float], None] | None = None) -> Run:
     """Simulate a prepared run and derive its trace, metrics and checks.
 
     ``after_loop`` is called as soon as the simulation loop has returned
     (``pr-sim run`` then holds signals until the outputs are written).
+    ``progress(t, duration)`` [s], if given, is called every
+    :data:`PROGRESS_CHUNK_S` of simulated time: the loop then runs in chunks
+    (the same steps, bit for bit), with no cost inside the loop.
     """
     t0 = time.perf_counter()
-    res = sim.run()
+    res = sim.run() if progress is None else _run_in_chunks(sim, params, progress)
     wall = time.perf_counter() - t0
     if after_loop is not None:
         after_loop()

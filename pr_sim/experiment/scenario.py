@@ -39,7 +39,7 @@ from pr_sim.scenarios import DIRECTORY as SCENARIO_DIR
 BOUND_OPS = ("max", "min", "abs_max", "equals")
 
 
-TOP_LEVEL = ("description", "params", "disturbances", "bounds")
+TOP_LEVEL = ("description", "params", "disturbances", "bounds", "recording")
 """The tables and keys a scenario file may have."""
 
 
@@ -61,6 +61,8 @@ class Scenario:
     bounds: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     path: Path | None = None
     """The file it was read from (None when built in Python)."""
+    recording: Mapping[str, Any] = field(default_factory=dict)
+    """The ``[recording]`` table: layout and panels of its Rerun recording (see :mod:`pr_sim.io.panels`)."""
 
     def __post_init__(self) -> None:
         where = f"scenario {self.name}"
@@ -79,6 +81,12 @@ class Scenario:
                 not all(isinstance(d, Mapping) for d in dist):
             raise InputError(f"{where}: 'disturbances' must be an array of tables ([[disturbances]])")
         _check_bounds(self.bounds, where)
+        from pr_sim.io.panels import check_recording_table
+
+        problem = check_recording_table(self.recording, where)
+        if problem:
+            raise InputError(problem)
+        object.__setattr__(self, "recording", dict(self.recording))
         object.__setattr__(self, "params", params)
         object.__setattr__(self, "disturbances", validate_disturbances([dict(d) for d in dist], where))
         object.__setattr__(self, "bounds", {k: dict(v) for k, v in self.bounds.items()})
@@ -94,7 +102,8 @@ class Scenario:
         desc = raw.get("description", "")
         if not isinstance(desc, str) or not desc.strip():
             raise InputError(f"{where}: needs a one-line 'description'")
-        return cls(name, desc, raw.get("params", {}), raw.get("disturbances", []), raw.get("bounds", {}), path)
+        return cls(name, desc, raw.get("params", {}), raw.get("disturbances", []), raw.get("bounds", {}), path,
+                   raw.get("recording", {}))
 
 
 def available(directory: Path = SCENARIO_DIR) -> list[str]:

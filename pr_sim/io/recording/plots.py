@@ -1,104 +1,75 @@
 """The plots of a recording: which trace columns go where, in which colour, and sending them.
 
-:data:`PAPER_PLOTS` are the paper's panels (a), (b), (c); :data:`OTHER_PLOTS`
-are shown in tabs. Each run's lines of one plot are one ``Scalars`` column
-group at ``/plots/{plot}/{run}``; run ``k`` gets a shade of the run-0 colour
-(:func:`shade`).
+The panels come from a :class:`~pr_sim.io.panels.Layout` (per scenario, see
+:mod:`pr_sim.io.panels`). Each run's lines of one plot are one ``Scalars``
+column group at ``/plots/{plot}/{run}``, listed bottom to top (noisy signals
+first, the panel's subject last); marked windows are a further group at
+``/plots/{plot}/marks``. With one run the lines keep their own colours; with
+several (``--compare``) every line of run ``k`` is drawn in that variant's
+colour (:data:`~pr_sim.io.panels.VARIANT_COLORS`), references only once.
 """
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
 
+from pr_sim.io.panels import (OTHER_PLOTS, PAPER_PLOTS, VARIANT_COLORS, Band, Layout, PlotSpec, SeriesSpec,
+                              layout_for)
 from pr_sim.io.recording.record import RunRecord
 
-
-@dataclass(frozen=True)
-class SeriesSpec:
-    """One line of a plot: a trace column, its legend label and its colour."""
-
-    column: str
-    label: str
-    color: tuple[int, int, int]
+__all__ = ["OTHER_PLOTS", "PAPER_PLOTS", "PlotSpec", "SeriesSpec", "send_plots", "shade", "variant_color",
+           "default_layout", "smooth"]
 
 
-@dataclass(frozen=True)
-class PlotSpec:
-    """One time-series view: entity ``/plots/{key}/{run}`` and its title (with units)."""
-
-    key: str
-    title: str
-    series: tuple[SeriesSpec, ...]
-    legend: str = "RightBottom"
-    """Corner of the legend (a ``rrb.Corner2D`` member name)."""
+def default_layout(run: RunRecord) -> Layout:
+    """The run's own layout, else the paper's Fig. 8 panels under the run's name."""
+    return run.layout if run.layout is not None else layout_for(run.name, {})
 
 
-_RED = (228, 26, 28)
-_BLUE = (55, 126, 230)
-_GREEN = (77, 175, 74)
-_ORANGE = (255, 140, 0)
-_GREY = (170, 170, 170)
-
-PAPER_PLOTS: tuple[PlotSpec, ...] = (
-    PlotSpec("wheel_speed", "(a) wheel angular velocity [rad/s]", (
-        SeriesSpec("wheel_speed_left", "left wheel", _RED),
-        SeriesSpec("wheel_speed_right", "right wheel", _BLUE),
-    )),
-    PlotSpec("roll", "(b) roll angle [rad]", (
-        SeriesSpec("roll_balance", "roll_balance", _GREEN),
-        SeriesSpec("roll_ref", "roll_ref", _RED),
-        SeriesSpec("roll", "roll", _BLUE),
-    ), legend="LeftBottom"),
-    PlotSpec("lateral_accel", "(c) lateral acceleration [m/s^2]", (
-        SeriesSpec("a_d", "a_d", _ORANGE),
-        SeriesSpec("a_y_true", "a_y true", _GREY),
-        SeriesSpec("a_y", "a_y (IMU)", _BLUE),
-    ), legend="LeftBottom"),
-)
-"""The three panels of the paper's Fig. 8 / Fig. 9 (lines listed bottom to top: the
-paper's main signal is drawn last, on top)."""
-
-OTHER_PLOTS: tuple[PlotSpec, ...] = (
-    PlotSpec("pitch", "pitch angle [rad]", (SeriesSpec("pitch", "pitch", _BLUE),)),
-    PlotSpec("torque", "torques [N m]", (
-        SeriesSpec("tau_left", "tau_left", _RED),
-        SeriesSpec("tau_right", "tau_right", _BLUE),
-        SeriesSpec("tau_roll", "tau_roll", _GREEN),
-    )),
-    PlotSpec("normal_force", "wheel normal forces [N]", (
-        SeriesSpec("fz_left", "fz_left", _RED),
-        SeriesSpec("fz_right", "fz_right", _BLUE),
-    )),
-    PlotSpec("speed", "forward speed [m/s]", (
-        SeriesSpec("v", "v", _BLUE),
-        SeriesSpec("v_ref", "v_ref", _RED),
-    )),
-    PlotSpec("yaw_rate", "yaw rate [rad/s]", (
-        SeriesSpec("omega", "omega", _BLUE),
-        SeriesSpec("omega_ref", "omega_ref", _RED),
-    )),
-)
-"""The other series, shown in tabs."""
+def variant_color(k: int) -> tuple[int, int, int]:
+    """The distinct colour of variant ``k`` of a compare."""
+    return VARIANT_COLORS[k % len(VARIANT_COLORS)][1]
 
 
 def shade(color: tuple[int, int, int], k: int) -> tuple[int, int, int]:
-    """Colour of run ``k`` for a signal whose run-0 colour is ``color``.
+    """Colour of run ``k`` for a signal whose run-0 colour is ``color``: run 0 keeps it, others get their own hue."""
+    return color if k == 0 else variant_color(k)
 
-    Odd runs are lighter, even runs (k >= 2) darker, so variants on the same
-    plot stay distinguishable and keep the paper's hue.
-    """
-    if k == 0:
-        return color
-    level = (k + 1) // 2
-    if k % 2:
-        s = 1.0 - 0.5 ** level  # 0.5, 0.75, ...
-        mixed = [c + (255 - c) * s * 0.8 for c in color]
-    else:
-        s = 1.0 - 0.6 ** level  # 0.4, 0.64, ...
-        mixed = [c * (1.0 - s) for c in color]
-    return tuple(int(round(c)) for c in mixed)  # type: ignore[return-value]
+
+def _pale(color: tuple[int, int, int], amount: float = 0.55) -> tuple[int, int, int]:
+    return tuple(int(round(c + (255 - c) * amount)) for c in color)  # type: ignore[return-value]
+
+
+def smooth(x: np.ndarray, t: np.ndarray, window_s: float) -> np.ndarray:
+    """Centred moving mean of ``x`` over ``window_s`` seconds (NaN-free input; ends use the shorter window)."""
+    if window_s <= 0 or len(x) < 3:
+        return x
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 1e-3
+    n = max(1, int(round(window_s / dt)))
+    if n < 2:
+        return x
+    finite = np.isfinite(x)
+    c = np.concatenate([[0.0], np.cumsum(np.where(finite, x, 0.0))])
+    w = np.concatenate([[0], np.cumsum(finite)])
+    i = np.arange(len(x))
+    lo, hi = np.clip(i - n // 2, 0, len(x)), np.clip(i + (n - n // 2), 0, len(x))
+    cnt = w[hi] - w[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(cnt > 0, (c[hi] - c[lo]) / cnt, np.nan)
+
+
+def _style(s: SeriesSpec, k: int, n_runs: int) -> tuple[tuple[int, ...], float]:
+    """Colour and width of one line of run ``k`` of ``n_runs``."""
+    if n_runs == 1:
+        if s.role == "noisy":
+            return s.color, 1.0
+        return s.color, 2.0 if s.role == "main" else 1.5
+    base = variant_color(k)
+    if s.role == "ref":
+        return (110, 110, 110), 1.5
+    if s.role == "noisy":
+        return _pale(base, 0.6), 1.0
+    return (base if s.role == "main" else _pale(base, 0.35)), 2.0 if s.role == "main" else 1.5
 
 
 def _plot_entity(spec: PlotSpec, run_name: str) -> str:
@@ -106,24 +77,55 @@ def _plot_entity(spec: PlotSpec, run_name: str) -> str:
     return f"/plots/{spec.key}/{rr.escape_entity_path_part(run_name)}"
 
 
-def _send_plot(rec: rr.RecordingStream, spec: PlotSpec, run: RunRecord, k: int, times: rr.TimeColumn) -> None:
+def _present(spec: PlotSpec, run: RunRecord, k: int, n_runs: int) -> list[SeriesSpec]:
+    out = [s for s in spec.series if s.column in run.trace]
+    if n_runs > 1:  # a compare: references once, raw noisy signals left out (their filtered lines stay)
+        out = [s for s in out if (s.role != "ref" or k == 0) and s.role != "noisy"]
+    return out
+
+
+def _send_plot(rec: rr.RecordingStream, spec: PlotSpec, run: RunRecord, k: int, n_runs: int,
+               times: rr.TimeColumn) -> None:
     """One Scalars column group (all present lines of one plot) + static SeriesLines styling."""
-    present = [s for s in spec.series if s.column in run.trace]
+    present = _present(spec, run, k, n_runs)
     if not present:
         return
     entity = _plot_entity(spec, run.name)
-    suffix = f" [{run.name}]"
-    rec.log(entity, rr.SeriesLines(colors=[shade(s.color, k) for s in present],
-                                   names=[s.label + suffix for s in present],
-                                   widths=[2.0 if k == 0 else 1.5] * len(present)), static=True)
-    if len(present) == 1:
-        values = np.asarray(run.trace[present[0].column], dtype=np.float64)
-    else:
-        values = np.column_stack([np.asarray(run.trace[s.column], dtype=np.float64) for s in present])
+    suffix = f" [{run.name}]" if n_runs > 1 else ""
+    styles = [_style(s, k, n_runs) for s in present]
+    rec.log(entity, rr.SeriesLines(colors=[c for c, _ in styles], widths=[w for _, w in styles],
+                                   names=[s.label + (suffix if s.role != "ref" else "") for s in present]),
+            static=True)
+    t = np.asarray(run.t, dtype=np.float64)
+    cols = [smooth(np.asarray(run.trace[s.column], dtype=np.float64), t, s.smooth_s) for s in present]
+    values = cols[0] if len(cols) == 1 else np.column_stack(cols)
     rec.send_columns(entity, indexes=[times], columns=rr.Scalars.columns(scalars=values))
 
 
-def send_plots(rec: rr.RecordingStream, run: RunRecord, k: int, times: rr.TimeColumn) -> None:
-    """Every plot's lines of run ``k`` (paper panels, then the others), stamped with ``times``."""
-    for spec in PAPER_PLOTS + OTHER_PLOTS:
-        _send_plot(rec, spec, run, k, times)
+def _band_values(band: Band, t: np.ndarray) -> np.ndarray:
+    inside = (t >= band.t0) & (t <= band.t1)
+    vals = np.full((len(t), len(band.levels)), np.nan)
+    for j, lv in enumerate(band.levels):
+        vals[inside, j] = lv
+    return vals[:, 0] if len(band.levels) == 1 else vals
+
+
+def _send_bands(rec: rr.RecordingStream, spec: PlotSpec, run: RunRecord, times: rr.TimeColumn) -> None:
+    """The panel's marked windows (once per recording, on run 0's time stamps)."""
+    t = np.asarray(run.t, dtype=np.float64)
+    for j, band in enumerate(spec.bands):
+        entity = f"/plots/{spec.key}/marks/{j}"
+        n = len(band.levels)
+        rec.log(entity, rr.SeriesLines(colors=[band.color] * n, widths=[3.0] * n,
+                                       names=[band.label] + [f"{band.label} (lower)"] * (n - 1)), static=True)
+        rec.send_columns(entity, indexes=[times], columns=rr.Scalars.columns(scalars=_band_values(band, t)))
+
+
+def send_plots(rec: rr.RecordingStream, run: RunRecord, k: int, times: rr.TimeColumn,
+               layout: Layout | None = None, n_runs: int = 1) -> None:
+    """Every plot's lines of run ``k`` of ``n_runs`` (main panels, then the tabs), stamped with ``times``."""
+    layout = layout or default_layout(run)
+    for spec in layout.plots:
+        if k == 0:
+            _send_bands(rec, spec, run, times)
+        _send_plot(rec, spec, run, k, n_runs, times)

@@ -8,13 +8,19 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 import rerun as rr
 
+if TYPE_CHECKING:
+    from pr_sim.io.panels import Layout
+
 TIMELINE = "sim_time"
 """Name of the Rerun timeline (a duration, in ns)."""
+FOLLOW_ENTITY = "/follow"
+"""A frame that moves with the first run's axle centre (translation only): the 3D view's origin."""
 PATH_LIFT = 0.004
 """Height of the drawn floor path above z = 0 [m], so it is not hidden by the floor."""
 
@@ -42,6 +48,9 @@ class RunRecord:
     """Body poses are stored every ``pose_stride`` control steps."""
     trace: Mapping[str, np.ndarray]
     """(T,) float64 columns by name (SI units)."""
+    layout: Layout | None = None
+    """The panels to show (:func:`pr_sim.io.panels.layout_for`); None: the paper's Fig. 8 panels.
+    With several runs, the first run's layout is used."""
 
 
 # --------------------------------------------------------------------------

@@ -19,20 +19,20 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from pr_sim.io.panels import VARIANT_COLORS
 from pr_sim.io.recording.blueprint import build_blueprint
 from pr_sim.io.recording.geometry import body_parts, log_model, xyzw
 from pr_sim.io.recording.plots import send_plots, shade
-from pr_sim.io.recording.record import RunRecord, base_points, check_runs, time_column, time_ns, world_root
+from pr_sim.io.recording.record import FOLLOW_ENTITY, RunRecord, base_points, check_runs, time_column, time_ns, world_root
+from pr_sim.io.recording.viewer import DEFAULT_PORT
 
 if TYPE_CHECKING:
     from rerun.sinks import LogSinkLike
 
 ACCEL_ARROW_SCALE = 0.2
 """Arrow length per unit of acceleration [m per m/s^2]."""
-DEFAULT_PORT = 9876
-"""Rerun's default gRPC port."""
-_RUN_COLORS = ((255, 200, 0), (140, 230, 90), (235, 235, 235), (255, 140, 0), (150, 150, 255))
-"""Per-run colour of the floor path [RGB]."""
+_RUN_COLORS = tuple(c for _, c in VARIANT_COLORS)
+"""Per-run colour of the floor path [RGB] (the variant's colour in the plots)."""
 _ARROW_COLORS = {"centripetal": (240, 70, 200), "lateral": (0, 210, 255)}
 """Arrow colours: magenta for the centripetal a_cg, cyan for the measured a_y along y'."""
 
@@ -109,7 +109,21 @@ def _send_arrows(rec: rr.RecordingStream, root: str, run: RunRecord, pose_ns: np
                                                      vectors=vectors.astype(np.float32)))
 
 
-def _send_run(rec: rr.RecordingStream, run: RunRecord, k: int, offset: np.ndarray) -> None:
+def _send_follow(rec: rr.RecordingStream, run: RunRecord, pose_ns: np.ndarray) -> None:
+    """The frame the 3D view follows: run 0's axle centre on the floor (or its root body), over sim_time."""
+    pts = base_points(run)
+    if pts is not None:
+        idx = np.arange(0, len(run.t), run.pose_stride)[: len(pose_ns)]
+        xyz = pts[idx].copy()
+    else:
+        xyz = np.asarray(run.body_pos[: len(pose_ns), min(1, run.model.nbody - 1)], dtype=np.float64).copy()
+    xyz[:, 2] = 0.0
+    rec.send_columns(FOLLOW_ENTITY, indexes=[time_column(pose_ns)],
+                     columns=rr.Transform3D.columns(translation=xyz.astype(np.float32)))
+
+
+def _send_run(rec: rr.RecordingStream, run: RunRecord, k: int, offset: np.ndarray,
+              runs: Sequence[RunRecord] = ()) -> None:
     """Everything of one run: model, poses, path, arrows, plots."""
     root = world_root(run.name)
     ns = time_ns(run.t)
@@ -117,10 +131,13 @@ def _send_run(rec: rr.RecordingStream, run: RunRecord, k: int, offset: np.ndarra
     pts = base_points(run)
     rec.log(root, rr.Transform3D(translation=offset.astype(np.float32)), static=True)
     log_model(rec, root, run.model, pts)
+    if k == 0:
+        _send_follow(rec, run, pose_ns)
     _send_poses(rec, root, run, pose_ns)
     _send_path(rec, root, pts, run.pose_stride, k)
     _send_arrows(rec, root, run, pose_ns, k)
-    send_plots(rec, run, k, time_column(ns))
+    layout = runs[0].layout if runs else run.layout
+    send_plots(rec, run, k, time_column(ns), layout, max(1, len(runs)))
 
 
 # --------------------------------------------------------------------------
@@ -146,12 +163,18 @@ def grpc_url(addr: str) -> str:
 
 
 def _viewer_sinks(spawn: bool, connect: str | None, port: int) -> list[LogSinkLike]:
-    """gRPC sinks for ``spawn`` (a new viewer on ``port``) and/or ``connect``."""
+    """gRPC sinks for ``spawn`` (a new viewer on 127.0.0.1:``port``) and/or ``connect``.
+
+    Raises :class:`~pr_sim.io.recording.viewer.ViewerUnavailable` (a RuntimeError) when
+    a viewer cannot be started or nothing listens at ``connect``.
+    """
+    from pr_sim.io.recording.viewer import check_reachable, spawn_viewer
+
     urls: list[str] = []
     if spawn:
-        rr.spawn(port=port, connect=False)
-        urls.append(f"rerun+http://127.0.0.1:{port}/proxy")
+        urls.append(spawn_viewer(port).url)
     if connect is not None and grpc_url(connect) not in urls:
+        check_reachable(grpc_url(connect))
         urls.append(grpc_url(connect))
     return [rr.GrpcSink(u) for u in urls]
 
@@ -208,7 +231,7 @@ def _stream(sinks: Sequence[LogSinkLike], runs: Sequence[RunRecord], offsets: Se
         rec.send_recording_name(" vs ".join(r.name for r in runs))
         rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         for k, run in enumerate(runs):
-            _send_run(rec, run, k, offsets[k])
+            _send_run(rec, run, k, offsets[k], runs)
         rec.flush()
     finally:
         rec.disconnect()  # closes the file (footer written) and gRPC connections

@@ -1,9 +1,4 @@
-#!/usr/bin/env python3
-"""Headless screenshot of the Rerun viewer showing a recording.
-
-Usage::
-
-    python scripts/viewer_screenshot.py RECORDING.rrd OUTPUT.png [--size 1600x1000] [--timeout 120] [--full-res]
+"""Headless screenshot of the Rerun viewer showing a recording (``pr-sim screenshot RECORDING.rrd PNG``).
 
 Starts a private X server (Xvfb) on a free display, opens the recording with
 the ``rerun`` viewer binary shipped in rerun-sdk (software rendering: Mesa's
@@ -18,11 +13,9 @@ unless ``--full-res`` is given.
 """
 from __future__ import annotations
 
-import argparse
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -37,26 +30,30 @@ def _free_display() -> int:
 
 
 def _rerun_binary() -> str:
-    """The viewer binary itself (inside the rerun_cli package), else the ``rerun`` launcher.
+    """The viewer binary itself (not the launcher, whose child a timeout would leave behind)."""
+    from pr_sim.io.recording.viewer import viewer_binary
 
-    The launcher runs the binary as a child process, which a timeout would
-    leave behind; the binary can be ended directly.
-    """
+    return viewer_binary()
+
+
+def free_display() -> int:
+    """A display number with no X socket or lock file."""
+    return _free_display()
+
+
+def start_xvfb(display: int, width: int = 1600, height: int = 1000) -> subprocess.Popen:
+    """Start a private Xvfb on ``:display`` (no TCP) and wait until its socket exists."""
+    return _start_xvfb(display, width, height)
+
+
+def stop(proc: subprocess.Popen) -> None:
+    """End a process this module started, and reap it."""
+    proc.terminate()
     try:
-        import rerun_cli
-
-        binary = Path(rerun_cli.__file__).with_name("rerun")
-        if binary.exists():
-            return str(binary)
-    except ImportError:
-        pass
-    beside = Path(sys.executable).with_name("rerun")
-    if beside.exists():
-        return str(beside)
-    found = shutil.which("rerun")
-    if not found:
-        raise RuntimeError("rerun viewer binary not found (pip install rerun-sdk)")
-    return found
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 def _start_xvfb(display: int, width: int, height: int) -> subprocess.Popen:
@@ -113,14 +110,10 @@ def screenshot(rrd: Path, png: Path, width: int = 1600, height: int = 1000, time
                     return
             raise RuntimeError(f"no screenshot written; last viewer output:\n{last_error}")
     finally:
-        xvfb.terminate()
-        try:
-            xvfb.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            xvfb.kill()
+        stop(xvfb)
 
 
-def _downscale(png: Path, width: int, height: int) -> None:
+def downscale(png: Path, width: int, height: int) -> None:
     """Resize ``png`` in place to width x height pixels (no-op without Pillow)."""
     try:
         from PIL import Image
@@ -131,23 +124,3 @@ def _downscale(png: Path, width: int, height: int) -> None:
             return
         small = im.convert("RGB").resize((width, height), Image.Resampling.LANCZOS)
     small.save(png, optimize=True)
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("rrd", type=Path, help="recording to show (.rrd)")
-    parser.add_argument("png", type=Path, help="screenshot to write (.png)")
-    parser.add_argument("--size", default="1600x1000", help="viewer window size in points, WxH")
-    parser.add_argument("--timeout", type=float, default=120.0, help="seconds to wait for the viewer")
-    parser.add_argument("--full-res", action="store_true", help="keep the viewer's 2x pixels")
-    args = parser.parse_args(argv)
-    width, height = (int(v) for v in args.size.lower().split("x"))
-    screenshot(args.rrd, args.png, width, height, args.timeout)
-    if not args.full_res:
-        _downscale(args.png, width, height)
-    print(f"wrote {args.png}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

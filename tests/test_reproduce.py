@@ -22,7 +22,7 @@ def _png_size(path: Path) -> tuple[int, int]:
 def reproduced(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("reproduce")
     root = Path(__file__).resolve().parent.parent
-    p = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", "reproduce", "--out", str(out)], cwd=root,
+    p = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", "reproduce", "--out", str(out), "--progress"], cwd=root,
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-2000:]
     assert "running" in p.stderr  # the progress display
@@ -55,3 +55,13 @@ def test_every_report_row_has_a_simulation_value(reproduced: Path) -> None:
         sim = cells[2]
         assert sim and sim != "n/a", row
         assert any(ch.isdigit() for ch in sim) or sim in ("stable", "unstable"), row
+
+
+def test_reproduce_refuses_an_occupied_folder(reproduced: Path) -> None:
+    """A second reproduction into the same folder is refused (exit 2, one line) unless --overwrite."""
+    before = (reproduced / "report.md").stat().st_mtime_ns
+    p = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", "reproduce", "--out", str(reproduced)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.startswith("pr-sim: error: ") and "--overwrite" in p.stderr and p.stderr.count("\n") == 1
+    assert (reproduced / "report.md").stat().st_mtime_ns == before

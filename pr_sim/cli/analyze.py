@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pr_sim.cli.progress import Progress, add_output_args, progress_enabled, quiet_stdout
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``analyze`` subcommand."""
@@ -13,6 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="output directory (default: out/analyze)")
     p.add_argument("--paper-only", action="store_true",
                    help="analyse only the paper's 1-DOF model (skip the linearised MuJoCo plant)")
+    add_output_args(p)
     p.set_defaults(func=run)
 
 
@@ -26,10 +29,16 @@ def run(args: argparse.Namespace) -> int:
 
     from pr_sim.experiment.plants import plant_cases
 
+    bar = Progress("analyze", progress_enabled(args), show_after_s=0.0)
+    bar.message("linearising the plants" if not args.paper_only else "the paper's model")
     cases = plant_cases(include_mujoco=not args.paper_only)
+    bar.message(f"Nyquist analysis of {len(cases)} plants, figure and margins")
     result = an.write_report(args.out, cases=cases)
-    for line in an.summary_lines(result):
-        print(line)
-    print(f"wrote {args.out / 'nyquist.png'} and {args.out / 'analysis.json'}")
+    bar.close()
+    with quiet_stdout(args.quiet):
+        for line in an.summary_lines(result):
+            print(line)
+        print(f"wrote {args.out / 'nyquist.png'} and {args.out / 'analysis.json'}")
     bad = [n for n, e in result["loops"].items() if n.endswith("/derived") and not e["stable"]]
+    print(f"FAIL ({len(bad)} compensated loops unstable)" if bad else "PASS (every compensated loop is stable)")
     return 1 if bad else 0

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from pr_sim.cli.args import add_set_args, overrides
+from pr_sim.cli.progress import add_output_args, progress_enabled
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,6 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also show where the closed loop's time goes (sensors, each controller block, "
                         "bookkeeping, physics)")
     p.add_argument("--json", type=Path, default=None, metavar="FILE", help="write every figure to FILE")
+    add_output_args(p)
     p.set_defaults(func=main)
 
 
@@ -36,8 +38,9 @@ def main(args: argparse.Namespace) -> int:
     from pr_sim.bench.report import format_report
     from pr_sim.bench.run import run_bench
 
+    show = progress_enabled(args)
     res = run_bench(args.scenario, args.repeat, overrides=overrides(args), profile=args.profile,
-                    log=lambda s: print(f"bench: {s}", file=sys.stderr, flush=True))
+                    log=lambda s: print(f"bench: {s}", file=sys.stderr, flush=True) if show else None)
     print(format_report(res))
     if args.json is not None:
         from pr_sim.io.atomic import write_json

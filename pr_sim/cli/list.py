@@ -11,24 +11,37 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
+def _type_name(p) -> str:
+    return {str: "text", bool: "bool", int: "int", float: "float"}.get(p.type, p.type.__name__)
+
+
+def _range_text(p) -> str:
+    """The accepted values: a range for numbers, the choices or what the text names for text."""
+    if p.type is str and not p.choices:
+        return "FILE.py:NAME or a name" if "FILE.py" in p.help else "text (a path; empty = default)"
+    return p.describe_range()
+
+
 def main(args: argparse.Namespace) -> int:
     from pr_sim.experiment.params import PARAMS
     from pr_sim.experiment.scenario import available, load
 
     if args.params:
         for k, p in PARAMS.items():
-            print(f"{k:26s} {p.type.__name__:5s} {p.describe_range():28s} default {p.default!r}: {p.help}")
+            print(f"{k:26s} {_type_name(p):5s} {_range_text(p):28s} default {p.default!r}: {p.help}")
         return 0
     from pr_sim.errors import InputError
 
     bad = 0
-    for name in available():
+    names = available()
+    width = max([len(n) for n in names] + [8]) + 2  # long names are never cut
+    for name in names:
         try:
             desc = load(name).description
         except InputError as exc:  # one broken file must not hide the others
             bad += 1
             desc = "INVALID: " + " ".join(str(exc).split())
-        print(f"{name:28s} {desc}")
+        print(f"{name:{width}s}{desc}")
     if bad:
         print(f"pr-sim: error: {bad} scenario file(s) are invalid (see above)", file=sys.stderr)
         return 2

@@ -47,6 +47,9 @@ def load_record(d: Path) -> dict[str, Any]:
     if not d.is_dir():
         raise InputError(f"run folder not found: {d}")
     if not path.is_file():
+        variants = sorted(str(v) for v in d.iterdir() if (v / "metrics.json").is_file()) if d.is_dir() else []
+        if variants:
+            raise InputError(f"{d} is a --compare folder: replay one of its variants: {', '.join(variants)}")
         raise InputError(f"{d} holds no metrics.json: not the output folder of a `pr-sim run`")
     try:
         rec = json.loads(path.read_text(encoding="utf-8"))

@@ -430,42 +430,87 @@ def analyse(params: LateralAccelParams | None = None,
     return result
 
 
+COMPRESS_FROM = 2.0
+"""In the whole-locus row of Fig. 7, magnitudes above this are drawn compressed: at 2 + ln(|L| / 2)."""
+
+
+def _compress(r: np.ndarray, m0: float = COMPRESS_FROM) -> np.ndarray:
+    """Radially compress a locus: |L| <= m0 unchanged, beyond it m0 + ln(|L| / m0) (continuous, slope 1)."""
+    mag = np.abs(r)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(mag > m0, (m0 + np.log(mag / m0)) / mag, 1.0)
+    return r * scale
+
+
+def _verdict_text(L: ct.StateSpace) -> str:
+    e = nyquist_verdict(L)
+    word = "stable" if e["stable"] else "unstable"
+    return f"{word}: N = {e['encirclements_N']:+d}, P = {e['open_loop_unstable_P']}"
+
+
+def _draw_locus(ax: Any, resp: dict[str, np.ndarray], compress: bool) -> None:
+    """k = 0 (red, thinner, below) then the compensated locus (blue, on top); w < 0 dashed."""
+    styles = {"k = 0": ("tab:red", 1.3, 2), "compensated k": ("tab:blue", 2.2, 3)}
+    for lab in ("k = 0", "compensated k"):
+        r = _compress(resp[lab]) if compress else resp[lab]
+        colour, lw, z = styles[lab]
+        ax.plot(r.real, r.imag, color=colour, lw=lw, zorder=z)
+        ax.plot(r.real, -r.imag, color=colour, lw=lw * 0.6, ls="--", zorder=z)
+    t = np.linspace(0, 2 * math.pi, 400)
+    ax.plot(np.cos(t), np.sin(t), "k:", lw=1.2, zorder=4)
+    if compress:
+        for m in (10.0, 100.0, 1000.0):
+            rad = COMPRESS_FROM + math.log(m / COMPRESS_FROM)
+            ax.plot(rad * np.cos(t), rad * np.sin(t), color="0.6", lw=0.6, zorder=1)
+            ax.annotate(f"|L| = {m:g}", (rad * math.cos(0.9), rad * math.sin(0.9)), color="0.4", fontsize=8)
+    ax.plot([-1], [0], "k+", ms=14, mew=2.2, zorder=5)
+
+
 def nyquist_figure(loops: dict[str, tuple[ct.StateSpace, ct.StateSpace]], path: Path,
-                   zoom: float = 3.0, wide_max: float = 60.0) -> None:
-    """Fig. 7 style: compensated k blue, k = 0 red, unit circle dotted black, -1 marked.
+                   zoom: float = 3.0, wide_max: float = 1e4) -> None:
+    """Fig. 7 style: compensated k blue (on top), k = 0 red, unit circle dotted black, -1 marked.
 
     ``loops`` maps a column title to (L_compensated, L_k0). Top row: the
-    whole locus (clipped at |L| <= wide_max, where the observer's pole at
-    z = 1 sends it to infinity); bottom row: zoom on +/- zoom around the
-    origin. Positive frequencies solid, negative dashed.
+    whole locus with magnitudes above :data:`COMPRESS_FROM` compressed
+    logarithmically (grey rings mark |L| = 10, 100, 1000; the observer's pole
+    at z = 1 sends both loci to infinity, clipped at ``wide_max``); bottom row:
+    the unit-circle region unscaled, +/- ``zoom``. Positive frequencies
+    solid, negative frequencies (the mirror image) dashed. Each title gives
+    both verdicts by the Nyquist count (N encirclements of -1, P unstable
+    open-loop poles); one legend below the panels explains every line.
     """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
-    fig, axes = plt.subplots(2, len(loops), figsize=(5.0 * len(loops), 10.0), squeeze=False)
-    t = np.linspace(0, 2 * math.pi, 400)
+    fig, axes = plt.subplots(2, len(loops), figsize=(5.2 * len(loops), 10.8), squeeze=False)
     for col, (title, (lc, l0)) in enumerate(loops.items()):
-        resp = {lab: loop_response(L, frequency_grid(L.dt)) for lab, L in
-                (("compensated k", lc), ("k = 0", l0))}
-        finite = np.concatenate([r[np.abs(r) <= wide_max] for r in resp.values()])
-        wide = 1.1 * max(1.5, float(np.max(np.abs(finite))) if finite.size else wide_max)
+        resp = {}
+        for lab, L in (("compensated k", lc), ("k = 0", l0)):
+            r = loop_response(L, frequency_grid(L.dt))
+            resp[lab] = np.where(np.abs(r) <= wide_max, r, r / np.abs(r) * wide_max)
+        verdicts = f"blue {_verdict_text(lc)}; red {_verdict_text(l0)}"
+        wide = float(max(np.max(np.abs(_compress(r))) for r in resp.values())) + 0.8
         for row, lim in enumerate((wide, zoom)):
             ax = axes[row][col]
-            for (lab, r), colour in zip(resp.items(), ("tab:blue", "tab:red")):
-                ax.plot(r.real, r.imag, color=colour, label=lab)
-                ax.plot(r.real, -r.imag, color=colour, ls="--", lw=0.8)
-            ax.plot(np.cos(t), np.sin(t), "k:", lw=1.0)
-            ax.plot([-1], [0], "k+", ms=12, mew=2)
+            _draw_locus(ax, resp, compress=row == 0)
             ax.set_xlim(-lim, lim)
             ax.set_ylim(-lim, lim)
             ax.set_aspect("equal")
             ax.grid(True, lw=0.3)
-            ax.set_xlabel("Re L")
-            ax.set_ylabel("Im L")
-            ax.set_title(title if row == 0 else f"{title} (zoom)")
-            ax.legend(loc="upper right")
-    fig.tight_layout()
+            ax.set_xlabel("Re L" + (" (|L| > 2 compressed)" if row == 0 else ""))
+            ax.set_ylabel("Im L" + (" (|L| > 2 compressed)" if row == 0 else ""))
+            ax.set_title(f"{title}\n{verdicts}" if row == 0 else f"{title}: around -1, unscaled", fontsize=10)
+    handles = [Line2D([], [], color="tab:blue", lw=2.2, label="compensated loop, k = h (eq. 12), w > 0"),
+               Line2D([], [], color="tab:red", lw=1.3, label="k = 0 (no unstable-zero compensation), w > 0"),
+               Line2D([], [], color="0.3", lw=1.0, ls="--", label="dashed: the same locus for w < 0 (mirror image)"),
+               Line2D([], [], color="k", lw=1.2, ls=":", label="unit circle |L| = 1"),
+               Line2D([], [], color="k", marker="+", ms=12, mew=2, ls="", label="critical point -1"),
+               Line2D([], [], color="0.6", lw=0.6, label="top row: rings at |L| = 10, 100, 1000")]
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=10, frameon=False)
+    fig.suptitle("Fig. 7: Nyquist loci of the roll loop L(z) (stable when N = -P)", fontsize=13)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.97), h_pad=3.0)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

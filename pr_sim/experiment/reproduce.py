@@ -50,7 +50,13 @@ PAPER = {
 }
 
 
+_SHOW_PROGRESS = [True]
+"""Whether :func:`_progress` prints (``pr-sim reproduce`` sets it from --progress / --quiet / a terminal)."""
+
+
 def _progress(msg: str, t0: float) -> None:
+    if not _SHOW_PROGRESS[0]:
+        return
     print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
 
@@ -275,8 +281,9 @@ def write_report(path: Path, rows: list[tuple[str, str, str, str]], results: dic
     return text
 
 
-def reproduce(out: Path, workers: int | None = None) -> dict[str, Any]:
-    """Run everything into ``out``; return the rows and results."""
+def reproduce(out: Path, workers: int | None = None, progress: bool = True) -> dict[str, Any]:
+    """Run everything into ``out``; return the rows and results (``progress``: stage lines on stderr)."""
+    _SHOW_PROGRESS[0] = progress
     t0 = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     _progress(f"running {len(EXPERIMENTS)} experiments on {workers or os.cpu_count()} workers", t0)

@@ -7,6 +7,7 @@ starts with a one-line error naming the key (and the closest known keys).
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -184,8 +185,26 @@ def resolve(base: dict[str, Any], overrides: dict[str, Any], from_text: bool = T
         out[k] = coerce(k, v)
     for k, v in overrides.items():
         out[k] = coerce(k, v, from_text=from_text)
+    _cap_duration(out)
     _cross_checks(out)
     return out
+
+
+MAX_DURATION_ENV = "PR_SIM_MAX_DURATION"
+"""Environment variable: an upper limit on every run's duration [s] (the README test shortens long examples)."""
+
+
+def _cap_duration(p: dict[str, Any]) -> None:
+    text = os.environ.get(MAX_DURATION_ENV, "").strip()
+    if not text:
+        return
+    try:
+        cap = float(text)
+    except ValueError:
+        cap = math.nan
+    if not math.isfinite(cap) or cap <= 0:
+        raise InputError(f"{MAX_DURATION_ENV} must be a positive number of seconds, got {text!r}")
+    p["duration"] = min(p["duration"], cap)
 
 
 def _cross_checks(p: dict[str, Any]) -> None:

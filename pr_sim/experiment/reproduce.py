@@ -88,8 +88,9 @@ def run_all(out: Path, workers: int | None = None, t0: float | None = None) -> d
 
 def compare_recordings(out: Path, results: dict[str, dict[str, Any]]) -> None:
     """One recording per figure with both variants side by side."""
-    from pr_sim.io.recording import RunRecord, write_recording
     from pr_sim.experiment.runner import prepare
+    from pr_sim.io.panels import layout_for
+    from pr_sim.io.recording import RunRecord, write_recording
 
     groups = {"fig8-compare.rrd": ("turn1-lateral-accel", "turn1-roll-angle"),
               "fig9-compare.rrd": ("turn2-lateral-accel", "turn2-roll-angle"),
@@ -99,9 +100,10 @@ def compare_recordings(out: Path, results: dict[str, dict[str, Any]]) -> None:
         recs = []
         for k in keys:
             e, res = by_key[k], results[k]
-            _, _, sim = prepare(e.scenario, dict(e.overrides), from_text=False)
+            sc, params, sim = prepare(e.scenario, dict(e.overrides), from_text=False)
             recs.append(RunRecord(name=k, model=sim.model, t=res["trace"]["t"], body_pos=res["body_pos"],
-                                  body_quat=res["body_quat"], pose_stride=res["pose_stride"], trace=res["trace"]))
+                                  body_quat=res["body_quat"], pose_stride=res["pose_stride"], trace=res["trace"],
+                                  layout=layout_for(f"{fname[:-4]}: {sc.name}", params, sc.bounds, sc.recording)))
         atomic_write(out / fname, lambda p: write_recording(p, recs))
 
 

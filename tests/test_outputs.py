@@ -109,7 +109,8 @@ def test_failed_write_keeps_the_earlier_run(tmp_path, capsys, monkeypatch, fault
     rc, _, err = main(capsys, *S, "--no-recording", "--seed", "3", "--overwrite", "--out", tmp_path)
     if isinstance(fault, OSError):
         assert rc == 1
-        assert err.count("\n") == 1 and "cannot write the outputs to" in err and "No space left" in err
+        errors = [ln for ln in err.splitlines() if not ln.startswith("pr-sim: warning:")]  # (steady_start)
+        assert len(errors) == 1 and "cannot write the outputs to" in err and "No space left" in err
     else:
         assert rc == 130 and "interrupted" in err
     assert "Traceback" not in err

@@ -215,22 +215,32 @@ def test_roll_series_round_trips_exactly(one_run) -> None:
     entity = "/plots/roll/lateral-accel"
     ns, values = rrd.series(entity, "Scalars:scalars")
     np.testing.assert_array_equal(ns, expected_ns(run.t))
-    for label in ("roll", "roll_ref", "roll_balance"):
+    for label, col in (("roll", "roll"), ("roll_ref (eq. 2)", "roll_ref")):
         i = line_index(rrd, entity, label)
-        np.testing.assert_array_equal(np.array([v[i] for v in values]), run.trace[label], err_msg=label)
+        np.testing.assert_array_equal(np.array([v[i] for v in values]), run.trace[col], err_msg=label)
+    # the balance angle is drawn as its 0.1 s mean in (b), and raw in its own panel
+    from pr_sim.io.recording.plots import smooth
+
+    i = line_index(rrd, entity, "balance angle (0.1 s mean)")
+    np.testing.assert_allclose(np.array([v[i] for v in values]), smooth(run.trace["roll_balance"], run.t, 0.1))
+    ns, values = rrd.series("/plots/balance/lateral-accel", "Scalars:scalars")
+    i = line_index(rrd, "/plots/balance/lateral-accel", "balance angle (raw)")
+    np.testing.assert_array_equal(np.array([v[i] for v in values]), run.trace["roll_balance"])
 
 
 def test_every_trace_column_is_plotted(one_run) -> None:
     run, rrd, _ = one_run
+    # raw columns (a smoothed line, drawn last, follows the raw ones in "lateral_accel")
     plotted = {"wheel_speed": ["wheel_speed_left", "wheel_speed_right"],
-               "lateral_accel": ["a_d", "a_y_true", "a_y"], "pitch": ["pitch"],
+               "lateral_accel": ["a_d", "a_y", "a_y_true"], "pitch": ["pitch"],
                "torque": ["tau_left", "tau_right", "tau_roll"], "normal_force": ["fz_left", "fz_right"],
-               "speed": ["v", "v_ref"], "yaw_rate": ["omega", "omega_ref"]}
+               "speed": ["v_ref", "v"], "yaw_rate": ["omega_ref", "omega"]}
     for key, cols in plotted.items():
         ns, values = rrd.series(f"/plots/{key}/lateral-accel", "Scalars:scalars")
         got = np.array(values, dtype=np.float64).reshape(len(ns), -1)
-        assert got.shape[1] == len(cols), key
-        np.testing.assert_array_equal(got, np.column_stack([run.trace[c] for c in cols]), err_msg=key)
+        assert got.shape[1] == len(cols) + (key == "lateral_accel"), key
+        np.testing.assert_array_equal(got[:, :len(cols)], np.column_stack([run.trace[c] for c in cols]),
+                                      err_msg=key)
 
 
 def test_every_body_has_a_transform_series(one_run, model: mujoco.MjModel) -> None:
@@ -290,7 +300,8 @@ def test_blueprint_is_stored(one_run) -> None:
         if "ViewBlueprint:space_origin" in batch.schema.names:
             origins.update(x for v in batch.column("ViewBlueprint:space_origin").to_pylist() for x in (v or []))
             names.update(x for v in batch.column("ViewBlueprint:display_name").to_pylist() for x in (v or []))
-    assert {"/", "/plots/wheel_speed", "/plots/roll", "/plots/lateral_accel", "/plots/torque"} <= origins
+    # the 3D view's origin follows the robot (FOLLOW_ENTITY)
+    assert {"/follow", "/plots/wheel_speed", "/plots/roll", "/plots/lateral_accel", "/plots/torque"} <= origins
     assert any(n.startswith("(b) roll") for n in names)
     queries = [q for chunk in store.stream() for batch in [chunk.to_record_batch()]
                if "ViewContents:query" in batch.schema.names
@@ -320,11 +331,10 @@ def test_two_runs_share_the_plots(model: mujoco.MjModel, tmp_path: Path) -> None
         i = line_index(rrd, entity, "roll")
         np.testing.assert_array_equal(np.array([v[i] for v in values]), run.trace["roll"])
         assert f"/{run.name}/world/bodies/wheel_left" in rrd.temporal
-    # the optional a_d is left out of the variant that has none
-    _, lat = rrd.series("/plots/lateral_accel/posture-only", "Scalars:scalars")
-    assert len(lat[0]) == 2
-    _, lat = rrd.series("/plots/lateral_accel/lateral-accel", "Scalars:scalars")
-    assert len(lat[0]) == 3
+    # in a compare the raw noisy lines (a_d, raw a_y) are left out: a_y true and the filtered a_y remain
+    for name in ("posture-only", "lateral-accel"):
+        _, lat = rrd.series(f"/plots/lateral_accel/{name}", "Scalars:scalars")
+        assert len(lat[0]) == 2, name
     offset = rrd.static_value("/posture-only/world", "Transform3D:translation")[0]
     np.testing.assert_allclose(offset, [[0.0, 1.0, 0.0]])
 

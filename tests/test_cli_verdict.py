@@ -74,6 +74,16 @@ def test_short_run_warns_about_nan_steady_metrics(tmp_path: Path) -> None:
     assert p.returncode == 1 and p.stdout.splitlines()[-1].startswith("FAIL (")
 
 
+def test_warnings_for_windows_the_run_does_not_reach() -> None:
+    from pr_sim.experiment.verdict import steady_warning
+
+    base = {"duration": 6.0, "steady_start": 5.0, "window_start": 2.5, "window_end": 3.4}
+    assert steady_warning(base) is None
+    assert "steady_start" in steady_warning({**base, "duration": 4.0})
+    assert "nan" in steady_warning({**base, "duration": 2.0, "steady_start": 1.0})
+    assert "only part" in steady_warning({**base, "duration": 3.0, "steady_start": 1.0})
+
+
 def test_max_duration_env_caps_runs(tmp_path: Path) -> None:
     p = pr_sim("run", "stand-still", "--no-recording", "--quiet", cwd=tmp_path, env={"PR_SIM_MAX_DURATION": "1.5"})
     rec = json.loads((tmp_path / "out" / "stand-still" / "metrics.json").read_text())

@@ -32,7 +32,7 @@ def test_bump_shows_roll_on_the_fig12_scale_with_the_plateau_window() -> None:
     assert "roll" in roll.key and roll.y_range is not None
     lo, hi = roll.y_range
     assert lo <= -0.02 and hi >= 0.02 and hi - lo <= 0.06  # the paper's Fig. 12 scale, not +/-0.4
-    window = [b for b in roll.bands if "plateau" in b.label]
+    window = [b for b in roll.bands if "window" in b.label]
     assert window and (window[0].t0, window[0].t1) == (2.5, 3.4) and 0.005 in window[0].levels
     on_bump = [b for b in roll.bands if "on the bump" in b.label]
     assert on_bump and abs(on_bump[0].t0 - 1.0) < 0.05 and abs(on_bump[0].t1 - 3.5) < 0.05

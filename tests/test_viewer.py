@@ -81,7 +81,7 @@ def test_spawn_streams_the_run_into_a_viewer(display: str, tmp_path: Path) -> No
     port = _free_port()
     env = {**os.environ, "DISPLAY": display, "XDG_RUNTIME_DIR": str(tmp_path), "RERUN_TELEMETRY_ENABLED": "false"}
     env.pop("WAYLAND_DISPLAY", None)
-    viewer_pid = saver = None
+    viewer_pid = None
     try:
         p = subprocess.run([*PR_SIM, "run", "stand-still", "--set", "duration=1", "--spawn", "--viewer-port",
                             str(port), "--out", str(tmp_path / "run")], env=env, capture_output=True, text=True,
@@ -96,28 +96,57 @@ def test_spawn_streams_the_run_into_a_viewer(display: str, tmp_path: Path) -> No
         ss = subprocess.run(["ss", "-ltnH", f"sport = :{port}"], capture_output=True, text=True)
         if ss.returncode == 0 and ss.stdout.strip():
             assert all("127.0.0.1:" in ln for ln in ss.stdout.splitlines()), ss.stdout
-        got = tmp_path / "got.rrd"
-        saver = subprocess.Popen([viewer_binary(), "--connect", f"rerun+http://127.0.0.1:{port}/proxy", "--port",
-                                  str(_free_port()), "--bind", "127.0.0.1", "--save", str(got)], env=env,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        counts = _received(port, env, tmp_path / "got.rrd")
+        roll = [e for e in counts if e.startswith("/plots/roll/")]
+        assert roll, sorted(counts)[:20]
+        assert max(counts[e] for e in roll) >= 1000, counts  # 1 s at 1 kHz: every sample of the run arrived
+        assert any(e.startswith("/lateral-accel/world/bodies/") for e in counts)
+    finally:
+        if viewer_pid is not None:
+            _end(viewer_pid)
+            assert _gone(viewer_pid)
+
+
+def _received(port: int, env: dict, got: Path) -> dict[str, int]:
+    """What the viewer at ``port`` received: a second Rerun process saves its replayed stream to ``got``."""
+    from pr_sim.io.recording.viewer import viewer_binary
+
+    saver = subprocess.Popen([viewer_binary(), "--connect", f"rerun+http://127.0.0.1:{port}/proxy", "--port",
+                              str(_free_port()), "--bind", "127.0.0.1", "--save", str(got)], env=env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and (not got.exists() or got.stat().st_size < 200_000):
             time.sleep(0.5)
         time.sleep(1.0)
         saver.send_signal(signal.SIGINT)
         saver.wait(timeout=20)
-        counts = _entities(got)
-        roll = [e for e in counts if e.startswith("/plots/roll/")]
-        assert roll, sorted(counts)[:20]
-        assert max(counts[e] for e in roll) >= 1000, counts  # 1 s at 1 kHz: every sample of the run arrived
-        assert any(e.startswith("/lateral-accel/world/bodies/") for e in counts)
     finally:
-        if saver is not None and saver.poll() is None:
+        if saver.poll() is None:
             _end(saver.pid)
             saver.wait()
-        if viewer_pid is not None:
-            _end(viewer_pid)
-            assert _gone(viewer_pid)
+    return _entities(got)
+
+
+def test_connect_streams_to_a_running_viewer(display: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from pr_sim.io.recording.viewer import spawn_viewer
+
+    monkeypatch.setenv("DISPLAY", display)
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
+    port = _free_port()
+    viewer = spawn_viewer(port)
+    assert viewer.pid is not None
+    try:
+        p = subprocess.run([*PR_SIM, "run", "bump", "--set", "duration=1.5", "--no-bounds", "--connect", str(port),
+                            "--out", str(tmp_path / "run")], capture_output=True, text=True, timeout=180)
+        assert p.returncode == 0 and p.stdout.splitlines()[-1] == "OK (bounds not judged)", p.stdout + p.stderr
+        assert f"streamed to the viewer at rerun+http://127.0.0.1:{port}/proxy" in p.stderr, p.stderr
+        counts = _received(port, {**os.environ}, tmp_path / "got.rrd")
+        assert max(n for e, n in counts.items() if e.startswith("/plots/roll/")) >= 1500
+        assert any(e.startswith("/plots/roll/marks") for e in counts)  # the bump's layout arrived too
+    finally:
+        _end(viewer.pid)
+        assert _gone(viewer.pid)
 
 
 def test_no_display_says_why_in_one_line_and_still_writes(tmp_path: Path) -> None:

@@ -69,4 +69,10 @@ def steady_warning(params: Mapping[str, Any]) -> str | None:
     if math.isfinite(s) and d <= s:
         return (f"duration {d:g} s ends before steady_start {s:g} s: the steady_* metrics will be nan "
                 f"(and any bound on them fails); set duration > {s:g} or a smaller steady_start")
+    w0, w1 = float(params.get("window_start", math.nan)), float(params.get("window_end", math.nan))
+    if math.isfinite(w0) and math.isfinite(w1) and d < w0:
+        return (f"duration {d:g} s ends before window_start {w0:g} s: the window_* metrics will be nan "
+                f"(and any bound on them fails)")
+    if math.isfinite(w0) and math.isfinite(w1) and d < w1:
+        return f"duration {d:g} s ends inside the window {w0:g}-{w1:g} s: the window_* metrics cover only part of it"
     return None

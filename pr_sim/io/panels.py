@@ -126,8 +126,9 @@ OTHER_PLOTS: tuple[PlotSpec, ...] = (BALANCE, PITCH, TORQUE, NORMAL_FORCE, SPEED
 LAYOUTS = ("turn", "bump", "drive")
 """Packaged layouts a scenario's ``[recording] layout`` may name."""
 PANEL_KEYS = ("title", "columns", "y_range", "smooth", "window")
-BUMP_ROLL_RANGE = (-0.03, 0.02)
-"""Roll scale of the bump panel [rad]: the paper's Fig. 12 (a) shows +/-0.02; the extra 0.01 below holds the legend."""
+BUMP_ROLL_RANGE = (-0.035, 0.02)
+"""Roll scale of the bump panel [rad]: the paper's Fig. 12 (a) shows +/-0.02; the extra 0.015 below holds the
+legend, clear of the data."""
 
 
 def _window(p: Mapping[str, Any], bounds: Mapping[str, Mapping[str, Any]]) -> Band | None:
@@ -139,7 +140,7 @@ def _window(p: Mapping[str, Any], bounds: Mapping[str, Mapping[str, Any]]) -> Ba
     lim = bounds.get("window_max_abs_roll", {}).get("max")
     if isinstance(lim, (int, float)):
         return Band(float(t0), float(t1), (float(lim), -float(lim)),
-                    f"plateau window {t0:g}-{t1:g} s: |roll| <= {lim:g} rad")
+                    f"window {t0:g}-{t1:g} s: |roll| <= {lim:g}")
     return Band(float(t0), float(t1), (0.0,), f"window {t0:g}-{t1:g} s")
 
 
@@ -151,6 +152,7 @@ def _on_bump(p: Mapping[str, Any], level: float) -> Band | None:
     t_on = p["bump_start"] / v
     t_off = (p["bump_start"] + p["slope_length"] + p["plateau_length"]) / v
     return Band(t_on, t_off, (level,), f"{p.get('side', 'left')} wheel on the bump {t_on:.1f}-{t_off:.1f} s", GREY)
+
 
 
 def _bump(p: Mapping[str, Any], bounds: Mapping[str, Mapping[str, Any]]) -> tuple[PlotSpec, ...]:

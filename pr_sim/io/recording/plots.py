@@ -117,7 +117,7 @@ def _send_bands(rec: rr.RecordingStream, spec: PlotSpec, run: RunRecord, times: 
         entity = f"/plots/{spec.key}/marks/{j}"
         n = len(band.levels)
         rec.log(entity, rr.SeriesLines(colors=[band.color] * n, widths=[3.0] * n,
-                                       names=[band.label] + [f"{band.label} (lower)"] * (n - 1)), static=True)
+                                       names=[band.label] + ["(lower bound)"] * (n - 1)), static=True)
         rec.send_columns(entity, indexes=[times], columns=rr.Scalars.columns(scalars=_band_values(band, t)))
 
 

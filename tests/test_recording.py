@@ -454,11 +454,11 @@ def test_connect_streams_to_a_viewer_server(model: mujoco.MjModel, tmp_path: Pat
 def test_file_is_kept_when_no_viewer_answers(model: mujoco.MjModel, tmp_path: Path) -> None:
     """connect= to a port nobody listens on: the file is written, a warning says why streaming failed.
 
-    Slow (about 11 s): Rerun retries the connection before giving up.
+    The address is checked before streaming, so there are no 10 s of Rerun retries.
     """
     run = simulate(model, steps=50)
     path = tmp_path / "kept.rrd"
-    with pytest.warns(RuntimeWarning, match="streaming to the viewer failed"):
+    with pytest.warns(RuntimeWarning, match="streaming to the viewer failed: no viewer listens at"):
         write_recording(path, [run], connect=f"127.0.0.1:{_free_port()}")
     ns, _ = Rrd(path).series("/plots/roll/lateral-accel", "Scalars:scalars")
     np.testing.assert_array_equal(ns, expected_ns(run.t))

@@ -4,12 +4,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from pr_sim.cli.args import add_no_recording, add_set_args, overrides
 from pr_sim.cli.progress import Progress, add_output_args, progress_enabled, quiet_stdout
 from pr_sim.experiment.verdict import default_out, steady_warning, verdict
 from pr_sim.errors import InputError
+
+if TYPE_CHECKING:
+    from pr_sim.experiment.run import Run
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -70,14 +75,14 @@ def main(args: argparse.Namespace) -> int:
     return code
 
 
-def _bar_factory(args: argparse.Namespace):
+def _bar_factory(args: argparse.Namespace) -> Callable[[str], Progress] | None:
     """Progress lines for --compare's variants, or None when progress is off."""
     if not progress_enabled(args):
         return None
     return lambda label: Progress(label, True, unit="s simulated")
 
 
-def _run(args: argparse.Namespace, ov: dict, out: Path):
+def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> Run:
     from pr_sim.experiment.outputs import write
     from pr_sim.experiment.runner import finish, prepare
     from pr_sim.io.atomic import prepare_dir
@@ -101,7 +106,7 @@ def _run(args: argparse.Namespace, ov: dict, out: Path):
     return run
 
 
-def print_summary(run, out: Path) -> None:
+def print_summary(run: Run, out: Path) -> None:
     m = run.metrics
     rt = m["t_end"] / run.wall_s if run.wall_s else float("nan")
     print(f"{run.scenario.name}: status={m['status']} t_end={m['t_end']:.3f} s "

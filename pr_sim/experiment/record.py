@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from pr_sim.experiment.run import Run
+    from pr_sim.io.panels import Layout
     from pr_sim.io.recording.stream import Save
 
 
@@ -20,7 +21,7 @@ def run_record(run: Run, name: str | None = None):
                      layout=layout_of(run))
 
 
-def layout_of(run: Run):
+def layout_of(run: Run) -> Layout:
     """The recording layout of a run's scenario (:func:`pr_sim.io.panels.layout_for`)."""
     from pr_sim.io.panels import layout_for
 

@@ -17,7 +17,9 @@ Entity layout (``{run}`` is the run's name, escaped for entity paths)::
     /{run}/world/path                     LineStrips3D: base_x, base_y on the floor (static)
     /{run}/world/accel/centripetal        Arrows3D over sim_time at the IMU: a_cg
     /{run}/world/accel/lateral            Arrows3D over sim_time at the IMU: a_y * y'
+    /follow                               Transform3D over sim_time: run 0's axle centre (the 3D view's origin)
     /plots/{plot}/{run}                   Scalars over sim_time, one line per column
+    /plots/{plot}/marks/{j}               Scalars: a marked time window of the layout (NaN outside it)
 
 Body and geom names come from the model (``body_{i}`` / ``geom_{i}`` when
 unnamed). All runs share the world frame by default (``spacing=0``), so the
@@ -28,8 +30,9 @@ Units: SI throughout (s, m, rad, rad/s, m/s^2, N, N m). Time is the
 ``sim_time`` duration timeline, sent as integer nanoseconds.
 
 Modules: :mod:`.record` (the run record), :mod:`.geometry` (model -> shapes),
-:mod:`.plots` (plot specs), :mod:`.blueprint` (the layout), :mod:`.stream`
-(streams, sinks, sending).
+:mod:`.plots` (sending the plots of a :class:`pr_sim.io.panels.Layout`), :mod:`.blueprint`
+(the view layout), :mod:`.stream` (streams, sinks, sending), :mod:`.viewer` (starting or
+finding a viewer), :mod:`.screenshot` (a headless picture of a recording).
 """
 from __future__ import annotations
 

@@ -35,8 +35,7 @@ class Viewer:
 
     url: str
     pid: int | None = None
-    log: Path | None = None
-    """Where a spawned viewer's own output goes."""
+
 
 
 def proxy_url(port: int, host: str = "127.0.0.1") -> str:
@@ -121,7 +120,8 @@ def spawn_viewer(port: int = DEFAULT_PORT, timeout_s: float = START_TIMEOUT_S) -
             raise ViewerUnavailable(f"the viewer exited with status {proc.returncode}: {_last_line(log)} "
                                     f"(log: {log})")
         if listening("127.0.0.1", port, 0.2):
-            return Viewer(url, proc.pid, log)
+            log.unlink(missing_ok=True)  # only needed to say why a start failed; the viewer keeps its handle
+            return Viewer(url, proc.pid)
         time.sleep(0.1)
     proc.terminate()
     try:

@@ -104,6 +104,37 @@ def test_progress_only_when_asked_and_runs_bit_identical(tmp_path: Path) -> None
     assert ta.equals(tb)
 
 
+def test_progress_is_off_unless_a_terminal_or_asked() -> None:
+    import argparse
+
+    from pr_sim.cli.progress import progress_enabled
+
+    class Stream:
+        def __init__(self, tty: bool) -> None:
+            self.tty = tty
+
+        def isatty(self) -> bool:
+            return self.tty
+
+    ns = argparse.Namespace
+    assert progress_enabled(ns(progress=False, quiet=False), Stream(True))
+    assert not progress_enabled(ns(progress=False, quiet=False), Stream(False))
+    assert progress_enabled(ns(progress=True, quiet=False), Stream(False))
+    assert not progress_enabled(ns(progress=False, quiet=True), Stream(True))
+
+
+def test_runner_reports_progress_in_chunks() -> None:
+    from pr_sim.experiment.runner import PROGRESS_CHUNK_S, finish, prepare
+
+    sc, params, sim = prepare("stand-still", {"duration": "2.2"})
+    seen: list[tuple[float, float]] = []
+    run = finish(sc, {}, params, sim, progress=lambda t, d: seen.append((t, d)))
+    ts = [t for t, _ in seen]
+    assert len(seen) == 5 and all(d == 2.2 for _, d in seen)  # 0.5, 1.0, 1.5, 2.0, 2.2 s
+    assert ts == sorted(ts) and abs(ts[0] - PROGRESS_CHUNK_S) < 1e-9 and abs(ts[-1] - 2.2) < 1e-6
+    assert run.metrics["t_end"] > 2.19
+
+
 def test_progress_line_rate_limited() -> None:
     import io
 

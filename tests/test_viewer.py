@@ -171,3 +171,23 @@ def test_connect_to_nothing_says_so_at_once(tmp_path: Path) -> None:
     assert len(warn) == 1 and "no viewer listens at" in warn[0], p.stderr
     assert "unable to connect" not in p.stderr  # no retries of a dead address
     assert (tmp_path / "run" / "metrics.json").is_file()
+
+
+def test_screenshot_of_a_recording(tmp_path: Path) -> None:
+    """`pr-sim screenshot` draws the recording headless: a PNG of the window size with the plots on it."""
+    if shutil.which("Xvfb") is None:
+        pytest.skip("Xvfb is not installed here (apt-get install -y xvfb mesa-vulkan-drivers; .ci/run does it)")
+    run = subprocess.run([*PR_SIM, "run", "stand-still", "--set", "duration=1", "--out", str(tmp_path / "r")],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    png = tmp_path / "shot.png"
+    p = subprocess.run([*PR_SIM, "screenshot", str(tmp_path / "r" / "recording.rrd"), str(png), "--size", "800x500"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    from PIL import Image
+
+    with Image.open(png) as im:
+        assert im.size == (800, 500)
+        grey = im.convert("L")
+        hist = grey.histogram()
+    assert sum(1 for h in hist if h > 0) > 20  # not a blank window: panels, lines and text

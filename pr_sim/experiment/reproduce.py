@@ -50,7 +50,13 @@ PAPER = {
 }
 
 
+_SHOW_PROGRESS = [True]
+"""Whether :func:`_progress` prints (``pr-sim reproduce`` sets it from --progress / --quiet / a terminal)."""
+
+
 def _progress(msg: str, t0: float) -> None:
+    if not _SHOW_PROGRESS[0]:
+        return
     print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
 
@@ -82,8 +88,9 @@ def run_all(out: Path, workers: int | None = None, t0: float | None = None) -> d
 
 def compare_recordings(out: Path, results: dict[str, dict[str, Any]]) -> None:
     """One recording per figure with both variants side by side."""
-    from pr_sim.io.recording import RunRecord, write_recording
     from pr_sim.experiment.runner import prepare
+    from pr_sim.io.panels import layout_for
+    from pr_sim.io.recording import RunRecord, write_recording
 
     groups = {"fig8-compare.rrd": ("turn1-lateral-accel", "turn1-roll-angle"),
               "fig9-compare.rrd": ("turn2-lateral-accel", "turn2-roll-angle"),
@@ -93,9 +100,10 @@ def compare_recordings(out: Path, results: dict[str, dict[str, Any]]) -> None:
         recs = []
         for k in keys:
             e, res = by_key[k], results[k]
-            _, _, sim = prepare(e.scenario, dict(e.overrides), from_text=False)
+            sc, params, sim = prepare(e.scenario, dict(e.overrides), from_text=False)
             recs.append(RunRecord(name=k, model=sim.model, t=res["trace"]["t"], body_pos=res["body_pos"],
-                                  body_quat=res["body_quat"], pose_stride=res["pose_stride"], trace=res["trace"]))
+                                  body_quat=res["body_quat"], pose_stride=res["pose_stride"], trace=res["trace"],
+                                  layout=layout_for(f"{fname[:-4]}: {sc.name}", params, sc.bounds, sc.recording)))
         atomic_write(out / fname, lambda p: write_recording(p, recs))
 
 
@@ -275,8 +283,9 @@ def write_report(path: Path, rows: list[tuple[str, str, str, str]], results: dic
     return text
 
 
-def reproduce(out: Path, workers: int | None = None) -> dict[str, Any]:
-    """Run everything into ``out``; return the rows and results."""
+def reproduce(out: Path, workers: int | None = None, progress: bool = True) -> dict[str, Any]:
+    """Run everything into ``out``; return the rows and results (``progress``: stage lines on stderr)."""
+    _SHOW_PROGRESS[0] = progress
     t0 = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     _progress(f"running {len(EXPERIMENTS)} experiments on {workers or os.cpu_count()} workers", t0)

@@ -10,10 +10,12 @@ import math
 from typing import Any
 
 from pr_sim.controllers.fig4 import Fig4Controller
+from pr_sim.controllers.follower import FollowerBlock, FollowerParams
 from pr_sim.controllers.registry import register
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
 from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, LateralAccelRollController
 from pr_sim.controllers.roll_none import NoRollTorque
+from pr_sim.controllers.roll_preview import PreviewParams, PreviewRollController
 from pr_sim.controllers.wip import WipController, WipParams
 from pr_sim.controllers.yaw_rate import YawParams, YawRateController
 from pr_sim.interface import BuildContext
@@ -40,8 +42,16 @@ def lateral_accel_params(p: Any, k: float | None = None) -> LateralAccelParams:
 
 
 def lateral_accel(ctx: BuildContext) -> LateralAccelRollController:
-    """The paper's C_roll (Fig. 6): lateral-acceleration feedback with k = the IMU's height."""
+    """The paper's C_roll (Fig. 6): lateral-acceleration feedback with k = the IMU's height (preview: opt-in)."""
+    if ctx.params.get("preview", False):
+        return lateral_accel_preview(ctx)
     return LateralAccelRollController(lateral_accel_params(ctx.params))
+
+
+def lateral_accel_preview(ctx: BuildContext) -> PreviewRollController:
+    """The paper's C_roll with a ZMP (cart-table) preview feed-forward from the references to come."""
+    p = ctx.params
+    return PreviewRollController(lateral_accel_params(p), PreviewParams(horizon=p.get("preview_horizon", 1.0)))
 
 
 def lateral_accel_uncompensated(ctx: BuildContext) -> LateralAccelRollController:
@@ -66,11 +76,19 @@ def fig4(ctx: BuildContext) -> Fig4Controller:
     g, r = ctx.wheel_gains(), ctx.robot
     wip = WipController(WipParams(g.k_pitch, g.k_wheel_rate, g.k_pitch_rate, g.k_int, r.wheel_radius, r.dt))
     yaw = YawRateController(YawParams(g.k_yaw_rate, g.k_yaw_int, r.wheel_radius, r.tread, r.dt))
-    return Fig4Controller(wip, yaw, ctx.build("roll_controller"))
+    follower = ctx.build("follower") if ctx.params.get("follower", "none") != "none" else None
+    return Fig4Controller(wip, yaw, ctx.build("roll_controller"), follower=follower)
+
+
+def leg_tracker(ctx: BuildContext) -> FollowerBlock:
+    """Follow a person: legs found in the laser scan, a Kalman track, driving on the person's footprints."""
+    return FollowerBlock(FollowerParams(distance=ctx.params.get("follow_distance", 1.0)))
 
 
 register("lateral-accel", lateral_accel)
+register("lateral-accel-preview", lateral_accel_preview)
 register("lateral-accel-uncompensated", lateral_accel_uncompensated)
 register("roll-angle", roll_angle)
 register("none", no_roll_torque)
 register("fig4", fig4, slot="controller")
+register("leg-tracker", leg_tracker, slot="follower")

@@ -22,12 +22,13 @@ from typing import Any
 
 from pr_sim.controllers.guard import guard
 from pr_sim.errors import InputError, closest, one_line
-from pr_sim.interface import BuildContext, Controller, RollController
+from pr_sim.interface import Block, BuildContext, Controller, RollController
 from pr_sim.userfile import is_file_ref, load_ref
 
 SLOTS: dict[str, tuple[type, str]] = {
     "controller": (Controller, "reset(robot) / update(meas, ref, out)"),
     "roll_controller": (RollController, "reset(robot) / update(meas, theta_ref)"),
+    "follower": (Block, "reset(robot) / update(meas, references) -> References"),
 }
 """Each slot's protocol, and the methods it needs (for messages)."""
 

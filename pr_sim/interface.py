@@ -19,9 +19,44 @@ expecting it to change; read the floats each step.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from collections.abc import Callable, Mapping
-from typing import Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+if TYPE_CHECKING:
+    import numpy as np
+
+
+@dataclass(slots=True)
+class Scan:
+    """A planar laser scan (the robot's range finder), updated in place when a new scan arrives.
+
+    Beam i points at ``angle_min + i * angle_increment`` [rad] in the scanner's
+    own frame (x' forward, y' left, in the upper body's x'y' plane: it rolls
+    with the upper body). ``ranges[i]`` is the measured distance [m], or
+    ``inf`` where the beam hit nothing within ``range_max``. ``stamp`` is the
+    time the scan was taken [s]; it reaches the controller ``delay`` later.
+    ``seq`` counts the scans delivered (0: none yet), so a controller sees a
+    new scan when ``seq`` changes. The arrays are preallocated and reused:
+    copy what must outlive the step.
+    """
+
+    angle_min: float = 0.0
+    """Angle of beam 0 [rad]."""
+    angle_increment: float = 0.0
+    """Angle between beams [rad]."""
+    range_max: float = 0.0
+    """Largest range reported [m]."""
+    height: float = 0.0
+    """Mounting height of the scanner above the roll axis, along z' [m] (data sheet)."""
+    forward: float = 0.0
+    """Mounting offset of the scanner ahead of the roll axis, along x' [m] (data sheet)."""
+    ranges: "np.ndarray | None" = None
+    """Measured ranges [m], one per beam (``inf``: no return)."""
+    stamp: float = -1.0
+    """When the scan was taken [s] (controller clock)."""
+    seq: int = 0
+    """Number of scans delivered so far."""
 
 
 @dataclass(slots=True)
@@ -62,6 +97,33 @@ class Measurements:
     """Roll-joint encoder: upper body relative to the axle housing [rad]."""
     roll_joint_speed: float = 0.0
     """Roll-joint encoder counts differenced over one period [rad/s]."""
+    scan: Scan | None = None
+    """The laser range finder's latest scan (None on a robot without one); see :class:`Scan`."""
+
+
+@dataclass(slots=True)
+class Preview:
+    """References to come, for preview control: sample i is the reference at ``t0 + i * dt``.
+
+    In an open-loop scenario the loop gives the whole reference timeline
+    (``t0 = 0``, ``dt`` = the control period, ``version`` 1, never changed).
+    A block that plans online (the follower) fills its own and bumps
+    ``version`` whenever the samples change. Only the first ``n`` samples
+    are valid; past the last one, hold it.
+    """
+
+    t0: float = 0.0
+    """Time of sample 0 [s] (controller clock)."""
+    dt: float = 1e-3
+    """Spacing of the samples [s]."""
+    v_ref: "np.ndarray | None" = None
+    """Forward-speed references to come [m/s]."""
+    omega_ref: "np.ndarray | None" = None
+    """Yaw-rate references to come [rad/s]."""
+    n: int = 0
+    """Number of valid samples."""
+    version: int = 0
+    """Bumped whenever the samples change (0: no preview)."""
 
 
 @dataclass(slots=True)
@@ -72,6 +134,8 @@ class References:
     """Forward-speed reference [m/s]."""
     omega_ref: float = 0.0
     """Yaw-rate reference [rad/s], positive = left turn."""
+    preview: Preview | None = None
+    """The references to come (None: no preview); see :class:`Preview`."""
 
 
 @dataclass(slots=True)

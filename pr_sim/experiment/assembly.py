@@ -25,6 +25,9 @@ from pr_sim.sim.model import DEFAULT_SCENE, Handles, ModelFacts, compile_spec, l
 from pr_sim.sim.sensors import ChannelParams, EncoderParams, SensorParams
 from pr_sim.sim.terrain import add_bump
 from pr_sim.design.lqr import WheelGains, design_wheel_gains
+from pr_sim.sim.person import PersonPath, add_person, validate as validate_person
+from pr_sim.sim.world import World
+from pr_sim.experiment.follow import build_world
 
 
 
@@ -52,6 +55,10 @@ class Simulation:
     sensors: SensorParams
     limits: ActuatorLimits
     events: list[Event]
+    world: World | None = None
+    """The walking person and the laser range finder (None: neither)."""
+    person_path: PersonPath | None = None
+    """The person's path (ground truth for metrics; never for control)."""
     inputs: tuple[Any, ...] = ()
     """What :func:`build` was given (for :meth:`reset`)."""
     loop: ClosedLoop | None = None
@@ -60,7 +67,7 @@ class Simulation:
     def _loop(self) -> ClosedLoop:
         if self.loop is None:
             self.loop = ClosedLoop(self.model, self.data, self.controller, self.robot, self.refs, self.config,
-                                   self.sensors, self.limits, self.events, self.handles)
+                                   self.sensors, self.limits, self.events, self.handles, self.world)
             self.loop.start()
         return self.loop
 
@@ -204,7 +211,7 @@ def _add_payload(m: mujoco.MjModel, body: int, mass: float, height: float) -> No
 
 
 def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
-          blocks: Mapping[str, Any] | None = None) -> Simulation:
+          blocks: Mapping[str, Any] | None = None, person: Mapping[str, Any] | None = None) -> Simulation:
     """Build the model, controller, references and events for resolved parameters ``p``.
 
     ``disturbances`` are the scenario's ``[[disturbances]]`` tables (see :mod:`pr_sim.sim.disturbances`);
@@ -229,6 +236,9 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     if p["terrain"] == "bump":
         add_bump(spec, side=p["side"], height=p["height"], start=p["bump_start"], slope_length=p["slope_length"],
                  plateau_length=p["plateau_length"], width=p["strip_width"], tread=facts.tread)
+    person_spec = validate_person(person, "scenario")
+    if person_spec is not None:
+        add_person(spec)
     if locked:
         spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="roll", solref=[0.002, 1.0],
                           solimp=[0.99, 0.999, 0.001, 0.5, 2.0])
@@ -262,5 +272,6 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     n = max(1, round(p["duration"] / CONTROL_DT))
     cfg = LoopConfig(n_steps=n, control_dt=CONTROL_DT, pose_stride=p["pose_stride"], fall_angle=p["fall_angle"],
                      seed=p["seed"])
+    path, world = build_world(p, person_spec, m, h, n)
     return Simulation(p, m, d, h, robot, facts, controller, references(p, n), cfg, sensor_params(p), limits, events,
-                      (p, disturbances, blocks))
+                      world, path, (p, disturbances, blocks, person))

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 from pr_sim.status import Status
+from pr_sim.experiment.follow_metrics import FOLLOW_METRICS, compute_follow
 
 METRICS: dict[str, str] = {
     "status": "how the run ended: " + ", ".join(s.value for s in Status if s is not Status.NOT_RUN),
@@ -40,6 +41,7 @@ METRICS: dict[str, str] = {
     "window_max_abs_roll": "max |roll| over the window [rad]",
     "window_mean_abs_roll": "mean |roll| over the window [rad]",
     "roll_over_rigid": "max_abs_roll / asin(height / d): roll relative to a rigid axle on the bump",
+    **FOLLOW_METRICS,
 }
 
 
@@ -91,6 +93,7 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
         out["window_max_abs_roll"] = out["window_mean_abs_roll"] = math.nan
     out["roll_over_rigid"] = (out["max_abs_roll"] / math.asin(p["height"] / tread)
                               if p["terrain"] == "bump" else math.nan)
+    out.update(compute_follow(col, p, dt))
     return out
 
 

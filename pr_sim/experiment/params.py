@@ -68,6 +68,16 @@ PARAMS: dict[str, Param] = {
     "roll_controller": P(str, "lateral-accel", "C_roll: a registered name (lateral-accel, "
                          "lateral-accel-uncompensated, roll-angle, none), or FILE.py:NAME of your own "
                          "(RollController protocol)"),
+    "preview": P(bool, False, "ZMP preview control in C_roll's feed-forward (lateral-accel; see "
+                  "controllers/roll_preview.py): lean before the turn from the references to come"),
+    "preview_horizon": P(float, 1.0, "how far ahead the preview reaches [s]", 0.0, 10.0, open_lo=True),
+    "follower": P(str, "none", "block that makes v_ref, omega_ref from the laser scan when a person leads: none, "
+                  "leg-tracker, or FILE.py:NAME (see controllers/follower.py)"),
+    "follow_distance": P(float, 1.0, "following distance along the person's path [m]", 0.3, 5.0),
+    "lidar": P(bool, False, "fit the laser range finder (always fitted when the scenario has a [person])"),
+    "lidar_rate": P(float, 25.0, "laser scans per second [Hz] (must divide 1 kHz into whole periods)", 1.0, 100.0),
+    "lidar_delay": P(float, 0.02, "laser scan transport delay [s] (less than one scan interval)", 0.0, 1.0),
+    "lidar_noise": P(float, 0.01, "laser range noise, 1 sigma [m]", 0.0, 1.0),
     "k": P(float, math.nan, "unstable-zero compensation gain k of eq. 12 [m]; nan = IMU height from the model",
            0.0, 2.0),
     "J_nominal": P(float, 2.85, "nominal roll inertia J in the observer and feed-forward [kg m^2] (paper: 2.85)",
@@ -124,6 +134,9 @@ PARAMS: dict[str, Param] = {
     "steady_start": P(float, 10.0, "start of the steady window for steady_* metrics [s]", 0.0, 3600.0),
     "window_start": P(float, math.nan, "start of the window for window_* metrics [s]; nan = none", 0.0, 3600.0),
     "window_end": P(float, math.nan, "end of that window [s]", 0.0, 3600.0),
+    "transient_start": P(float, math.nan, "start of the window of max_transient_a_y [s]; nan = omega_ramp_start",
+                         0.0, 3600.0),
+    "transient_end": P(float, math.nan, "end of that window [s]; nan = steady_start", 0.0, 3600.0),
     "expect_fall": P(bool, False, "the scenario is expected to be unstable: fall or roll to the stop (e.g. k = 0)"),
 }
 

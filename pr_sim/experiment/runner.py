@@ -52,7 +52,7 @@ def prepare(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None
     from pr_sim.experiment.assembly import build  # after the cheap checks: it imports scipy
     from pr_sim.sim.model import check_simulable
 
-    sim = build(params, sc.disturbances, blocks)
+    sim = build(params, sc.disturbances, blocks, sc.person)
     for slot, obj in blocks.items():
         params[slot] = split_blocks({slot: obj})[0][slot]
     check_simulable(sim.model)
@@ -68,6 +68,11 @@ def execute(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None
 def derive(sim: Simulation, params: Mapping[str, Any], res: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     """The trace columns and metrics of a finished loop (ground truth: never seen by a controller)."""
     cols = trace_columns(res, sim.handles, sim.facts.cg_height, sim.facts.imu_height, sim.robot.g)
+    if sim.person_path is not None:
+        from pr_sim.sim.person import person_columns
+
+        cols.update(person_columns(sim.person_path, cols["t"], cols["base_x"], cols["base_y"],
+                                   params["follow_distance"]))
     metrics = compute(cols, dict(params), res.status, sim.facts.tread, sim.robot.g, sim.facts.roll_stop)
     return cols, metrics
 

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from pr_sim.sim.disturbances import validate as validate_disturbances
+from pr_sim.sim.person import validate as validate_person
 from pr_sim.errors import InputError
 from pr_sim.errors import closest
 from pr_sim.experiment.params import coerce
@@ -39,7 +40,7 @@ from pr_sim.scenarios import DIRECTORY as SCENARIO_DIR
 BOUND_OPS = ("max", "min", "abs_max", "equals")
 
 
-TOP_LEVEL = ("description", "params", "disturbances", "bounds")
+TOP_LEVEL = ("description", "params", "disturbances", "bounds", "person")
 """The tables and keys a scenario file may have."""
 
 
@@ -61,6 +62,8 @@ class Scenario:
     bounds: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     path: Path | None = None
     """The file it was read from (None when built in Python)."""
+    person: Mapping[str, Any] | None = None
+    """The ``[person]`` table: a walking person the robot follows (see :mod:`pr_sim.sim.person`)."""
 
     def __post_init__(self) -> None:
         where = f"scenario {self.name}"
@@ -83,6 +86,7 @@ class Scenario:
         object.__setattr__(self, "disturbances", validate_disturbances([dict(d) for d in dist], where))
         object.__setattr__(self, "bounds", {k: dict(v) for k, v in self.bounds.items()})
         object.__setattr__(self, "description", self.description.strip())
+        validate_person(self.person, where)
 
     @classmethod
     def from_mapping(cls, raw: Mapping[str, Any], name: str, path: Path | None = None) -> Scenario:
@@ -94,7 +98,8 @@ class Scenario:
         desc = raw.get("description", "")
         if not isinstance(desc, str) or not desc.strip():
             raise InputError(f"{where}: needs a one-line 'description'")
-        return cls(name, desc, raw.get("params", {}), raw.get("disturbances", []), raw.get("bounds", {}), path)
+        return cls(name, desc, raw.get("params", {}), raw.get("disturbances", []), raw.get("bounds", {}), path,
+                   raw.get("person"))
 
 
 def available(directory: Path = SCENARIO_DIR) -> list[str]:

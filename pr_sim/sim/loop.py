@@ -38,9 +38,10 @@ import numpy as np
 
 from pr_sim.sim.actuators import ActuatorLimits
 from pr_sim.errors import one_line
-from pr_sim.interface import Command, Controller, Measurements, References, RobotInfo, signals_of
+from pr_sim.interface import Command, Controller, Measurements, Preview, References, RobotInfo, signals_of
 from pr_sim.sim.model import Handles
 from pr_sim.sim.sensors import MEAS_FIELDS, SensorParams, SensorSuite
+from pr_sim.sim.world import World
 from pr_sim.status import Status
 
 CONTROL_DT = 1e-3
@@ -136,6 +137,8 @@ class RunResult:
     body_quat: np.ndarray
     pose_stride: int
     turn_on_bias: np.ndarray = field(default_factory=lambda: np.zeros(8))
+    extras: dict[str, np.ndarray] = field(default_factory=dict)
+    """What the world recorded (the range finder's scans, see :mod:`pr_sim.sim.world`)."""
 
     @property
     def t_end(self) -> float:
@@ -189,7 +192,7 @@ class ClosedLoop:
     def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot: RobotInfo,
                  refs: np.ndarray, cfg: LoopConfig, sensor_params: SensorParams = SensorParams(),
                  limits: ActuatorLimits | None = None, events: Sequence[Event] = (),
-                 handles: Handles | None = None) -> None:
+                 handles: Handles | None = None, world: World | None = None) -> None:
         self.m, self.d, self.controller, self.robot, self.cfg = m, d, controller, robot, cfg
         self.h = handles or Handles.resolve(m)
         n, dt = cfg.n_steps, cfg.control_dt
@@ -203,6 +206,8 @@ class ClosedLoop:
         self.limits = limits or ActuatorLimits.from_model(m, self.h)
         self.sensors = SensorSuite(sensor_params, self.h.sadr, n, dt, cfg.seed)
         self.meas, self.ref, self.cmd = Measurements(), References(), Command()
+        # the whole reference timeline is known in advance: it is the preview (pr_sim.interface.Preview)
+        self.ref.preview = Preview(0.0, dt, refs[:, 0], refs[:, 1], len(refs), 1)
         self.events = sorted(events, key=lambda e: e.step)
         self.ctx = LoopContext(self.sensors, [], (self.h.act_wheel_left, self.h.act_wheel_right, self.h.act_roll),
                                (self.limits.wheel_gear, self.limits.wheel_gear, self.limits.roll_gear))
@@ -214,6 +219,11 @@ class ClosedLoop:
         self._body_geoms = _body_geoms(m, self.h)
         self.signal_names: tuple[str, ...] = ()
         self._started = False
+        self.world = world
+        """The person and the range finder (None: nothing else moves), see :mod:`pr_sim.sim.world`."""
+        self._w_next = 0 if world is not None else -1
+        if world is not None and world.lidar is not None:
+            self.meas.scan = world.lidar.scan
 
     def _allocate(self) -> None:
         m, n = self.m, self.cfg.n_steps
@@ -239,6 +249,8 @@ class ClosedLoop:
         self._allocate()
         m, d = self.m, self.d
         d.ctrl[:] = 0.0
+        if self.world is not None:
+            self.world.start(m, d)
         mujoco.mj_step1(m, d)
         _acc_stage(m, d)
         self.sensors.reset_counts(d.sensordata)
@@ -289,6 +301,8 @@ class ClosedLoop:
         update = self.controller.update
         probe = getattr(self.controller, "probe", None) if self.signal_names else None
         refs_l = self._refs_l
+        world_tick = self.world.tick if self.world is not None else None
+        w_next = self._w_next
         k0 = k
         status, reason = Status.OK, ""
         _WARNINGS.clear()
@@ -303,6 +317,8 @@ class ClosedLoop:
                     next_ev = ev[ev_i].step if ev_i < len(ev) else -1
                     step1(m, d)  # an event may change the model: recompute this instant
                     fwd_skip(m, d, _STAGE_VEL, 0)
+                if k == w_next:  # the person moves, the range finder scans (at their own rates)
+                    w_next = world_tick(m, d, k)
                 # 1. sample all sensors at t_k (state x_k, command u_{k-1})
                 sample(sd, meas, t)
                 if not isfinite(meas.acc_y + meas.gyro_x + meas.att_pitch):  # a sum is finite iff all are
@@ -375,7 +391,7 @@ class ClosedLoop:
                 if k >= n and any(w.number for w in d.warning):
                     status, reason = Status.DIVERGED, _warning_reason(d, n * dt)
         mujoco.set_mju_user_warning(old_warning)
-        self.k, self._ev_i = k, ev_i
+        self.k, self._ev_i, self._w_next = k, ev_i, w_next
         if status is not Status.OK:
             self._end(status, reason)
         elif k >= n:
@@ -392,15 +408,16 @@ class ClosedLoop:
         return RunResult(self.status, self.reason, nrec, self.T[:nrec], self.Q[:nrec], self.V[:nrec],
                          self.S[:nrec], self.UM[:nrec, nm:], self.UM[:nrec, :nm], self.P[:nrec],
                          self.signal_names, self.refs[:nrec], self.XP[:npose], self.XQ[:npose], stride,
-                         turn_on_bias=self.sensors.turn_on_bias)
+                         turn_on_bias=self.sensors.turn_on_bias,
+                         extras=self.world.record() if self.world is not None else {})
 
 
 def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot: RobotInfo,
              refs: np.ndarray, cfg: LoopConfig, sensor_params: SensorParams = SensorParams(),
              limits: ActuatorLimits | None = None, events: Sequence[Event] = (),
-             handles: Handles | None = None) -> RunResult:
+             handles: Handles | None = None, world: World | None = None) -> RunResult:
     """Run the closed loop from the state in ``d`` for ``cfg.n_steps`` control periods."""
-    loop = ClosedLoop(m, d, controller, robot, refs, cfg, sensor_params, limits, events, handles)
+    loop = ClosedLoop(m, d, controller, robot, refs, cfg, sensor_params, limits, events, handles, world)
     loop.start()
     loop.advance()
     return loop.result()

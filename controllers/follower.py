@@ -1,0 +1,393 @@
+"""The follower block: find a person's legs in the laser scan, track them, and follow on their footprints.
+
+A block of Fig. 4 in front of R, C_WIP and C_omega: measurements in
+(the IMU, the wheel encoders and :class:`~pr_sim.interface.Scan`), references
+out (v_ref, omega_ref, and a :class:`~pr_sim.interface.Preview` of the path
+ahead for C_roll). It sees no ground truth.
+
+1. **Odometry** (every control period): forward speed from the wheel
+   encoders plus the pitch rate (the encoders turn with the pitching
+   housing), yaw rate from the gyro (its y' and z' rates and the IMU roll:
+   the upper body leans in a turn). The pose (x, y, psi) is in the frame
+   the robot started in.
+2. **Legs** (each new scan): beams grouped into clusters where neighbouring
+   returns are within ``cluster_gap``; a cluster ``leg_min``..``leg_max``
+   wide is a leg (its centre pushed back by the leg radius). Two legs
+   closer than ``pair_max`` are a person (their midpoint); a lone leg
+   counts too, with a larger measurement noise.
+3. **Track**: a constant-velocity Kalman filter on the person's position,
+   gated at ``gate``; ``track_age`` is the time since the last detection.
+   A track lost for longer than ``lost_after`` stops the robot.
+4. **Footprints**: each detection of a leg pair (the hip's projection)
+   is a footprint; the path is the footprints smoothed by a centred moving
+   average (the robot is a metre behind, so it can smooth without lag).
+5. **Path following** (100 Hz): the robot's projection on the path gives
+   the along-path gap to the person, the lateral and heading errors;
+   v_ref = person speed + ``k_gap`` (gap - ``distance``), rate-limited;
+   omega_ref = v (kappa - ``k_lat`` e_y - ``k_head`` e_psi) with kappa the
+   path's curvature: it drives on the person's own path, corners included.
+6. **Preview**: the path ahead of the robot (known up to the person) is
+   turned into future (v_ref, omega_ref) samples for C_roll's preview.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pr_sim.interface import Measurements, Preview, References, RobotInfo
+
+SIGNALS = ("track_x", "track_y", "track_age", "gap_est", "follow_v_ref", "follow_omega_ref",
+           "odom_x", "odom_y", "odom_yaw", "e_lat")
+"""Exposed signals: the track estimate (odometry frame) [m], the time since the person was last seen [s],
+the estimated along-path gap [m], the references given to Fig. 4 [m/s, rad/s], the odometry pose [m, rad]
+and the lateral error to the footprint path [m]."""
+
+
+@dataclass(frozen=True)
+class FollowerParams:
+    """Settings of the follower (SI units)."""
+
+    distance: float = 1.0
+    """Following distance along the person's path [m]."""
+    min_distance: float = 0.6
+    """Closer than this (straight line) the robot brakes to a stop [m]."""
+    v_max: float = 1.9
+    """Largest speed reference [m/s]."""
+    accel: float = 0.8
+    """Rate limit of v_ref [m/s^2]."""
+    k_gap: float = 1.0
+    """Gap feedback [1/s]."""
+    k_speed: float = 0.0
+    """Feedback of the speed error around C_WIP (v_ref = plan + k_speed (plan - v_measured)); 0.7 tipped the
+    robot over forward at start-up, so it is off."""
+    k_lat: float = 3.0
+    """Lateral-error feedback [1/m^2] (per metre driven)."""
+    k_head: float = 3.2
+    """Heading-error feedback [1/m]."""
+    cluster_gap: float = 0.06
+    """Neighbouring returns closer than this belong to one object [m]."""
+    leg_min: float = 0.02
+    leg_max: float = 0.30
+    """Width of a cluster that can be a leg [m]."""
+    leg_radius: float = 0.06
+    """Assumed leg radius: a leg's centre is this far behind its visible surface [m]."""
+    pair_max: float = 0.55
+    """Two legs closer than this are one person [m]."""
+    gate: float = 0.6
+    """A detection farther than this from the track's prediction is ignored [m]."""
+    acquire_range: float = 3.0
+    """The first person is acquired ahead within this range [m]."""
+    lost_after: float = 1.5
+    """Time without a detection after which the person counts as lost and the robot stops [s]."""
+    sigma_acc: float = 2.0
+    """Kalman process noise: the person's acceleration, 1 sigma [m/s^2]."""
+    sigma_pair: float = 0.05
+    sigma_single: float = 0.15
+    """Measurement noise of a leg pair's midpoint and of a lone leg [m]."""
+    crumb_spacing: float = 0.05
+    """Footprints are kept this far apart [m]."""
+    smooth_half: int = 3
+    """Half-width of the footprints' moving average, in footprints."""
+    turn_accel: float = 2.0
+    """The robot's own corner speed cap: v <= sqrt(turn_accel / |kappa|) over the path ahead [m/s^2]."""
+    corner_lookahead: float = 0.6
+    """How far ahead along the path the corner cap looks [m]."""
+    update_steps: int = 10
+    """Path following runs every this many control periods (10 = 100 Hz)."""
+    preview_dt: float = 0.02
+    preview_horizon: float = 1.5
+    """Spacing and length of the preview given to C_roll [s]."""
+
+
+class FollowerBlock:
+    """Block of Fig. 4: (meas, references from the scenario) -> References for the rest of the diagram."""
+
+    signals = SIGNALS
+
+    def __init__(self, p: FollowerParams | None = None) -> None:
+        self.p = p or FollowerParams()
+        self.probe = [0.0] * len(SIGNALS)
+        self.ref = References()
+        n = max(2, round(self.p.preview_horizon / self.p.preview_dt) + 1)
+        self.preview = Preview(dt=self.p.preview_dt, v_ref=np.zeros(n), omega_ref=np.zeros(n), n=n, version=0)
+        self.ref.preview = self.preview
+
+    # ---------------------------------------------------------------- state
+    def reset(self, robot: RobotInfo) -> None:
+        self.robot = robot
+        self.x = self.y = self.psi = 0.0
+        self.v_odo = 0.0
+        self.v_odo_f = 0.0
+        self._v_plan = 0.0
+        self._k = 0
+        self._hist = np.zeros((512, 3))
+        self._seq = 0
+        self._angles: np.ndarray | None = None
+        self.kf_x = np.zeros(4)
+        self.kf_P = np.eye(4)
+        self.kf_t = -1.0
+        self.tracking = False
+        self.last_seen = -math.inf
+        self._crumbs = np.zeros((20000, 2))
+        self._nc = 0
+        self._path: tuple[np.ndarray, ...] | None = None
+        self._proj = 0
+        self.v_ref = self.omega_ref = 0.0
+        self.gap = 0.0
+        self.e_lat = 0.0
+        self.preview.version = 0
+        self.preview.v_ref[:] = 0.0
+        self.preview.omega_ref[:] = 0.0
+        self.probe = [0.0] * len(SIGNALS)
+        self.ref.v_ref = self.ref.omega_ref = 0.0
+
+    # ------------------------------------------------------------ odometry
+    def _odometry(self, s: Measurements) -> None:
+        r, dt = self.robot.wheel_radius, self.robot.dt
+        cphi, sphi = math.cos(s.att_roll), math.sin(s.att_roll)
+        pitch_rate = s.gyro_y * cphi - s.gyro_z * sphi
+        v = r * (0.5 * (s.wheel_speed_left + s.wheel_speed_right) + pitch_rate)
+        yaw_rate = (s.gyro_y * sphi + s.gyro_z * cphi) / max(0.5, math.cos(s.att_pitch))
+        psi_mid = self.psi + 0.5 * yaw_rate * dt
+        self.x += v * math.cos(psi_mid) * dt
+        self.y += v * math.sin(psi_mid) * dt
+        self.psi += yaw_rate * dt
+        self.v_odo = v
+        self.v_odo_f += 0.05 * (v - self.v_odo_f)  # 20 ms low-pass: the encoders' quantisation
+        h = self._hist[self._k % len(self._hist)]
+        h[0], h[1], h[2] = self.x, self.y, self.psi
+        self._k += 1
+
+    def _pose_at(self, t: float) -> tuple[float, float, float]:
+        k = int(round(t / self.robot.dt))
+        if k < self._k - len(self._hist) + 1 or k < 0:
+            k = max(0, self._k - len(self._hist) + 1)
+        k = min(k, self._k - 1)
+        h = self._hist[k % len(self._hist)]
+        return float(h[0]), float(h[1]), float(h[2])
+
+    # ---------------------------------------------------------------- legs
+    def _legs(self, s: Measurements) -> np.ndarray:
+        """Leg centres in the odometry frame, (n, 2), from the latest scan."""
+        sc = s.scan
+        p = self.p
+        if self._angles is None or len(self._angles) != len(sc.ranges):
+            self._angles = sc.angle_min + sc.angle_increment * np.arange(len(sc.ranges))
+        rng = sc.ranges
+        idx = np.flatnonzero(np.isfinite(rng))
+        if len(idx) == 0:
+            return np.zeros((0, 2))
+        r, a = rng[idx], self._angles[idx]
+        cphi = math.cos(s.att_roll)
+        px = sc.forward + r * np.cos(a)
+        py = r * np.sin(a) * cphi - sc.height * math.sin(s.att_roll)
+        jump = np.hypot(np.diff(px), np.diff(py)) > p.cluster_gap
+        cuts = np.flatnonzero(jump | (np.diff(idx) > 2)) + 1
+        starts = np.concatenate([[0], cuts])
+        ends = np.concatenate([cuts, [len(idx)]])
+        x0, y0, psi = self._pose_at(sc.stamp)
+        c, sn = math.cos(psi), math.sin(psi)
+        legs = []
+        for i0, i1 in zip(starts.tolist(), ends.tolist()):
+            if i1 - i0 < 2:
+                continue
+            w = math.hypot(px[i1 - 1] - px[i0], py[i1 - 1] - py[i0])
+            if not p.leg_min <= w <= p.leg_max:
+                continue
+            cx, cy = float(px[i0:i1].mean()), float(py[i0:i1].mean())
+            dx, dy = cx - sc.forward, cy
+            dn = math.hypot(dx, dy) or 1.0
+            cx += p.leg_radius * dx / dn
+            cy += p.leg_radius * dy / dn
+            legs.append((x0 + c * cx - sn * cy, y0 + sn * cx + c * cy))
+        return np.array(legs).reshape(-1, 2)
+
+    def _candidates(self, legs: np.ndarray) -> list[tuple[float, float, bool]]:
+        """(x, y, is_pair) person candidates: leg pairs (midpoints) first, then lone legs."""
+        out, used = [], set()
+        n = len(legs)
+        pairs = sorted(((float(np.hypot(*(legs[i] - legs[j]))), i, j) for i in range(n) for j in range(i + 1, n)))
+        for dd, i, j in pairs:
+            if dd <= self.p.pair_max and i not in used and j not in used:
+                used.update((i, j))
+                m = 0.5 * (legs[i] + legs[j])
+                out.append((float(m[0]), float(m[1]), True))
+        out += [(float(legs[i, 0]), float(legs[i, 1]), False) for i in range(n) if i not in used]
+        return out
+
+    # --------------------------------------------------------------- track
+    def _kf_predict(self, t: float) -> None:
+        dt = t - self.kf_t
+        if dt <= 0:
+            return
+        F = np.eye(4); F[0, 2] = F[1, 3] = dt
+        q = self.p.sigma_acc ** 2
+        G = np.array([[0.5 * dt * dt, 0], [0, 0.5 * dt * dt], [dt, 0], [0, dt]])
+        self.kf_x = F @ self.kf_x
+        self.kf_P = F @ self.kf_P @ F.T + q * G @ G.T
+        self.kf_t = t
+
+    def _kf_update(self, z: tuple[float, float], sigma: float) -> None:
+        H = np.zeros((2, 4)); H[0, 0] = H[1, 1] = 1.0
+        S = H @ self.kf_P @ H.T + sigma ** 2 * np.eye(2)
+        K = self.kf_P @ H.T @ np.linalg.inv(S)
+        self.kf_x = self.kf_x + K @ (np.asarray(z) - H @ self.kf_x)
+        self.kf_P = (np.eye(4) - K @ H) @ self.kf_P
+
+    def _on_scan(self, s: Measurements) -> None:
+        t = s.scan.stamp
+        cands = self._candidates(self._legs(s))
+        p = self.p
+        if not self.tracking:
+            x0, y0, psi = self._pose_at(t)
+            ahead = [(math.hypot(cx - x0, cy - y0), cx, cy) for cx, cy, pair in cands if pair
+                     and math.hypot(cx - x0, cy - y0) < p.acquire_range
+                     and abs(_wrap(math.atan2(cy - y0, cx - x0) - psi)) < math.radians(45)]
+            if not ahead:
+                return
+            _, cx, cy = min(ahead)
+            self.kf_x = np.array([cx, cy, 0.0, 0.0])
+            self.kf_P = np.diag([0.05, 0.05, 1.0, 1.0])
+            self.kf_t, self.tracking, self.last_seen = t, True, t
+            self._crumb(x0, y0, force=True)
+            self._crumb(cx, cy, force=True)
+            return
+        self._kf_predict(t)
+        px, py = self.kf_x[0], self.kf_x[1]
+        best = None
+        for cx, cy, pair in cands:
+            dd = math.hypot(cx - px, cy - py)
+            lim = p.gate if pair else 0.8 * p.gate
+            if dd <= lim and (best is None or (pair, -dd) > (best[2], -best[3])):
+                best = (cx, cy, pair, dd)
+        if best is None:
+            return
+        cx, cy, pair, _ = best
+        self._kf_update((cx, cy), p.sigma_pair if pair else p.sigma_single)
+        self.last_seen = t
+        if pair:
+            self._crumb(cx, cy)
+
+    def _crumb(self, x: float, y: float, force: bool = False) -> None:
+        n = self._nc
+        if n and not force and math.hypot(x - self._crumbs[n - 1, 0], y - self._crumbs[n - 1, 1]) \
+                < self.p.crumb_spacing:
+            return
+        if n == len(self._crumbs):  # keep the newest half
+            self._crumbs[:n // 2] = self._crumbs[n - n // 2:n]
+            n = n // 2
+            self._proj = max(0, self._proj - (self._nc - n))
+        self._crumbs[n] = (x, y)
+        self._nc = n + 1
+        self._path = None
+
+    # ---------------------------------------------------------------- path
+    def _smoothed(self) -> tuple[np.ndarray, ...]:
+        """(x, y, s, heading, curvature) of the smoothed footprint path, from a little behind the robot."""
+        if self._path is not None:
+            return self._path
+        lo = max(0, self._proj - 40)
+        c = self._crumbs[lo:self._nc]
+        k = self.p.smooth_half
+        n = len(c)
+        if n > 2 * k + 1:
+            cs = np.cumsum(np.vstack([np.zeros((1, 2)), c]), axis=0)
+            i = np.arange(n)
+            a, b = np.maximum(0, i - k), np.minimum(n, i + k + 1)
+            c = (cs[b] - cs[a]) / (b - a)[:, None]
+        seg = np.hypot(np.diff(c[:, 0]), np.diff(c[:, 1]))
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        if n >= 2:
+            hd = np.unwrap(np.arctan2(np.diff(c[:, 1]), np.diff(c[:, 0])))
+            heading = np.concatenate([hd, hd[-1:]])
+            kap = np.zeros(n)
+            if n >= 3:
+                kap[1:-1] = np.diff(hd) / np.maximum(0.5 * (seg[1:] + seg[:-1]), 1e-3)
+                kap[0], kap[-1] = kap[1], kap[-2]
+                m = 2 * k + 1
+                if n > m:
+                    cs = np.cumsum(np.concatenate([[0.0], kap]))
+                    i = np.arange(n)
+                    a, b = np.maximum(0, i - k), np.minimum(n, i + k + 1)
+                    kap = (cs[b] - cs[a]) / (b - a)
+        else:
+            heading, kap = np.zeros(n), np.zeros(n)
+        self._path = (c[:, 0].copy(), c[:, 1].copy(), s, heading, kap, lo)
+        return self._path
+
+    def _follow(self, t: float) -> None:
+        p = self.p
+        dtu = p.update_steps * self.robot.dt
+        v_cmd, w_cmd = 0.0, 0.0
+        age = t - self.last_seen
+        if self.tracking and self._nc >= 2 and age <= p.lost_after:
+            px_, py_, s, hd, kap, lo = self._smoothed()
+            n = len(px_)
+            j0 = max(0, self._proj - lo)
+            j1 = min(n, j0 + 60)
+            d2 = (px_[j0:j1] - self.x) ** 2 + (py_[j0:j1] - self.y) ** 2
+            j = j0 + int(np.argmin(d2))
+            self._proj = lo + j
+            c, sn = math.cos(hd[j]), math.sin(hd[j])
+            ex, ey = self.x - px_[j], self.y - py_[j]
+            along = ex * c + ey * sn
+            e_y = -ex * sn + ey * c
+            s_r = s[j] + along
+            dt_p = t - self.kf_t
+            tx, ty = self.kf_x[0] + self.kf_x[2] * dt_p, self.kf_x[1] + self.kf_x[3] * dt_p
+            s_p = s[-1] + math.hypot(tx - px_[-1], ty - py_[-1])
+            gap = s_p - s_r
+            v_person = math.hypot(self.kf_x[2], self.kf_x[3])
+            v_cmd = max(0.0, min(p.v_max, v_person + p.k_gap * (gap - p.distance)))
+            dist = math.hypot(tx - self.x, ty - self.y)
+            if dist < p.min_distance:
+                v_cmd = 0.0
+            # corner speed cap: the path's curvature over the next stretch, with room to brake
+            ahead = (s >= s_r) & (s <= s_r + p.corner_lookahead)
+            k_max = float(np.max(np.abs(kap[ahead]))) if ahead.any() else 0.0
+            v_cmd = min(v_cmd, math.sqrt(p.turn_accel / max(k_max, 1e-6)))
+            e_psi = _wrap(self.psi - hd[j])
+            kj = float(np.interp(s_r + 0.05, s, kap))
+            v_use = max(self.v_odo_f, 0.0)
+            w_cmd = v_use * (kj - p.k_lat * e_y - p.k_head * e_psi)
+            self.gap, self.e_lat = gap, e_y
+            self._fill_preview(t, s, kap, s_r, v_use)
+        dv = max(-p.accel * dtu, min(p.accel * dtu, v_cmd - self._v_plan))
+        self._v_plan += dv
+        # C_WIP lags and overshoots a speed ramp: feed back the measured speed's error around it
+        self.v_ref = max(0.0, min(p.v_max, self._v_plan + p.k_speed * (self._v_plan - self.v_odo_f)))
+        self.omega_ref = max(-3.0, min(3.0, w_cmd))
+
+    def _fill_preview(self, t: float, s: np.ndarray, kap: np.ndarray, s_r: float, v: float) -> None:
+        pv = self.preview
+        steps = np.arange(pv.n) * pv.dt
+        kap_ahead = np.interp(s_r + v * steps, s, kap)
+        pv.v_ref[:] = v
+        np.multiply(kap_ahead, v, out=pv.omega_ref)
+        pv.t0 = t
+        pv.version += 1
+
+    # -------------------------------------------------------------- update
+    def update(self, s: Measurements, u: References) -> References:
+        """References for Fig. 4 (``u``, the scenario's own, is ignored: the person leads)."""
+        self._odometry(s)
+        sc = s.scan
+        if sc is not None and sc.seq != self._seq:
+            self._seq = sc.seq
+            self._on_scan(s)
+        if (self._k - 1) % self.p.update_steps == 0:
+            self._follow(s.t)
+        ref = self.ref
+        ref.v_ref, ref.omega_ref = self.v_ref, self.omega_ref
+        pr = self.probe
+        pr[0], pr[1] = float(self.kf_x[0]), float(self.kf_x[1])
+        pr[2] = min(60.0, s.t - self.last_seen) if self.tracking else 0.0
+        pr[3], pr[4], pr[5] = self.gap, self.v_ref, self.omega_ref
+        pr[6], pr[7], pr[8], pr[9] = self.x, self.y, self.psi, self.e_lat
+        return ref
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi

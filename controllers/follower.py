@@ -55,9 +55,9 @@ class FollowerParams:
     """Closer than this (straight line) the robot brakes to a stop [m]."""
     v_max: float = 1.9
     """Largest speed reference [m/s]."""
-    accel: float = 0.8
+    accel: float = 1.5
     """Rate limit of v_ref [m/s^2]."""
-    k_gap: float = 1.0
+    k_gap: float = 0.5
     """Gap feedback [1/s]."""
     k_speed: float = 0.0
     """Feedback of the speed error around C_WIP (v_ref = plan + k_speed (plan - v_measured)); 0.7 tipped the
@@ -92,8 +92,14 @@ class FollowerParams:
     """Half-width of the footprints' moving average, in footprints."""
     turn_accel: float = 2.0
     """The robot's own corner speed cap: v <= sqrt(turn_accel / |kappa|) over the path ahead [m/s^2]."""
-    corner_lookahead: float = 0.6
+    corner_lookahead: float = 1.0
     """How far ahead along the path the corner cap looks [m]."""
+    lead: float = 0.4
+    """How far ahead the person's speed is extrapolated for v_ref [s] (C_WIP's lag)."""
+    accel_tau: float = 0.15
+    """Low-pass time constant of the person's acceleration estimate [s]."""
+    output_tau: float = 0.05
+    """Time constant of the low-pass on the references given to Fig. 4 [s]."""
     update_steps: int = 10
     """Path following runs every this many control periods (10 = 100 Hz)."""
     preview_dt: float = 0.02
@@ -121,6 +127,8 @@ class FollowerBlock:
         self.v_odo = 0.0
         self.v_odo_f = 0.0
         self._v_plan = 0.0
+        self._vp_prev = 0.0
+        self._a_person = 0.0
         self._k = 0
         self._hist = np.zeros((512, 3))
         self._seq = 0
@@ -142,6 +150,7 @@ class FollowerBlock:
         self.preview.omega_ref[:] = 0.0
         self.probe = [0.0] * len(SIGNALS)
         self.ref.v_ref = self.ref.omega_ref = 0.0
+        self._out_alpha = robot.dt / (self.p.output_tau + robot.dt)
 
     # ------------------------------------------------------------ odometry
     def _odometry(self, s: Measurements) -> None:
@@ -310,7 +319,8 @@ class FollowerBlock:
                 if n > m:
                     cs = np.cumsum(np.concatenate([[0.0], kap]))
                     i = np.arange(n)
-                    a, b = np.maximum(0, i - k), np.minimum(n, i + k + 1)
+                    k2 = 2 * k  # the curvature, a derivative, is smoothed twice as wide
+                    a, b = np.maximum(0, i - k2), np.minimum(n, i + k2 + 1)
                     kap = (cs[b] - cs[a]) / (b - a)
         else:
             heading, kap = np.zeros(n), np.zeros(n)
@@ -340,7 +350,13 @@ class FollowerBlock:
             s_p = s[-1] + math.hypot(tx - px_[-1], ty - py_[-1])
             gap = s_p - s_r
             v_person = math.hypot(self.kf_x[2], self.kf_x[3])
-            v_cmd = max(0.0, min(p.v_max, v_person + p.k_gap * (gap - p.distance)))
+            # the person's acceleration (the track's speed differenced, low-passed): C_WIP lags its
+            # reference by a few tenths of a second, so the speed to come is commanded that much early
+            a_raw = (v_person - self._vp_prev) / dtu
+            self._vp_prev = v_person
+            self._a_person += (dtu / (p.accel_tau + dtu)) * (a_raw - self._a_person)
+            v_lead = v_person + p.lead * self._a_person
+            v_cmd = max(0.0, min(p.v_max, v_lead + p.k_gap * (gap - p.distance)))
             dist = math.hypot(tx - self.x, ty - self.y)
             if dist < p.min_distance:
                 v_cmd = 0.0
@@ -379,12 +395,16 @@ class FollowerBlock:
             self._on_scan(s)
         if (self._k - 1) % self.p.update_steps == 0:
             self._follow(s.t)
+        # first-order low-pass at 1 kHz of the 100 Hz references: R passes theta_ref's steps straight into
+        # a_ref, and C_fb (biproper) into the roll torque
         ref = self.ref
-        ref.v_ref, ref.omega_ref = self.v_ref, self.omega_ref
+        al = self._out_alpha
+        ref.v_ref += al * (self.v_ref - ref.v_ref)
+        ref.omega_ref += al * (self.omega_ref - ref.omega_ref)
         pr = self.probe
         pr[0], pr[1] = float(self.kf_x[0]), float(self.kf_x[1])
         pr[2] = min(60.0, s.t - self.last_seen) if self.tracking else 0.0
-        pr[3], pr[4], pr[5] = self.gap, self.v_ref, self.omega_ref
+        pr[3], pr[4], pr[5] = self.gap, ref.v_ref, ref.omega_ref
         pr[6], pr[7], pr[8], pr[9] = self.x, self.y, self.psi, self.e_lat
         return ref
 

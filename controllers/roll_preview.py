@@ -65,6 +65,10 @@ class PreviewParams:
     """How far ahead the preview is used [s] (beyond it the last value is held; 5 / w0 is 1 s)."""
     height: float | None = None
     """Pendulum height h of the cart-table model [m]; None -> robot.cg_height."""
+    smoothing: float = 0.04
+    """Time constant of a first-order low-pass on the previewed part, read that much further ahead [s]:
+    an online preview (the follower's) changes in steps when it is replanned, and C_fb, biproper,
+    would pass a step of a_ref straight to the torque."""
 
 
 def discrete_matrices(p: LateralAccelParams, dt: float, g: float) -> tuple[np.ndarray, ...]:
@@ -194,6 +198,10 @@ class PreviewRollController(LateralAccelRollController):
         self._c = (1.0 - self._a) / (1.0 + self._a)
         self._past = 0.0
         self._th_prev = 0.0
+        self._tf = self.preview_params.smoothing
+        self._alpha = robot.dt / (self._tf + robot.dt) if self._tf > 0 else 1.0
+        self._fut_f = 0.0
+        self._bal_f = 0.0
         self._version = -1
         self._pv_obj: Preview | None = None
         self._F: list[float] = []
@@ -240,15 +248,24 @@ class PreviewRollController(LateralAccelRollController):
             return self._tau
         t = meas.t
         # the planned roll: causal half (past balance angles) + anticausal half (the preview)
-        future, theta_bal = self._future(t, theta_ref)
+        future, theta_bal = self._future(t + self._tf, theta_ref)
+        al = self._alpha
+        self._fut_f += al * (future - self._fut_f)
+        self._bal_f += al * (theta_bal - self._bal_f)
+        future, theta_bal = self._fut_f, self._bal_f
         past = self._a * (self._past + self._c * self._th_prev)
         self._past, self._th_prev = past, theta_bal
         theta_d = past + future
         tau_ff = self._p.J * self._w0sq * (theta_d - theta_bal)
         n = self._n
         if self._guard_rate is not None:
+            # the housing's roll rate; gyro_x = roll rate - yaw rate * sin(pitch) (Z-Y-X), so in a fast turn
+            # with the body pitched the paper's block's guard (gyro_x - roll-joint speed) reads the yaw as a
+            # wheel lifting (3 rad/s at 0.08 rad of pitch is 0.24 rad/s): add the yaw term back
+            sp, cp = math.sin(meas.att_pitch), math.cos(meas.att_pitch)
+            yaw_rate = (meas.gyro_y * math.sin(meas.att_roll) + meas.gyro_z * math.cos(meas.att_roll)) / max(cp, 0.5)
             w = self.housing_rate
-            w += self._guard_alpha * (gx - meas.roll_joint_speed - w)
+            w += self._guard_alpha * (gx + yaw_rate * sp - meas.roll_joint_speed - w)
             self.housing_rate = w
             if abs(w) > self._guard_rate:
                 self._guard_until = t + self._p.lift_guard_hold

@@ -33,4 +33,6 @@ def build_world(p: dict[str, Any], person: PersonSpec | None, m: mujoco.MjModel,
     if path is None and not p["lidar"]:
         return None, None
     lidar = Lidar(lidar_params(p), m, h.upper, n_steps, p["seed"])
-    return path, World(Person(path, m) if path is not None else None, lidar, CONTROL_DT)
+    d0 = round(p["lidar_dropout_start"] / CONTROL_DT)
+    dropout = (d0, d0 + round(p["lidar_dropout_duration"] / CONTROL_DT)) if p["lidar_dropout_duration"] > 0 else (-1, -1)
+    return path, World(Person(path, m) if path is not None else None, lidar, CONTROL_DT, dropout=dropout)

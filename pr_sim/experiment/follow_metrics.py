@@ -14,9 +14,11 @@ FOLLOW_METRICS: dict[str, str] = {
     "max_transient_a_y": "peak |a_y_true| (50 ms moving mean) over the transient window "
                          "[transient_start, transient_end] (default: omega_ramp_start to steady_start) [m/s^2]",
     "min_support_margin": "smallest support margin over the run: 1 - |zmp_y| / (d/2), 1 = ZMP centred, 0 = on a "
-                          "wheel (from the trace's support_margin, else from the wheel loads)",
+                          "wheel (from the trace's support_margin, else from the wheel loads' 20 ms means)",
 }
 
+LOAD_MEAN_STEPS = 20
+"""Wheel loads are averaged over this many control steps (20 ms) before the support margin is formed."""
 WALKING = 0.2
 """The person counts as walking above this speed [m/s]."""
 
@@ -26,11 +28,17 @@ def support_margin(col: dict[str, np.ndarray]) -> np.ndarray:
 
     Until then (issue 12 adds zmp_y/support_margin to pr_sim/sim/truth.py) it
     follows from the two wheel loads as point contacts at +-d/2:
-    zmp_y = (d/2)(fz_l - fz_r)/(fz_l + fz_r), margin = 1 - |zmp_y|/(d/2).
+    zmp_y = (d/2)(fz_l - fz_r)/(fz_l + fz_r), margin = 1 - |zmp_y|/(d/2), with the loads
+    averaged over :data:`LOAD_MEAN_STEPS` first.
     """
     if "support_margin" in col:
         return np.asarray(col["support_margin"])
-    fl, fr = np.asarray(col["fz_left"]), np.asarray(col["fz_right"])
+    # A 20 ms moving mean of the loads first: the touch sensors drop to 0 for single 1 ms steps (a contact
+    # solver glitch: the total load falls by 80 % for one step) that do not move the real centre of pressure.
+    n = min(LOAD_MEAN_STEPS, len(col["fz_left"])) or 1
+    k = np.ones(n) / n
+    fl = np.convolve(np.asarray(col["fz_left"]), k, mode="same")
+    fr = np.convolve(np.asarray(col["fz_right"]), k, mode="same")
     tot = fl + fr
     return np.where(tot > 1e-6, 1.0 - np.abs(fl - fr) / np.maximum(tot, 1e-6), 0.0)
 

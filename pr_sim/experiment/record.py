@@ -16,7 +16,8 @@ def run_record(run: Run, name: str | None = None):
 
     r = run.result
     return RunRecord(name=name or run.params["roll_controller"], model=run.sim.model, t=r.t,
-                     body_pos=r.body_pos, body_quat=r.body_quat, pose_stride=r.pose_stride, trace=run.trace)
+                     body_pos=r.body_pos, body_quat=r.body_quat, pose_stride=r.pose_stride, trace=run.trace,
+                     extras=r.extras)
 
 
 def record_runs(runs: Sequence[Run], path: Path | None, *, names: Sequence[str] | None = None,

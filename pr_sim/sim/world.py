@@ -18,8 +18,11 @@ from pr_sim.sim.person import Person
 class World:
     """The person (optional) and the range finder (optional), stepped by the loop."""
 
-    def __init__(self, person: Person | None, lidar: Lidar | None, dt: float, person_stride: int = 10) -> None:
+    def __init__(self, person: Person | None, lidar: Lidar | None, dt: float, person_stride: int = 10,
+                 dropout: tuple[int, int] = (-1, -1)) -> None:
         self.person, self.lidar, self.dt = person, lidar, dt
+        self.dropout = dropout
+        """[first, last) control steps during which no scan reaches the controller (a dropout fault)."""
         self.person_stride = person_stride
         self._next_person = 0
         self._next_fire = 0 if lidar else -1
@@ -34,7 +37,8 @@ class World:
         lid = self.lidar
         if lid is not None:
             if k == self._next_deliver:
-                lid.deliver()
+                if not self.dropout[0] <= k < self.dropout[1]:
+                    lid.deliver()
                 self._next_deliver = -1
             if k >= self._next_fire:
                 lid.fire(m, d, t)

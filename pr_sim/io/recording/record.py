@@ -7,7 +7,7 @@ integer nanoseconds.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -42,6 +42,8 @@ class RunRecord:
     """Body poses are stored every ``pose_stride`` control steps."""
     trace: Mapping[str, np.ndarray]
     """(T,) float64 columns by name (SI units)."""
+    extras: Mapping[str, np.ndarray] = field(default_factory=dict)
+    """What the world recorded: the laser scans (see :mod:`pr_sim.io.recording.follow`); empty if none."""
 
 
 # --------------------------------------------------------------------------

@@ -20,6 +20,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from pr_sim.io.recording.blueprint import build_blueprint
+from pr_sim.io.recording.follow import send_follow
 from pr_sim.io.recording.geometry import body_parts, log_model, xyzw
 from pr_sim.io.recording.plots import send_plots, shade
 from pr_sim.io.recording.record import RunRecord, base_points, check_runs, time_column, time_ns, world_root
@@ -120,6 +121,7 @@ def _send_run(rec: rr.RecordingStream, run: RunRecord, k: int, offset: np.ndarra
     _send_poses(rec, root, run, pose_ns)
     _send_path(rec, root, pts, run.pose_stride, k)
     _send_arrows(rec, root, run, pose_ns, k)
+    send_follow(rec, root, run)
     send_plots(rec, run, k, time_column(ns))
 
 

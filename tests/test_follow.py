@@ -309,3 +309,36 @@ def test_bad_lidar_timing_refused() -> None:
         prepare("follow-u-turn", {"lidar_rate": 30.0}, from_text=False)
     with pytest.raises(InputError, match="lidar_delay"):
         prepare("follow-u-turn", {"lidar_delay": 0.05}, from_text=False)
+
+
+def test_recording_shows_person_scan_track_and_robot(run_scenario, tmp_path: Path) -> None:
+    """The .rrd holds the person's bodies (moving), the scans at the legs, the track estimate and the robot."""
+    from collections import defaultdict
+
+    import rerun as rr
+
+    run = run_scenario("follow-u-turn")
+    path = tmp_path / "f.rrd"
+    run.record(path)
+    store = rr.chunk.RrdReader(str(path)).stream().collect()
+    temporal: dict[str, list] = defaultdict(list)
+    for chunk in store.stream():
+        if not chunk.is_static:
+            temporal[chunk.entity_path].append(chunk.to_record_batch())
+    root = "/lateral-accel/world"
+    for ent in ("bodies/person", "bodies/person_leg_left", "bodies/person_leg_right", "bodies/base", "bodies/upper",
+                "scan", "track"):
+        assert f"{root}/{ent}" in temporal, (ent, sorted(temporal)[:20])
+    # the scan returns lie on the person's legs: within a leg's reach of the hip centre, at leg height
+    ex = run.result.extras
+    i = len(ex["scan_stamp"]) // 3
+    R = ex["scan_xmat"][i].reshape(3, 3)
+    ok = np.isfinite(ex["scan_ranges"][i])
+    ang = ex["scan_angles"][ok]
+    pts = ex["scan_origin"][i] + (np.stack([np.cos(ang), np.sin(ang), 0 * ang], 1) * ex["scan_ranges"][i][ok, None]) @ R.T
+    t = ex["scan_stamp"][i]
+    k = int(round(t / 1e-3))
+    hip = np.array([col(run, "person_x")[k], col(run, "person_y")[k]])
+    assert ok.sum() > 5
+    assert np.max(np.hypot(*(pts[:, :2] - hip).T)) < 0.5
+    assert np.all((pts[:, 2] > 0.1) & (pts[:, 2] < 0.6))

@@ -54,7 +54,7 @@ def send_follow(rec: rr.RecordingStream, root: str, run: RunRecord) -> None:
     ex = run.extras
     if ex.get("scan_stamp") is not None and len(ex["scan_stamp"]):
         pts, counts = _scan_points(ex)
-        rec.log(f"{root}/scan", rr.Points3D.from_fields(colors=[SCAN_COLOR], radii=[0.012]), static=True)
+        rec.log(f"{root}/scan", rr.Points3D.from_fields(colors=[SCAN_COLOR], radii=[0.02]), static=True)
         rec.send_columns(f"{root}/scan", indexes=[time_column(time_ns(ex["scan_stamp"]))],
                          columns=rr.Points3D.columns(positions=pts.astype(np.float32)).partition(counts))
     tr = run.trace

@@ -49,7 +49,8 @@ def run_compare(scenario: str, overrides: dict[str, Any], spec: str, out: Path, 
         write(run, out / f"{key}={v}", overwrite=True, recording=False)
         m = run.metrics
         print(f"{sc.name} [{key}={v}]: status={m['status']} max_abs_roll={m['max_abs_roll']:.4g} "
-              f"steady_roll={m['steady_roll']:.4g} steady_a_y_true={m['steady_a_y_true']:.4g}")
+              f"steady_roll={m['steady_roll']:.4g} steady_a_y_true={m['steady_a_y_true']:.4g} "
+              f"max_transient_a_y={m['max_transient_a_y']:.4g}")
         for r in run.checks:
             if not r["pass"]:
                 print(f"  FAILED bound {r['metric']} {r['op']} {r['limit']}: measured {r['value']}", file=sys.stderr)

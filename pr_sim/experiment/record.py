@@ -18,7 +18,7 @@ def run_record(run: Run, name: str | None = None):
     r = run.result
     return RunRecord(name=name or run.params["roll_controller"], model=run.sim.model, t=r.t,
                      body_pos=r.body_pos, body_quat=r.body_quat, pose_stride=r.pose_stride, trace=run.trace,
-                     layout=layout_of(run))
+                     layout=layout_of(run), extras=r.extras)
 
 
 def layout_of(run: Run) -> Layout:

@@ -7,7 +7,7 @@ integer nanoseconds.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -51,6 +51,8 @@ class RunRecord:
     layout: Layout | None = None
     """The panels to show (:func:`pr_sim.io.panels.layout_for`); None: the paper's Fig. 8 panels.
     With several runs, the first run's layout is used."""
+    extras: Mapping[str, np.ndarray] = field(default_factory=dict)
+    """What the world recorded: the laser scans (see :mod:`pr_sim.io.recording.follow`); empty if none."""
 
 
 # --------------------------------------------------------------------------

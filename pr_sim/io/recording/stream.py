@@ -21,6 +21,7 @@ import rerun.blueprint as rrb
 
 from pr_sim.io.panels import VARIANT_COLORS
 from pr_sim.io.recording.blueprint import build_blueprint
+from pr_sim.io.recording.follow import send_follow
 from pr_sim.io.recording.geometry import body_parts, log_model, xyzw
 from pr_sim.io.recording.plots import send_plots, shade
 from pr_sim.io.recording.record import FOLLOW_ENTITY, RunRecord, base_points, check_runs, time_column, time_ns, world_root
@@ -137,6 +138,7 @@ def _send_run(rec: rr.RecordingStream, run: RunRecord, k: int, offset: np.ndarra
     _send_path(rec, root, pts, run.pose_stride, k)
     _send_arrows(rec, root, run, pose_ns, k)
     layout = runs[0].layout if runs else run.layout
+    send_follow(rec, root, run)
     send_plots(rec, run, k, time_column(ns), layout, max(1, len(runs)))
 
 

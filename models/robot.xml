@@ -26,28 +26,25 @@
         <geom group="3" contype="1" conaffinity="0" condim="3" density="0" friction="1.0 0.005 0.0001"/>
         <default class="tyre">
           <!--
-            Round tyre: a sphere of radius r gives ONE contact point per wheel,
-            and MuJoCo's sphere-plane and sphere-box colliders are analytic, so
-            the tyre rolls cleanly over the bump's box edges. Flat cylinder
-            edges give two alternating edge contacts that make the axle chatter
-            in roll (the differenced gyro turns that into noise on a_d, see
-            ../shared/notes/roll-physics.md); a crowned ellipsoid avoided that
-            but its convex-convex contact with a box lost the edge contact
-            when the wheel rolled off the bump's 3 cm edge and then launched
-            the wheel. A cylinder is drawn for looks.
-            solref 0.005 s (>= 2 timesteps at 1 ms) with a critically damped
-            spring gives no bounce;
-            solimp 0.99 makes the contact nearly rigid against sudden loads, so
-            the roll actuator's reaction does not shove the axle sideways
-            through a soft tyre (a_y = -h theta'' holds within 3.1 % from the
-            first sample; with MuJoCo's default 0.9-0.95 it was 14 % off).
-            0.999 was closer still (0.3 %) but its finite-difference
-            linearisation has a spurious unstable contact mode (z = -3.1).
+            Crowned tyre: an ellipsoid r = 0.10 m in the wheel plane and 0.025 m
+            half-width across it (the drawn tyre is 0.05 m wide), so the contact
+            never reaches farther than 0.025 m from the wheel's mid-plane (the old
+            0.10 m sphere was 0.20 m wide and touched kerbs 5 cm beside the wheel).
+            The contact is a physical radial spring-damper, k = 100 kN/m and
+            c = 2000 N s/m (static deflection 1.8 mm under the 177 N wheel load):
+            solimp 0.01 makes MuJoCo's soft constraint a penalty spring, and the
+            direct solref (-k (1-imp) A, -c (1-imp) A) with
+            A = body_invweight0 of the wheel (0.108038 1/kg for this model).
+            pr_sim/sim/tyre.py derives and rewrites these from tyre_stiffness and
+            tyre_damping whenever a scenario is built (and after a payload changes
+            the masses); see its docstring. Friction: elliptic cone (isotropic)
+            with impratio 100 in scene.xml, so the friction rows stay stiff.
+            A cylinder is drawn for looks.
             priority="1": the tyre's solref/solimp are used as they are instead
             of being averaged with the floor's defaults (solmix).
           -->
-          <geom type="sphere" size="0.10" priority="1" solref="0.005 1" solimp="0.99 0.99 0.001"
-                friction="1.0 0.005 0.0001"/>
+          <geom type="ellipsoid" size="0.10 0.10 0.025" priority="1" solref="-10695.74 -213.915"
+                solimp="0.01 0.01 0.001 0.5 2" friction="1.0 0.005 0.0001"/>
         </default>
       </default>
       <default class="wheel_joint">
@@ -142,10 +139,13 @@
     <!-- ground truth for metrics only: wheel normal forces -->
     <touch name="fz_left" site="wheel_left_touch"/>
     <touch name="fz_right" site="wheel_right_touch"/>
+    <!-- ground truth: each tyre's contacts reduced to their net force and its centre of pressure (world) -->
+    <contact name="cop_left" geom1="wheel_left_tyre" num="1" data="found force pos" reduce="netforce"/>
+    <contact name="cop_right" geom1="wheel_right_tyre" num="1" data="found force pos" reduce="netforce"/>
   </sensor>
 
   <keyframe>
-    <!-- standing still, upright, at rest on the tyres (5 um penetration) -->
-    <key name="home" qpos="0 0 0.0999952 1 0 0 0 0 0 0"/>
+    <!-- standing still, upright, at rest on the tyres (1.77 mm static deflection: 176.6 N / 100 kN/m) -->
+    <key name="home" qpos="0 0 0.098234 1 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>

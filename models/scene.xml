@@ -3,7 +3,9 @@
   <include file="robot.xml"/>
 
   <!-- 1 ms physics step = the 1 kHz control period; implicitfast for the stiff tyre contacts -->
-  <option timestep="0.001" integrator="implicitfast" cone="pyramidal"/>
+  <!-- elliptic cone: isotropic friction (the pyramidal cone's contact frame is fixed to the world, so friction
+       fell to mu/sqrt(2) at a 45 deg heading); impratio 100 keeps the soft tyres' friction rows stiff (tyre.py) -->
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="100"/>
 
   <statistic center="0 0 0.4" extent="1.5"/>
 

@@ -105,7 +105,13 @@ def replay_inputs(rec: dict[str, Any], d: Path):
         dist = validate(rec["disturbances"], where)
     except (AttributeError, TypeError):
         raise InputError(f"{where}: 'disturbances' is malformed") from None
-    sc = Scenario(name, path, str(rec.get("scenario_description") or ""), {}, dist, bounds)
+    from pr_sim.sim.terrain_library import validate as validate_terrain
+
+    terrain_raw = rec.get("terrain", [])
+    if not isinstance(terrain_raw, list):
+        raise InputError(f"{where}: 'terrain' is malformed")
+    terrain = validate_terrain(terrain_raw, where)
+    sc = Scenario(name, path, str(rec.get("scenario_description") or ""), {}, dist, bounds, terrain)
     return sc, params
 
 

@@ -22,7 +22,7 @@ from pr_sim.sim.loop import CONTROL_DT, Event, LoopConfig, RunResult, simulate
 from pr_sim.sim.model import DEFAULT_SCENE, Handles, ModelFacts, compile_spec, load_spec, model_facts, robot_info
 from pr_sim.experiment.params import ROLL_CONTROLLERS
 from pr_sim.sim.sensors import ChannelParams, EncoderParams, SensorParams
-from pr_sim.sim.terrain import add_bump
+from pr_sim.sim import plant
 from pr_sim.design.lqr import WheelGains, design_wheel_gains
 
 
@@ -198,16 +198,20 @@ def _add_payload(m: mujoco.MjModel, body: int, mass: float, height: float) -> No
     m.body_inertia[body] = I0 + shift(M0, d0) + shift(mass, d1)
 
 
-def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = ()) -> Simulation:
+def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
+          terrain: tuple[dict[str, Any], ...] = ()) -> Simulation:
     """Build the model, controller, references and events for resolved parameters ``p``.
 
-    ``disturbances`` are the scenario's ``[[disturbances]]`` tables (see :mod:`pr_sim.sim.disturbances`).
+    ``disturbances`` are the scenario's ``[[disturbances]]`` tables (see :mod:`pr_sim.sim.disturbances`),
+    ``terrain`` its ``[[terrain]]`` tables (see :mod:`pr_sim.sim.terrain_library`).
     """
     model_path = Path(p["model"]) if p["model"] else DEFAULT_SCENE
     spec = load_spec(model_path)
     spec.option.timestep = p["timestep"]
+    plant.configure_tyres(spec, p)
     nominal = compile_spec(spec)
     h_nom = Handles.resolve(nominal)
+    plant.finish_model(nominal, h_nom, p)
     facts = model_facts(nominal, h_nom)
     robot = robot_info(nominal, CONTROL_DT, h_nom)
     gains = design_wheel_gains(nominal, CONTROL_DT)
@@ -221,14 +225,13 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = ()) -> S
     for side, r in radii.items():
         if abs(r - facts.wheel_radius) > 1e-12:
             _set_tyre_radius(spec, side, r)
-    if p["terrain"] == "bump":
-        add_bump(spec, side=p["side"], height=p["height"], start=p["bump_start"], slope_length=p["slope_length"],
-                 plateau_length=p["plateau_length"], width=p["strip_width"], tread=facts.tread)
+    plant.add_terrain(spec, p, terrain, facts.tread)
     if locked:
         spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="roll", solref=[0.002, 1.0],
                           solimp=[0.99, 0.999, 0.001, 0.5, 2.0])
     m = compile_spec(spec)
     h = Handles.resolve(m)
+    plant.finish_model(m, h, p)
     limits = replace(ActuatorLimits.from_model(m, h), wheel_peak=p["wheel_torque_limit"],
                      roll_torque=0.0 if locked else p["roll_actuator_limit"])
     d = mujoco.MjData(m)
@@ -245,11 +248,13 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = ()) -> S
     d.qvel[va] = v0
     d.qvel[h.vadr_wheel_left] = v0 / radii["left"]
     d.qvel[h.vadr_wheel_right] = v0 / radii["right"]
+    plant.place_robot(m, d, h, p, radii, facts.tread, locked)
     events: list[Event] = []
     if p["payload_mass"] > 0:
         def load(m_: mujoco.MjModel, d_: mujoco.MjData, ctx: object, body: int = h.upper) -> None:
             _add_payload(m_, body, p["payload_mass"], p["payload_height"])
             mujoco.mj_setConst(m_, d_)
+            plant.finish_model(m_, h, p)  # the tyres keep their N/m with the new inverse masses
         events.append(Event(round(p["payload_time"] / CONTROL_DT), load, "payload"))
     from pr_sim.sim.disturbances import scenario_events
 

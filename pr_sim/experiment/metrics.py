@@ -16,7 +16,8 @@ G = 9.81
 
 METRICS: dict[str, str] = {
     "status": "ok, fell, diverged, controller-error or interrupted",
-    "fell": "true if the upper body or the axle housing tilted beyond fall_angle from vertical",
+    "fell": "true if the upper body or the axle housing tilted beyond fall_angle from vertical, or an upper-body "
+            "geom touched the ground (the housing touching it is a scrape: scrape_time)",
     "t_end": "simulated time reached [s]",
     "max_abs_roll": "max |roll| of the upper body over the whole run [rad]",
     "min_fz": "smallest normal force on either wheel over the whole run [N] (> 0: both wheels loaded)",
@@ -41,6 +42,13 @@ METRICS: dict[str, str] = {
     "window_max_abs_roll": "max |roll| over the window [rad]",
     "window_mean_abs_roll": "mean |roll| over the window [rad]",
     "roll_over_rigid": "max_abs_roll / asin(height / d): roll relative to a rigid axle on the bump",
+    "scrape_time": "total time the axle housing touched the ground [s] (checked every 10 ms; a scrape, not a fall)",
+    "scrape_count": "number of separate housing-ground contacts",
+    "first_scrape_t": "time of the first housing-ground contact [s] (nan: none)",
+    "min_support_margin": "smallest support_margin over the whole run (0: a wheel unloaded; nan: never loaded)",
+    "upper_mass": "upper-body mass as built at the end of the run (with payload) [kg]",
+    "cg_height": "roll axis to the upper body's cg as built at the end of the run, h [m]",
+    "roll_inertia": "upper-body inertia about the roll axis as built at the end of the run, J [kg m^2]",
 }
 
 
@@ -92,6 +100,14 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
         out["window_max_abs_roll"] = out["window_mean_abs_roll"] = math.nan
     out["roll_over_rigid"] = (out["max_abs_roll"] / math.asin(p["height"] / tread)
                               if p["terrain"] == "bump" else math.nan)
+    hc = col.get("housing_contact", np.zeros(len(t)))
+    out["scrape_time"] = float(np.count_nonzero(hc > 0) * dt)
+    rise = np.flatnonzero(np.diff(np.concatenate([[0.0], (hc > 0).astype(float)])) > 0)
+    out["scrape_count"] = int(len(rise))
+    out["first_scrape_t"] = float(t[rise[0]]) if len(rise) else math.nan
+    sm = col.get("support_margin")
+    out["min_support_margin"] = (float(np.nanmin(sm)) if sm is not None and len(sm) and np.any(np.isfinite(sm))
+                                 else math.nan)
     return out
 
 

@@ -99,15 +99,29 @@ PARAMS: dict[str, Param] = {
     "payload_mass": P(float, 0.0, "baggage added to the upper body at payload_time [kg]", 0.0, 50.0),
     "payload_height": P(float, 0.55, "height of the baggage above the roll axis [m]", 0.0, 1.5),
     "payload_time": P(float, 0.0, "when the baggage is loaded [s]", 0.0, 3600.0),
+    "initial_yaw": P(float, 0.0, "the robot's heading at t = 0, from world x toward world y [rad]",
+                     -2 * math.pi, 2 * math.pi),
+    # tyres and ground contact (pr_sim/sim/tyre.py)
+    "tyre_stiffness": P(float, 1.0e5, "radial stiffness of each tyre [N/m] (100 kN/m: 1.8 mm static deflection)",
+                        1.0e3, 1.0e7),
+    "tyre_damping": P(float, 2000.0, "radial damping of each tyre [N s/m] (heavily damped: bounce damping ratio "
+                      "0.75; see pr_sim/sim/tyre.py)", 0.0, 1.0e5),
+    "tyre_shape": P(str, "ellipsoid", "collision shape of the tyres: ellipsoid (crowned, 0.05 m wide), cylinder "
+                    "(flat tread, 0.05 m wide) or sphere (radius r, 0.2 m wide: the old tyre)",
+                    choices=("ellipsoid", "cylinder", "sphere")),
+    "friction": P(float, 1.0, "tyre-ground friction coefficient mu (isotropic: elliptic cone)", 0.0, 3.0,
+                  open_lo=True),
     # terrain (built in code with MjSpec)
     "terrain": P(str, "flat", "floor: flat, or bump (slope up, plateau, edge down)", choices=("flat", "bump")),
     "side": P(str, "left", "which wheel runs over the bump", choices=("left", "right")),
+    "bump_exit": P(str, "edge", "how the bump ends: edge (straight down) or ramp (down over slope_length)",
+                   choices=("edge", "ramp")),
     "height": P(float, 0.03, "bump height [m]", 0.0, 0.08, open_lo=True),
     "bump_start": P(float, 1.11, "x where the slope starts [m]", 0.0, 1000.0),
     "slope_length": P(float, 0.5, "length of the slope up [m]", 0.0, 20.0, open_lo=True),
     "plateau_length": P(float, 2.275, "length of the plateau [m]", 0.0, 100.0, open_lo=True),
-    "strip_width": P(float, 0.12, "width of the uneven strip [m] (centred on the wheel's track)", 0.0, 0.3,
-                     open_lo=True),
+    "strip_width": P(float, 0.08, "width of the uneven strip [m] (centred on the wheel's track; at most 0.10 so "
+                     "the axle housing, +/-0.15 m wide, never overhangs it)", 0.06, 0.10),
     # sensors
     "accel_noise": P(float, 0.01, "accelerometer noise per sample, 1 sigma [m/s^2]", 0.0, 10.0),
     "accel_bias_sigma": P(float, 0.005, "accelerometer turn-on bias, 1 sigma [m/s^2]", 0.0, 10.0),

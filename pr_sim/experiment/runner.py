@@ -120,6 +120,7 @@ class Run:
             "overrides": self.overrides,
             "params": self.params,
             "disturbances": list(self.scenario.disturbances),
+            "terrain": list(self.scenario.terrain),
             "bounds": self.scenario.bounds,
             "checks": self.checks,
             "passed": self.passed,
@@ -137,7 +138,7 @@ def prepare(scenario: str | Scenario, overrides: dict[str, Any] | None = None,
     from pr_sim.sim.model import check_simulable
 
     try:
-        sim = build(params, sc.disturbances)
+        sim = build(params, sc.disturbances, sc.terrain)
     except SystemExit as exc:  # a user's controller file calling sys.exit() at import
         raise InputError(f"a controller file exited (SystemExit {exc.code!r}) while it was loaded") from None
     check_simulable(sim.model)
@@ -255,8 +256,13 @@ def finish(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], sim:
     wall = time.perf_counter() - t0
     if after_loop is not None:
         after_loop()
-    cols = trace_columns(res, sim.handles, sim.facts.cg_height, sim.facts.imu_height, sim.robot.g)
+    cols = trace_columns(res, sim.handles, sim.facts.cg_height, sim.facts.imu_height, sim.robot.g, model=sim.model)
     metrics = compute(cols, params, res.status, sim.facts.tread, sim.facts.roll_stop)
+    from pr_sim.sim.model import model_facts
+
+    as_built = model_facts(sim.model, sim.handles)  # after the run: with any payload loaded
+    metrics.update(upper_mass=as_built.upper_mass, cg_height=as_built.cg_height,
+                   roll_inertia=as_built.roll_inertia_axis)
     bounds = {**implicit_bounds(params), **sc.bounds}
     return Run(sc, overrides, params, sim, res, cols, metrics, check(metrics, bounds), wall)
 

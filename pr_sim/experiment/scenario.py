@@ -14,6 +14,12 @@ Format (every key optional except ``description``)::
     duration = 0.2
     force = [0.0, 40.0, 0.0]
 
+    [[terrain]]         # features along the path, see pr_sim.sim.terrain_library
+    kind = "step"
+    side = "left"
+    start = 2.0
+    height = 0.025
+
     [bounds]            # pass/fail checks on metrics (see pr_sim.experiment.metrics)
     max_abs_roll = { max = 0.02 }
     steady_a_y_true = { abs_max = 0.05 }
@@ -47,6 +53,8 @@ class Scenario:
     params: dict[str, Any]
     disturbances: tuple[dict[str, Any], ...] = ()
     bounds: dict[str, dict[str, Any]] = field(default_factory=dict)
+    terrain: tuple[dict[str, Any], ...] = ()
+    """Validated ``[[terrain]]`` tables (:mod:`pr_sim.sim.terrain_library`)."""
 
 
 def available(directory: Path = SCENARIO_DIR) -> list[str]:
@@ -82,10 +90,10 @@ def load(name: str, directory: Path = SCENARIO_DIR) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"scenario file {path} is not valid TOML: {exc}") from None
     where = f"scenario {path.stem}"
-    unknown = set(raw) - {"description", "params", "disturbances", "bounds"}
+    unknown = set(raw) - {"description", "params", "disturbances", "bounds", "terrain"}
     if unknown:
         raise InputError(f"{where}: unknown top-level key '{sorted(unknown)[0]}'; "
-                         "accepted: description, params, disturbances, bounds")
+                         "accepted: description, params, disturbances, bounds, terrain")
     desc = raw.get("description", "")
     if not isinstance(desc, str) or not desc.strip():
         raise InputError(f"{where}: needs a one-line 'description'")
@@ -102,7 +110,13 @@ def load(name: str, directory: Path = SCENARIO_DIR) -> Scenario:
     dist = validate_disturbances(dist_raw, where)
     bounds = raw.get("bounds", {})
     _check_bounds(bounds, where)
-    return Scenario(path.stem, path, desc.strip(), params, dist, bounds)
+    terrain_raw = raw.get("terrain", [])
+    if not isinstance(terrain_raw, list):
+        raise InputError(f"{where}: 'terrain' must be an array of tables ([[terrain]])")
+    from pr_sim.sim.terrain_library import validate as validate_terrain
+
+    terrain = validate_terrain(terrain_raw, where)
+    return Scenario(path.stem, path, desc.strip(), params, dist, bounds, terrain)
 
 
 def _check_bounds(bounds: Any, where: str) -> None:

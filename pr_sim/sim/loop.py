@@ -104,7 +104,8 @@ class LoopConfig:
     """Body poses are recorded every this many control steps (for 3D playback)."""
     fall_angle: float = 0.7
     """The robot has fallen when the upper body or the axle housing tilts more than this from vertical [rad],
-    or when any of its geoms other than the tyres touches the floor or terrain (checked every 10 ms)."""
+    or when an upper-body geom touches the floor or terrain (checked every 10 ms). The axle housing touching
+    the ground is a scrape (recorded in :attr:`RunResult.scrape`), not a fall."""
     seed: int = 0
     """Seed of the sensor noise."""
 
@@ -134,6 +135,11 @@ class RunResult:
     body_quat: np.ndarray
     pose_stride: int
     turn_on_bias: np.ndarray = field(default_factory=lambda: np.zeros(8))
+    cg: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    """Upper body's centre of gravity (xipos, world) [m] and its linear acceleration (mj_objectAcceleration,
+    world, the state and command of the sensordata row) [m/s^2], one row per step: the loaded body as built."""
+    scrape: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    """Per 10 ms contact check: the axle housing touched the ground (a scrape, not a fall)."""
 
     @property
     def t_end(self) -> float:
@@ -213,6 +219,11 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     P = np.full((n, len(probe_names)), np.nan)
     XP = np.zeros(((n + stride - 1) // stride, m.nbody, 3))
     XQ = np.zeros(((n + stride - 1) // stride, m.nbody, 4))
+    CG = np.zeros((n, 6))  # upper body's cg position and acceleration (ground truth under payload)
+    SCR = np.zeros(n // 10 + 1, dtype=bool)
+    acc6 = np.zeros(6)
+    obj_acc, OBJ_BODY = mujoco.mj_objectAcceleration, int(mujoco.mjtObj.mjOBJ_BODY)
+    xipos = d.xipos
 
     # Locals for the hot loop (names resolved once).
     ctrl = d.ctrl
@@ -227,7 +238,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     roll_lim = limits.roll_torque
     upper, base = h.upper, h.base
     cos_fall = math.cos(cfg.fall_angle)
-    body_geoms = _body_geoms(m, h)
+    body_geoms, housing_geoms = _body_geoms(m, h)
     ev = sorted(events, key=lambda e: e.step)
     ev_i = 0
     next_ev = ev[0].step if ev else -1
@@ -305,6 +316,10 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
             UM[k] = sensors.values + [tl, tr, tq]
             if probe is not None:
                 P[k] = probe
+            obj_acc(m, d, OBJ_BODY, upper, acc6, 0)
+            cgk = CG[k]
+            cgk[:3] = xipos[upper]
+            cgk[3:] = acc6[3:]
             if k % stride == 0:
                 XP[k // stride] = xpos
                 XQ[k // stride] = xquat
@@ -324,6 +339,8 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
                 break
             if k % 10 == 9 and d.ncon:
                 contact_geom = _touching(m, d, body_geoms)
+                if housing_geoms:
+                    SCR[k // 10] = _touching(m, d, housing_geoms) is not None
                 if contact_geom is not None:
                     status, reason = "fell", f"'{contact_geom}' touched the ground at t = {t + dt:.3f} s"
                     k += 1
@@ -341,7 +358,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     npose = (nrec + stride - 1) // stride
     return RunResult(status, reason, nrec, T[:nrec], Q[:nrec], V[:nrec], S[:nrec], UM[:nrec, nm:], UM[:nrec, :nm],
                      P[:nrec], probe_names, refs[:nrec], XP[:npose], XQ[:npose], stride,
-                     turn_on_bias=sensors.turn_on_bias)
+                     turn_on_bias=sensors.turn_on_bias, cg=CG[:nrec], scrape=SCR[:(nrec + 9) // 10])
 
 
 def _warning_reason(d: mujoco.MjData, t: float) -> str:
@@ -358,12 +375,15 @@ def _capture_warning(msg: str) -> None:
     _WARNINGS.append(" ".join(str(msg).split()))
 
 
-def _body_geoms(m: mujoco.MjModel, h: Handles) -> dict[int, str]:
-    """The robot's collision geoms other than the tyres: touching the ground with one is a fall."""
+def _body_geoms(m: mujoco.MjModel, h: Handles) -> tuple[dict[int, str], dict[int, str]]:
+    """The robot's collision geoms other than the tyres: (upper body: touching the ground is a fall,
+    axle housing: touching it is a scrape)."""
     robot_bodies = {i for i in range(m.nbody) if m.body_rootid[i] == m.body_rootid[h.base]}
-    return {g: (m.geom(g).name or f"geom {g}") for g in range(m.ngeom)
-            if m.geom_bodyid[g] in robot_bodies and g not in (h.tyre_left, h.tyre_right)
-            and (m.geom_contype[g] or m.geom_conaffinity[g])}
+    geoms = {g: (m.geom(g).name or f"geom {g}") for g in range(m.ngeom)
+             if m.geom_bodyid[g] in robot_bodies and g not in (h.tyre_left, h.tyre_right)
+             and (m.geom_contype[g] or m.geom_conaffinity[g])}
+    housing = {g: n for g, n in geoms.items() if m.geom_bodyid[g] in (h.base, h.wheel_left_body, h.wheel_right_body)}
+    return {g: n for g, n in geoms.items() if g not in housing}, housing
 
 
 def _touching(m: mujoco.MjModel, d: mujoco.MjData, body_geoms: dict[int, str]) -> str | None:

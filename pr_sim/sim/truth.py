@@ -10,12 +10,28 @@ z up; "heading" = the axle housing's x axis projected on the floor):
 * ``a_y_true``: noise-free specific force at the IMU along the upper body's
   y' axis; the IMU sits at the centre of gravity's height, so this is the
   lateral specific force at the centre of gravity.
-* ``a_cg_x``, ``a_cg_y``: horizontal acceleration of the upper body's centre
-  of gravity in the world; ``a_cg_lat`` its component toward the left of
-  the heading (the centripetal acceleration in a left turn).
+* ``cg_x``, ``cg_y``, ``cg_z``: the upper body's centre of gravity as built
+  (``xipos`` recorded by the loop: with a payload loaded, the loaded body's).
+  ``cg_height``: its distance from the roll axis (the axle line) [m].
+* ``a_cg_x``, ``a_cg_y``: horizontal acceleration of that centre of gravity in
+  the world, from MuJoCo's kinematics (``mj_objectAcceleration`` of the upper
+  body at its cg, recorded each step; not the accelerometer model);
+  ``a_cg_lat`` its component toward the left of the heading (the centripetal
+  acceleration in a left turn).
 * ``roll_balance``: -atan(a_cg_lat / g), the roll at which gravity and the
   centripetal acceleration of the centre of gravity balance.
 * ``fz_left``, ``fz_right``: wheel normal forces from the touch sensors.
+* ``zmp_x``, ``zmp_y``: the centre of pressure of the wheel contact forces,
+  sum_i p_i fz_i / sum_i fz_i over the two wheels, with p_i each tyre's own
+  centre of pressure (MuJoCo ``contact`` sensor, ``reduce="netforce"``), in the
+  heading frame centred on the axle centre (x forward, y left) [m]; NaN when no
+  wheel is loaded.
+* ``support_margin``: distance from the ZMP to the nearer end of the support
+  line (the segment between the two wheels' centres of pressure), divided by
+  d/2: 1 with equal wheel loads, 0 with one wheel unloaded; NaN when neither
+  wheel is loaded.
+* ``housing_contact``: 1 while the axle housing touches the ground (checked
+  every 10 ms by the loop), else 0.
 """
 from __future__ import annotations
 
@@ -44,8 +60,13 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
     return R
 
 
-def trace_columns(r: RunResult, h: Handles, cg_height: float, imu_height: float, g: float = G) -> dict[str, np.ndarray]:
-    """All trace columns of a run, one value per control step."""
+def trace_columns(r: RunResult, h: Handles, cg_height: float, imu_height: float, g: float = G,
+                  model: object | None = None) -> dict[str, np.ndarray]:
+    """All trace columns of a run, one value per control step.
+
+    ``model``: the compiled plant (for the centre-of-pressure sensors); without it zmp_* are NaN.
+    ``cg_height`` is used only for a record without the loop's cg rows.
+    """
     qa, va = h.qadr_root, h.vadr_root
     Rb = quat_to_mat(r.qpos[:, qa + 3:qa + 7])
     phi = r.qpos[:, h.qadr_roll]
@@ -64,10 +85,16 @@ def trace_columns(r: RunResult, h: Handles, cg_height: float, imu_height: float,
     omega = np.einsum("ij,ij->i", Rb[:, 2, :], r.qvel[:, va + 3:va + 6])
     sa = h.sadr
     f_imu = r.sensordata[:, sa["imu_acc"]:sa["imu_acc"] + 3]
-    a_world = np.einsum("nij,nj->ni", Ru, f_imu) - np.array([0.0, 0.0, g])
-    a_cg_lat = np.einsum("ij,ij->i", a_world[:, :2], left)
     base_pos = r.qpos[:, qa:qa + 3]
-    cg = base_pos + Ru[:, :, 2] * cg_height
+    if len(r.cg) == r.n:
+        cg, a_world = r.cg[:, :3], r.cg[:, 3:]
+    else:  # an old record: the nominal cg, acceleration from the accelerometer
+        cg = base_pos + Ru[:, :, 2] * cg_height
+        a_world = np.einsum("nij,nj->ni", Ru, f_imu) - np.array([0.0, 0.0, g])
+    a_cg_lat = np.einsum("ij,ij->i", a_world[:, :2], left)
+    rel = cg - base_pos
+    ax = Ru[:, :, 0]
+    h_cg = np.linalg.norm(rel - ax * np.einsum("ij,ij->i", rel, ax)[:, None], axis=1)
     imu = base_pos + Ru[:, :, 2] * imu_height
     col = {
         "t": r.t,
@@ -96,8 +123,48 @@ def trace_columns(r: RunResult, h: Handles, cg_height: float, imu_height: float,
         "imu_x": imu[:, 0], "imu_y": imu[:, 1], "imu_z": imu[:, 2],
         "imu_yx": Ru[:, 0, 1], "imu_yy": Ru[:, 1, 1], "imu_yz": Ru[:, 2, 1],
         "base_x": base_pos[:, 0], "base_y": base_pos[:, 1],
+        "cg_height": h_cg,
     }
+    col.update(zmp_columns(r, model, base_pos, heading, left, r.sensordata[:, sa["fz_left"]],
+                           r.sensordata[:, sa["fz_right"]]))
+    scr = np.repeat(r.scrape.astype(float), 10)[:r.n] if len(r.scrape) else np.zeros(r.n)
+    col["housing_contact"] = np.concatenate([scr, np.zeros(r.n - len(scr))])
     for i, name in enumerate(r.probe_names):
         if name != "roll_ref" and not np.all(np.isnan(r.probe[:, i])):
             col[name] = r.probe[:, i]
     return col
+
+
+def zmp_columns(r: RunResult, model: object | None, base_pos: np.ndarray, heading: np.ndarray, left: np.ndarray,
+                fz_l: np.ndarray, fz_r: np.ndarray) -> dict[str, np.ndarray]:
+    """zmp_x, zmp_y (heading frame, from the axle centre) and support_margin; see the module docstring."""
+    import mujoco
+
+    nan = np.full(r.n, np.nan)
+    if model is None:
+        return {"zmp_x": nan, "zmp_y": nan, "support_margin": nan}
+    adr = []
+    for name in ("cop_left", "cop_right"):
+        i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)
+        if i < 0:
+            return {"zmp_x": nan, "zmp_y": nan, "support_margin": nan}
+        adr.append(int(model.sensor_adr[i]))
+    # data = found (1), force (3), pos (3): the centre of pressure is the last three
+    p_l = r.sensordata[:, adr[0] + 4:adr[0] + 7][:, :2]
+    p_r = r.sensordata[:, adr[1] + 4:adr[1] + 7][:, :2]
+    wl, wr = np.maximum(fz_l, 0.0), np.maximum(fz_r, 0.0)
+    tot = wl + wr
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zw = (p_l * wl[:, None] + p_r * wr[:, None]) / tot[:, None]
+        rel = zw - base_pos[:, :2]
+        zx = np.einsum("ij,ij->i", rel, heading)
+        zy = np.einsum("ij,ij->i", rel, left)
+        # the ZMP is on the segment p_r..p_l (weights >= 0): its distance to the nearer end is
+        # min(wl, wr) / (wl + wr) * |p_l - p_r| (a wheel without load has no contact: margin 0)
+        tread = float(np.linalg.norm(model.body_pos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "wheel_left")]
+                                     - model.body_pos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "wheel_right")]))
+        seg = np.where((wl > 0) & (wr > 0), np.linalg.norm(p_l - p_r, axis=1), 0.0)
+        margin = np.minimum(wl, wr) / tot * seg / (tread / 2)
+    off = tot <= 0
+    zx[off] = zy[off] = margin[off] = np.nan
+    return {"zmp_x": zx, "zmp_y": zy, "support_margin": margin}

@@ -1,0 +1,130 @@
+"""Tyres with a physical radial stiffness [N/m] and damping [N s/m], and isotropic friction.
+
+MuJoCo's contacts are soft constraints, not springs. For one constraint row
+with impedance ``imp`` (solimp), direct solref (-k_s, -b_s) and the row's
+approximate inverse mass ``A`` (``efc_diagA``; for a tyre on static ground it
+is the wheel body's translational ``body_invweight0``), MuJoCo 4.0.1 computes
+(read back from ``efc_KBIP``: K = k_s / imp^2, B = b_s / imp)
+
+    aref = -B v - K imp r,   R = (1 - imp) / imp * A,   f = (aref - a0) / (A_true + R)
+
+(r the signed penetration, v its rate, a0 the unconstrained acceleration).
+With a small impedance R is much larger than A_true, and the normal force
+becomes a penalty spring-damper independent of the configuration:
+
+    f = (-b_s v - k_s r) / ((1 - imp) A)  (+ imp / (1 - imp) * (-a0) / A: about 1 % of the load)
+
+so a tyre of radial stiffness k and damping c needs
+
+    k_s = k (1 - imp) A,   b_s = c (1 - imp) A.
+
+With the impedance near 1 (the old tyre: 0.99) MuJoCo instead follows aref
+almost exactly: the static deflection is (1 - imp) g / (imp^2 K) whatever the
+load's mass (4.8 um), and the contact's natural frequency is not sqrt(k/m).
+``imp`` = 0.01 here: the model then differs from a physical spring-damper by
+about 1 % (the a0 term and the effective mass m / (1 - imp)).
+
+The friction rows share the impedance; the elliptic cone lets ``impratio``
+make them stiffer than the normal row (R_friction = R_normal / impratio).
+With impratio = 100 the friction rows' regulariser is about the row's own
+inverse mass: the tyre creeps by under 1 mm/s at the drive and cornering
+forces of the paper's turns (measured in ``tests/test_tyre.py``).
+
+A changes with the model's masses (``mj_setConst`` after a payload): call
+:func:`set_contact_params` again so the tyre keeps its N/m.
+
+Numbers (defaults): k = 100 kN/m and c = 400 N s/m. Static wheel load
+36 kg x g / 2 = 177 N, so the static deflection is 1.8 mm (the 1-4 mm of a
+0.2 m diameter small pneumatic / solid-rubber tyre, 40-200 kN/m). The robot
+bouncing on its tyres (18 kg per wheel) has f_n = sqrt(k / m) / 2 pi = 11.9 Hz;
+c = eta k / omega_n with a rubber loss factor eta = 0.3 gives 400 N s/m,
+i.e. a damping ratio of 0.16.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+
+from pr_sim.sim.model import Handles
+
+TYRE_SHAPES = ("ellipsoid", "cylinder", "sphere")
+
+
+@dataclass(frozen=True)
+class TyreParams:
+    """The tyres' contact model (SI units)."""
+
+    stiffness: float = 1.0e5
+    """Radial stiffness of one tyre [N/m]."""
+    damping: float = 2000.0
+    """Radial damping of one tyre [N s/m]."""
+    friction: float = 1.0
+    """Sliding friction coefficient mu between tyre and ground (isotropic: elliptic cone)."""
+    shape: str = "ellipsoid"
+    """Collision shape: ``ellipsoid`` (radius r in the wheel plane, ``half_width`` across: a crowned tyre),
+    ``cylinder`` (flat tread, ``half_width`` half-length) or ``sphere`` (radius r, 2 r wide: the old tyre)."""
+    half_width: float = 0.025
+    """Half-width of the collision shape across the wheel plane [m] (the drawn tyre is 0.05 m wide)."""
+    impedance: float = 0.01
+    """MuJoCo solimp of the tyre contacts (constant): small = penalty spring-damper."""
+    impratio: float = 100.0
+    """MuJoCo's frictional-to-normal impedance ratio (elliptic cone): stiff friction on a soft tyre."""
+
+
+def configure_spec(spec: mujoco.MjSpec, tyre: TyreParams, tyre_names: tuple[str, ...]) -> None:
+    """Shape, impedance and friction of the tyre geoms; elliptic cone. Before compiling.
+
+    The solref (which needs the compiled model's inverse masses) is set by
+    :func:`set_contact_params` after compiling.
+    """
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = tyre.impratio
+    for name in tyre_names:
+        g = spec.geom(name)
+        if g is None:
+            continue
+        r = float(g.size[0])
+        if tyre.shape == "ellipsoid":
+            g.type, g.size = mujoco.mjtGeom.mjGEOM_ELLIPSOID, [r, r, tyre.half_width]
+        elif tyre.shape == "cylinder":
+            g.type, g.size = mujoco.mjtGeom.mjGEOM_CYLINDER, [r, tyre.half_width, 0.0]
+        else:
+            g.type, g.size = mujoco.mjtGeom.mjGEOM_SPHERE, [r, 0.0, 0.0]
+        imp = tyre.impedance
+        g.solimp = [imp, imp, 0.001, 0.5, 2.0]
+        g.priority = 1
+        g.condim = 3
+        g.friction = [tyre.friction, 0.005, 0.0001]
+
+
+def solref_for(tyre: TyreParams, inv_mass: float) -> tuple[float, float]:
+    """Direct solref (-k_s, -b_s) [1/s^2, 1/s] giving ``tyre.stiffness`` N/m and ``tyre.damping`` N s/m.
+
+    ``inv_mass``: the contact row's approximate inverse mass A [1/kg] (the wheel's
+    ``body_invweight0[:, 0]`` against static ground).
+    """
+    scale = (1.0 - tyre.impedance) * inv_mass
+    return -tyre.stiffness * scale, -tyre.damping * scale
+
+
+def set_contact_params(m: mujoco.MjModel, h: Handles, tyre: TyreParams) -> None:
+    """Write each tyre geom's solref from the compiled model's inverse masses (again after mj_setConst)."""
+    for geom, body in ((h.tyre_left, h.wheel_left_body), (h.tyre_right, h.wheel_right_body)):
+        m.geom_solref[geom] = solref_for(tyre, float(m.body_invweight0[body, 0]))
+
+
+def static_deflection(total_mass: float, tyre: TyreParams, g: float = 9.81) -> float:
+    """Static deflection of each of two tyres carrying ``total_mass`` [m]: m g / (2 k)."""
+    return total_mass * g / (2.0 * tyre.stiffness)
+
+
+def contact_half_width(tyre: TyreParams, radius: float, depth: float = 0.0) -> float:
+    """How far from the wheel's mid-plane the collision shape reaches at ``depth`` above its lowest point [m]."""
+    z = radius - depth
+    if tyre.shape == "sphere":
+        return math.sqrt(max(0.0, radius**2 - z**2))
+    if tyre.shape == "cylinder":
+        return tyre.half_width
+    return tyre.half_width * math.sqrt(max(0.0, 1.0 - (z / radius) ** 2))

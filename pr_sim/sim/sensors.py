@@ -112,7 +112,8 @@ class SensorFault:
 
     ``dropout``: the channel reads 0 (data lost, the driver fills zeros);
     ``freeze``: it holds the value it had when the fault began;
-    ``spike``: ``magnitude`` is added to it.
+    ``spike``: ``magnitude`` is added to its output at every step of the window,
+    once (a channel held between updates keeps its fault-free value underneath).
     """
 
     channel: str
@@ -169,6 +170,8 @@ class SensorSuite:
         self._prev = [0, 0, 0]
         self.values = [0.0] * 14
         """Latest outputs in :data:`MEAS_FIELDS` order (the loop records them)."""
+        self._clean: list[float] | None = None
+        """Latest outputs before faults (what sample-and-hold holds)."""
         self.faults: list[tuple[int, str, int, int, float]] = []
         for f in params.faults:
             self.add_fault(f)
@@ -261,7 +264,9 @@ class SensorSuite:
         slot = k % depth
         self._hist[slot] = v
         old = self.values
-        out = list(old)
+        # Sample-and-hold acts on the fault-free readings: a spike is added to this step's output only,
+        # so it is added once whatever the channel's update interval (it used to accumulate on a held channel).
+        out = list(self._clean) if self._clean is not None else list(old)
         for i in range(8):
             if k % self._imu_update[i] == 0:
                 out[i] = self._hist[(k - self._imu_delay[i]) % depth][i]
@@ -273,6 +278,7 @@ class SensorSuite:
             out[8 + i] = c * res
             out[11 + i] = (c - self._prev[i]) * res / self.dt
             self._prev[i] = c
+        self._clean = list(out)
         for ch, kind, k0, k1, mag in self.faults:
             if k0 <= k < k1:
                 if kind == "dropout":

@@ -30,20 +30,21 @@
             half-width across it (the drawn tyre is 0.05 m wide), so the contact
             never reaches farther than 0.025 m from the wheel's mid-plane (the old
             0.10 m sphere was 0.20 m wide and touched kerbs 5 cm beside the wheel).
-            The contact is a physical radial spring-damper, k = 100 kN/m and
-            c = 2000 N s/m (static deflection 1.8 mm under the 177 N wheel load):
+            The contact is a physical radial spring-damper, k = 175 kN/m and
+            c = 1000 N s/m (static deflection 1.01 mm under the 176.6 N wheel load):
             solimp 0.01 makes MuJoCo's soft constraint a penalty spring, and the
             direct solref (-k (1-imp) A, -c (1-imp) A) with
             A = body_invweight0 of the wheel (0.108038 1/kg for this model).
             pr_sim/sim/tyre.py derives and rewrites these from tyre_stiffness and
             tyre_damping whenever a scenario is built (and after a payload changes
-            the masses); see its docstring. Friction: elliptic cone (isotropic)
-            with impratio 100 in scene.xml, so the friction rows stay stiff.
+            the masses); see its docstring. Friction: elliptic cone (isotropic);
+            tyre.py sets impratio (4.86 here) so the friction rows neither creep much nor
+            oscillate at half the sample rate.
             A cylinder is drawn for looks.
             priority="1": the tyre's solref/solimp are used as they are instead
             of being averaged with the floor's defaults (solmix).
           -->
-          <geom type="ellipsoid" size="0.10 0.10 0.025" priority="1" solref="-10695.74 -213.915"
+          <geom type="ellipsoid" size="0.10 0.10 0.025" priority="1" solref="-18717.54 -106.957"
                 solimp="0.01 0.01 0.001 0.5 2" friction="1.0 0.005 0.0001"/>
         </default>
       </default>
@@ -145,7 +146,7 @@
   </sensor>
 
   <keyframe>
-    <!-- standing still, upright, at rest on the tyres (1.77 mm static deflection: 176.6 N / 100 kN/m) -->
-    <key name="home" qpos="0 0 0.098234 1 0 0 0 0 0 0"/>
+    <!-- standing still, upright, at rest on the tyres (1.01 mm static deflection: 176.6 N / 175 kN/m) -->
+    <key name="home" qpos="0 0 0.098991 1 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -4,8 +4,8 @@
 
   <!-- 1 ms physics step = the 1 kHz control period; implicitfast for the stiff tyre contacts -->
   <!-- elliptic cone: isotropic friction (the pyramidal cone's contact frame is fixed to the world, so friction
-       fell to mu/sqrt(2) at a 45 deg heading); impratio 100 keeps the soft tyres' friction rows stiff (tyre.py) -->
-  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="100"/>
+       fell to mu/sqrt(2) at a 45 deg heading); impratio 4.855 makes the soft tyres' friction rows remove half the slip per step (pr_sim/sim/tyre.py) -->
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="4.855"/>
 
   <statistic center="0 0 0.4" extent="1.5"/>
 

@@ -102,10 +102,10 @@ PARAMS: dict[str, Param] = {
     "initial_yaw": P(float, 0.0, "the robot's heading at t = 0, from world x toward world y [rad]",
                      -2 * math.pi, 2 * math.pi),
     # tyres and ground contact (pr_sim/sim/tyre.py)
-    "tyre_stiffness": P(float, 1.0e5, "radial stiffness of each tyre [N/m] (100 kN/m: 1.8 mm static deflection)",
-                        1.0e3, 1.0e7),
-    "tyre_damping": P(float, 2000.0, "radial damping of each tyre [N s/m] (heavily damped: bounce damping ratio "
-                      "0.75; see pr_sim/sim/tyre.py)", 0.0, 1.0e5),
+    "tyre_stiffness": P(float, 1.75e5, "radial stiffness of each tyre [N/m] (175 kN/m: 1.0 mm static deflection; "
+                        "see pr_sim/sim/tyre.py)", 1.0e4, 1.0e7),
+    "tyre_damping": P(float, 1000.0, "radial damping of each tyre [N s/m] (loss factor 0.56 at the 15.7 Hz "
+                      "bounce; see pr_sim/sim/tyre.py)", 0.0, 4000.0),
     "tyre_shape": P(str, "ellipsoid", "collision shape of the tyres: ellipsoid (crowned, 0.05 m wide), cylinder "
                     "(flat tread, 0.05 m wide) or sphere (radius r, 0.2 m wide: the old tyre)",
                     choices=("ellipsoid", "cylinder", "sphere")),

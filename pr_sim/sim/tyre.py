@@ -24,21 +24,44 @@ load's mass (4.8 um), and the contact's natural frequency is not sqrt(k/m).
 ``imp`` = 0.01 here: the model then differs from a physical spring-damper by
 about 1 % (the a0 term and the effective mass m / (1 - imp)).
 
-The friction rows share the impedance; the elliptic cone lets ``impratio``
-make them stiffer than the normal row (R_friction = R_normal / impratio).
-With impratio = 100 the friction rows' regulariser is about the row's own
-inverse mass: the tyre creeps by under 1 mm/s at the drive and cornering
-forces of the paper's turns (measured in ``tests/test_tyre.py``).
+The friction rows share the impedance and the damping B = b_s / imp, and
+have no spring: their reference acceleration is -B v_slip. The elliptic
+cone's ``impratio`` sets their regulariser, R_friction = R_normal / impratio,
+so their effective impedance is d_f = 1 / (1 + x) with
+x = (1 - imp) / (imp impratio), and one step changes the slip velocity by the
+factor 1 - d_f B dt. With d_f B dt > 2 that factor is below -1: the friction
+oscillates at half the sample rate, bounded only by the cone. Measured with
+impratio 100 (a first guess to make friction stiff): a_y alternating by
++/-0.44 m/s^2 every step on a robot standing still (noise-free IMU), which the
+roll loop took for a signal. So :func:`impratio_for` sets impratio for
+d_f B dt = :data:`FRICTION_STEP_GAIN` = 0.5 (the slip halves each step, no
+oscillation). Under a steady tangential load the tyre then creeps at about
+2 dt a0 (a0 the tangential acceleration the load would give the contact's
+effective mass): 8 mm/s at the 35 N a wheel drives in straight running, less
+than a real tyre's 1-3 % slip at 1 m/s.
 
 A changes with the model's masses (``mj_setConst`` after a payload): call
 :func:`set_contact_params` again so the tyre keeps its N/m.
 
-Numbers (defaults): k = 100 kN/m and c = 400 N s/m. Static wheel load
-36 kg x g / 2 = 177 N, so the static deflection is 1.8 mm (the 1-4 mm of a
-0.2 m diameter small pneumatic / solid-rubber tyre, 40-200 kN/m). The robot
-bouncing on its tyres (18 kg per wheel) has f_n = sqrt(k / m) / 2 pi = 11.9 Hz;
-c = eta k / omega_n with a rubber loss factor eta = 0.3 gives 400 N s/m,
-i.e. a damping ratio of 0.16.
+Numbers (defaults): k = 175 kN/m and c = 1000 N s/m. Static wheel load
+36 kg x g / 2 = 176.6 N, so the static deflection is 1.01 mm: the stiff end of
+the 40-200 kN/m (1-4 mm) of a small 0.2 m tyre, i.e. a solid (non-pneumatic)
+rubber or polyurethane tyre rather than a pneumatic one. The robot bouncing on
+its tyres (18 kg per wheel) has omega_n = sqrt(k / m) = 98.6 rad/s (15.7 Hz);
+c = 1000 N s/m is a damping ratio of 0.28 there, a loss factor
+eta = c omega_n / k = 0.56: a high-hysteresis elastomer (tan delta of
+polyurethane and filled rubbers spans about 0.1-0.6 at these frequencies).
+
+Why the stiff, lossy end: with a 100 kN/m, c = 400 N s/m tyre (a pneumatic-like
+1.8 mm, eta = 0.3) the paper's roll loop with the designed gains limit-cycles
+at rest (4.5 Hz plus 54 Hz, roll 0.1 rad): the linearised loop's upward gain
+margin goes to 0 dB near 55 Hz, where the housing rolls and bounces on its
+tyres and the pivot of the upper body is no longer the axle. No gain set on
+the design grid meets the margins on that plant (``pr_sim.design.roll_design``);
+the best found (a 3 Hz roll-off) is stable with 4.5 dB but misses the bump's
+bounds. Redesigning C_roll for compliant tyres is open (see the issue's
+closing note); these defaults are the softest tyre on which the paper's
+experiments still pass.
 """
 from __future__ import annotations
 
@@ -50,15 +73,18 @@ import mujoco
 from pr_sim.sim.model import Handles
 
 TYRE_SHAPES = ("ellipsoid", "cylinder", "sphere")
+FRICTION_STEP_GAIN = 0.5
+"""d_f B dt of the tyres' friction rows: the fraction of the slip velocity removed per step (see above)."""
+MAX_IMPRATIO = 100.0
 
 
 @dataclass(frozen=True)
 class TyreParams:
     """The tyres' contact model (SI units)."""
 
-    stiffness: float = 1.0e5
+    stiffness: float = 1.75e5
     """Radial stiffness of one tyre [N/m]."""
-    damping: float = 2000.0
+    damping: float = 1000.0
     """Radial damping of one tyre [N s/m]."""
     friction: float = 1.0
     """Sliding friction coefficient mu between tyre and ground (isotropic: elliptic cone)."""
@@ -69,8 +95,6 @@ class TyreParams:
     """Half-width of the collision shape across the wheel plane [m] (the drawn tyre is 0.05 m wide)."""
     impedance: float = 0.01
     """MuJoCo solimp of the tyre contacts (constant): small = penalty spring-damper."""
-    impratio: float = 100.0
-    """MuJoCo's frictional-to-normal impedance ratio (elliptic cone): stiff friction on a soft tyre."""
 
 
 def configure_spec(spec: mujoco.MjSpec, tyre: TyreParams, tyre_names: tuple[str, ...]) -> None:
@@ -80,7 +104,6 @@ def configure_spec(spec: mujoco.MjSpec, tyre: TyreParams, tyre_names: tuple[str,
     :func:`set_contact_params` after compiling.
     """
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.impratio = tyre.impratio
     for name in tyre_names:
         g = spec.geom(name)
         if g is None:
@@ -109,10 +132,24 @@ def solref_for(tyre: TyreParams, inv_mass: float) -> tuple[float, float]:
     return -tyre.stiffness * scale, -tyre.damping * scale
 
 
+def impratio_for(tyre: TyreParams, inv_mass: float, dt: float) -> float:
+    """The elliptic cone's impratio that gives the tyres' friction rows d_f B dt = FRICTION_STEP_GAIN."""
+    imp = tyre.impedance
+    b_dt = -solref_for(tyre, inv_mass)[1] / imp * dt  # B dt
+    x = b_dt / FRICTION_STEP_GAIN - 1.0
+    if x <= 0.0:
+        return MAX_IMPRATIO
+    return min(MAX_IMPRATIO, max(1.0, (1.0 - imp) / (imp * x)))
+
+
 def set_contact_params(m: mujoco.MjModel, h: Handles, tyre: TyreParams) -> None:
-    """Write each tyre geom's solref from the compiled model's inverse masses (again after mj_setConst)."""
+    """Write each tyre geom's solref, and impratio, from the compiled model's inverse masses (again after
+    mj_setConst)."""
+    inv = []
     for geom, body in ((h.tyre_left, h.wheel_left_body), (h.tyre_right, h.wheel_right_body)):
-        m.geom_solref[geom] = solref_for(tyre, float(m.body_invweight0[body, 0]))
+        inv.append(float(m.body_invweight0[body, 0]))
+        m.geom_solref[geom] = solref_for(tyre, inv[-1])
+    m.opt.impratio = impratio_for(tyre, max(inv), float(m.opt.timestep))
 
 
 def static_deflection(total_mass: float, tyre: TyreParams, g: float = 9.81) -> float:

@@ -96,7 +96,7 @@ def test_friction_patch_uses_its_mu(driven) -> None:
     m, h = run.sim.model, run.sim.handles
     d = mujoco.MjData(m)
     mus = {}
-    for lift in (0.0, 0.004):  # resting on the floor (right), then on the plate (left)
+    for lift, want in ((0.0, "right"), (0.004, "left")):  # resting on the floor (right), on the plate (left)
         mujoco.mj_resetDataKeyframe(m, d, 0)
         d.qpos[0] = 2.0
         d.qpos[2] += lift
@@ -104,7 +104,7 @@ def test_friction_patch_uses_its_mu(driven) -> None:
         for i in range(d.ncon):
             g = set(d.contact.geom[i])
             side = "left" if h.tyre_left in g else ("right" if h.tyre_right in g else None)
-            if side:
+            if side == want:
                 mus.setdefault(side, set()).add(round(float(d.contact.friction[i][0]), 9))
     assert mus["left"] == {0.1}
     assert mus["right"] == {1.0}

@@ -31,18 +31,29 @@ def _step_run(**ov):
 
 @pytest.mark.parametrize("timestep", [0.001, 0.0005])
 def test_imu_channels_share_one_instant(timestep: float) -> None:
-    """a_y = -h theta'' from the first sample on: the accelerometer and the differenced gyro agree."""
+    """From the first sample on, a_y is the specific force of the IMU site's own trajectory at that instant.
+
+    (With the rigid 5 um tyre this was a_y = -h theta'', theta'' the differenced gyro. The compliant tyres
+    let the housing counter-roll and the roll axis sway in the first milliseconds, so the upper body pivots
+    nearer its cg: a_y / theta'' is about -0.18 m at first, not -h. The instant is checked against the
+    site's trajectory instead, which does not depend on where the body pivots.)
+    """
+    from pr_sim.sim.truth import trace_columns
+
     sim, r = _step_run(timestep=timestep)
     ay = r.meas[:, MEAS_FIELDS.index("acc_y")]
     gx = r.meas[:, MEAS_FIELDS.index("gyro_x")]
     theta_dd = np.diff(gx) / 1e-3
-    h = sim.facts.imu_height
+    tr = trace_columns(r, sim.handles, sim.facts.cg_height, sim.facts.imu_height, model=sim.model)
+    p = np.stack([tr["imu_x"], tr["imu_y"], tr["imu_z"]], axis=1)
+    y_axis = np.stack([tr["imu_yx"], tr["imu_yy"], tr["imu_yz"]], axis=1)[1:-1]
+    acc = (p[2:] - 2 * p[1:-1] + p[:-2]) / 1e-3**2 + np.array([0.0, 0.0, 9.81])
+    expected = np.einsum("ij,ij->i", acc, y_axis)[:50]  # rows 1..50
     # sample 0 is before the step (u_{-1} = 0); from sample 1 on the step is held
     assert abs(ay[0]) < 1e-6
-    expected = -h * theta_dd[:50]
-    assert np.all(np.abs(ay[1:51] - expected) <= 0.05 * np.abs(expected))
-    # and the step is really there from the first sample: theta'' ~ tau / J
-    assert theta_dd[0] == pytest.approx(10.0 / sim.robot.roll_inertia, rel=0.10)
+    assert np.all(np.abs(ay[1:51] - expected) <= 0.01 * np.abs(expected) + 2e-3)
+    # and the step is really there from the first sample: the gyro's first difference sees it
+    assert theta_dd[0] > 0.9 * 10.0 / sim.robot.roll_inertia
 
 
 def test_naive_sampling_would_be_caught() -> None:

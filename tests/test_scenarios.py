@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 import pytest
 
 from pr_sim.experiment.scenario import available, load
@@ -17,11 +19,21 @@ def test_scenario_within_its_bounds(run_scenario, name: str) -> None:
 
 
 def test_bump_matches_or_beats_the_paper(run_scenario) -> None:
-    m = run_scenario("bump").metrics
+    run = run_scenario("bump")
+    m = run.metrics
     assert m["status"] == "ok"
     assert m["max_abs_roll"] <= 0.02  # paper: 0.014 rad
     assert m["window_max_abs_roll"] < 0.005  # upright on the plateau once settled
-    assert m["min_fz_right"] > 0.0  # the flat-side wheel is never lifted by the roll actuator
+    # The flat-side wheel is never lifted by the roll actuator on the slope or the plateau; it leaves the
+    # ground only in the rebound on the (compliant) tyres after the left wheel lands off the edge, with the
+    # left wheel in the air too but for the first 2 ms of its touchdown. (With the rigid 5 um tyre
+    # min_fz_right was > 0; the 175 kN/m tyres bounce the whole robot for about 25 ms.)
+    tr = run.trace
+    right_off = tr["fz_right"] < 1.0
+    x_edge = 1.11 + 0.5 + 2.275
+    assert np.all((tr["base_x"][right_off] > x_edge) & (tr["base_x"][right_off] < x_edge + 0.3))
+    assert np.count_nonzero(right_off & (tr["fz_left"] >= 1.0)) * 1e-3 <= 0.005
+    assert np.count_nonzero(right_off) * 1e-3 < 0.05
 
 
 def test_bump_locked_tilts_like_a_rigid_axle(run_scenario) -> None:

@@ -1,5 +1,8 @@
 """Terrain built in code from scenario parameters (MjSpec), never hand-copied XML.
 
+The builder is :mod:`pr_sim.sim.terrain_library`; this module keeps the
+paper's strip as a one-call API and its height profile for plots.
+
 The paper's uneven strip (Fig. 11): under one wheel only, a slope rising to
 ``height``, a plateau, and an edge of ``height`` straight back down to the
 floor. The strip is centred on that wheel's track (y = +d/2 for the left
@@ -7,36 +10,22 @@ wheel) and ``strip_width`` wide, so the other wheel stays on the flat floor.
 """
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 
 
 def add_bump(spec: mujoco.MjSpec, *, side: str, height: float, start: float, slope_length: float,
-             plateau_length: float, width: float, tread: float) -> None:
-    """Add the slope (a tilted box) and the plateau (a box) to the world body.
+             plateau_length: float, width: float, tread: float, exit: str = "edge") -> None:
+    """Add the paper's strip as one ``bump`` feature of :mod:`pr_sim.sim.terrain_library` (which builds it).
 
-    The slope box is rotated about y by atan(height / slope_length); its top
-    face runs from the floor at x = start to ``height`` at x = start +
-    slope_length. Both are static world geoms in the floor's collision class
-    (contype 0, conaffinity 1) with the floor's friction.
+    Kept for callers of the old API; scenarios use ``[[terrain]]`` tables or the ``terrain = "bump"``
+    shorthand parameters.
     """
-    y = (tread / 2) * (1 if side == "left" else -1)
-    world = spec.worldbody
-    ang = math.atan2(height, slope_length)
-    hyp = math.hypot(height, slope_length)
-    th = 0.02  # box half-thickness [m]
-    # Centre of the slope box: middle of its top face, moved down by th along the face normal.
-    cx = start + slope_length / 2 + th * math.sin(ang)
-    cz = height / 2 - th * math.cos(ang)
-    common = dict(contype=0, conaffinity=1, condim=3, friction=[1.0, 0.005, 0.0001], rgba=[0.55, 0.45, 0.35, 1])
-    world.add_geom(name="bump_slope", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hyp / 2, width / 2, th],
-                   pos=[cx, y, cz], quat=[math.cos(-ang / 2), 0, math.sin(-ang / 2), 0], **common)
-    x0 = start + slope_length
-    world.add_geom(name="bump_plateau", type=mujoco.mjtGeom.mjGEOM_BOX,
-                   size=[plateau_length / 2, width / 2, height / 2],
-                   pos=[x0 + plateau_length / 2, y, height / 2], **common)
+    from pr_sim.sim.terrain_library import add_features, validate
+
+    feats = validate([{"kind": "bump", "side": side, "start": start, "height": height, "length": plateau_length,
+                       "slope_length": slope_length, "exit": exit, "width": width}], "add_bump")
+    add_features(spec, feats, tread=tread, friction=1.0)
 
 
 def bump_profile(x: np.ndarray, *, height: float, start: float, slope_length: float, plateau_length: float) -> np.ndarray:

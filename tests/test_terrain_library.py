@@ -185,3 +185,15 @@ def test_cli_refuses_with_exit_2_and_one_line(tmp_path) -> None:
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "unknown kind 'lava'" in lines[0]
     assert not out.exists()
+
+
+def test_one_sided_cross_slope_tilts_that_lane_only(tmp_path) -> None:
+    t = '[[terrain]]\nkind = "cross-slope"\nside = "left"\nstart = 1.0\nangle = 0.1\nlength = 2.0\n'
+    run = execute(str(_scenario(tmp_path, "crossl", t)), {}, from_text=False)
+    m = run.sim.model
+    hw = 0.04
+    assert ground_height(m, 2.0, 0.2) == pytest.approx(math.tan(0.1) * hw, abs=2e-4)
+    assert ground_height(m, 2.0, 0.2 + 0.03) - ground_height(m, 2.0, 0.2 - 0.03) == pytest.approx(
+        math.tan(0.1) * 0.06, abs=2e-4)
+    assert ground_height(m, 2.0, -0.2) == pytest.approx(0.0, abs=1e-6)
+    assert run.metrics["status"] == "ok"

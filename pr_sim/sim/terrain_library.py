@@ -19,10 +19,14 @@ Fields by kind (required unless a default is given):
   stays for the rest of the course.
 * ``step``: ``height`` (a kerb up, or down if negative); the new level stays.
 * ``cross-slope``: ``angle`` [rad] (positive = ground rising toward +y, the
-  robot's left at yaw 0) over ``length``. On one side, that wheel's lane tilts
-  about its centre line; on ``both``, the whole path tilts about y = 0, with
-  ``ramp_length`` (default min(0.5, length / 4)) of lead-in and lead-out on
-  each lane so the wheels are not struck by a step.
+  robot's left at yaw 0) over ``length``. On ``both``, the whole path tilts
+  about y = 0: each band (left lane, middle, right lane) is raised or lowered
+  to the slope's height at its centre line, y tan(angle), with ``ramp_length``
+  (default min(0.5, length / 4)) of lead-in and lead-out so the wheels are not
+  struck by a step; the band surfaces stay level across (a 0.08 m lane on a
+  0.05 rad slope would differ by +/-2 mm at its edges). On one side, that
+  wheel's lane is a box tilted by ``angle``, pivoting on its lower edge (its
+  centre line |tan(angle)| width / 2 above the level: a small step on entry).
 * ``rough``: ``rms`` height [m] and ``correlation`` length [m] over ``length``;
   a seeded (``seed``, default 0) Gaussian random field with that rms and a
   Gaussian correlation, on a 1 cm height field. It sits on the ground (its
@@ -348,19 +352,18 @@ def _build_special(spec: mujoco.MjSpec, f: dict[str, Any], b: _Band, L: float, z
     s, k = f["start"], f["kind"]
     yc, hw = 0.5 * (b.y0 + b.y1), 0.5 * (b.y1 - b.y0)
     if k == "cross-slope":
+        if f["side"] == "both":
+            return  # each band's profile carries the slope's height at its centre line (see add_features)
         a = f["angle"]
-        both = f["side"] == "both"
-        x0, x1 = (s + f["ramp_length"], s + f["length"] - f["ramp_length"]) if both else (s, s + f["length"])
-        zc = L + math.tan(a) * yc if both else L
+        # one lane: a box tilted about x by a, pivoting on the lane's lower edge so that no part of it is
+        # below the lane's level (a plane or prism there would cut it): its centre line is |tan a| hw up
+        zc = L + abs(math.tan(a)) * hw
         th = BOX_THICKNESS
         half_w = hw / math.cos(a)
-        # box tilted about x by a: its top face passes through (yc, zc) with slope tan(a) along y
         cy = yc + th * math.sin(a)
         cz = zc - th * math.cos(a)
-        _box(world, name, [0.5 * (x1 - x0), half_w, th], [0.5 * (x0 + x1), cy, cz], _RGBA[k],
+        _box(world, name, [0.5 * f["length"], half_w, th], [s + 0.5 * f["length"], cy, cz], _RGBA[k],
              quat=[math.cos(a / 2), math.sin(a / 2), 0.0, 0.0])
-        if both:  # the ramps in and out stay flat across the lane: the profile built them
-            pass
     elif k == "rough":
         if f["side"] == "both" and b.name != "middle":
             return  # one field across the whole width, built with the middle band

@@ -197,3 +197,36 @@ def test_one_sided_cross_slope_tilts_that_lane_only(tmp_path) -> None:
         math.tan(0.1) * 0.06, abs=2e-4)
     assert ground_height(m, 2.0, -0.2) == pytest.approx(0.0, abs=1e-6)
     assert run.metrics["status"] == "ok"
+
+
+def test_height_field_keeps_the_tyre_stiffness() -> None:
+    """A flat 1 cm height field under the tyre: the static deflection is the tyre's own, fz / k, at any grid
+    phase (MuJoCo makes one contact per prism; the field's solref is divided by the calibrated factor)."""
+    from pr_sim.experiment.params import resolve
+    from pr_sim.sim import plant
+    from pr_sim.sim.model import DEFAULT_SCENE, Handles, compile_spec, load_spec
+    from pr_sim.sim.terrain_library import HFIELD_CELL, TERRAIN_PREFIX
+
+    p = resolve({}, {}, from_text=False)
+    spec = load_spec(DEFAULT_SCENE)
+    plant.configure_tyres(spec, p)
+    n = int(round(2.0 / HFIELD_CELL)) + 1
+    spec.add_hfield(name="hf", size=[1.0, 1.0, 0.01, 0.005], nrow=n, ncol=n, userdata=[1.0] * (n * n))
+    spec.worldbody.add_geom(name=TERRAIN_PREFIX + "rough_flat", type=mujoco.mjtGeom.mjGEOM_HFIELD,
+                            hfieldname="hf", contype=0, conaffinity=1, priority=2)
+    m = compile_spec(spec)
+    m.hfield_data[:] = 1.0  # flat at 0.01 m (a constant field normalises to 0)
+    h = Handles.resolve(m)
+    plant.finish_model(m, h, p)
+    d = mujoco.MjData(m)
+    expected = 36.0 * 9.81 / 2 / p["tyre_stiffness"]
+    for x0 in np.linspace(0.0, HFIELD_CELL, 4):
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        d.qpos[0], d.qpos[1], d.qpos[2] = x0, 0.003, d.qpos[2] + 0.01
+        for _ in range(1500):  # held upright, settling on the field
+            d.qvel[0:2] = 0.0
+            d.qvel[3:6] = 0.0
+            d.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
+            mujoco.mj_step(m, d)
+        assert 0.11 - d.qpos[2] == pytest.approx(expected, rel=0.06), x0
+        assert d.ncon > 2  # several prisms do touch each tyre

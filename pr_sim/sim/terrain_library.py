@@ -55,14 +55,17 @@ goes below 0 (a step or ramp down) the floor plane is lowered to the lowest
 level and level-0 ground is built from boxes. All terrain geoms are static
 world geoms in group 0 (the floor's group), so the Rerun recording draws them.
 
-Contact stiffness: a box or plane face gives one contact per tyre, so the
+Contact stiffness: a box, mesh or plane face gives one contact per tyre, so the
 tyre keeps its N/m. MuJoCo makes one contact per height-field prism the tyre
-overlaps (6 per tyre at rest on a flat 1 cm field, 7x too stiff), so the
-height-field geoms carry the tyre's solref divided by
-:data:`HFIELD_CONTACT_FACTOR` (measured: the static deflection on a flat 1 cm
-field then averages the tyre's, within +/-15 % with the grid phase).
-Where two faces meet (the foot of a slope, a kerb's corner) the tyre touches
-both, as a real tyre does.
+overlaps, and the tyre's penalty stiffness counts once per contact (a flat
+1 cm field with the tyre's solref: 0.26 mm instead of 1.0 mm); the number of
+prisms grows with the depth, so the height-field geoms carry the tyre's
+solref divided by :data:`HFIELD_CONTACT_FACTOR`, calibrated at the default
+tyre (175 kN/m) on a flat 1 cm field: static deflection 1.011 mm against
+1.009 mm, 0.992-1.034 mm over six grid phases (``tests/test_terrain_library.py``).
+At another ``tyre_stiffness`` a rough patch is stiffer or softer than the tyre
+by up to tens of percent. Where two faces meet (the foot of a slope, a kerb's
+corner) the tyre touches both, as a real tyre does.
 """
 from __future__ import annotations
 
@@ -94,8 +97,9 @@ COURSE_BEGIN, COURSE_END = -20.0, 400.0
 """x extent of built ground when levels go below the floor or persist after a ramp/step [m]."""
 HFIELD_CELL = 0.01
 """Grid spacing of rough height fields [m]."""
-HFIELD_CONTACT_FACTOR = 3.96
-"""Mean number of tyre contacts on a flat height field of :data:`HFIELD_CELL` (measured, 6 grid phases)."""
+HFIELD_CONTACT_FACTOR = 6.5
+"""Divisor of the tyre's solref on height fields of :data:`HFIELD_CELL`: the static deflection on a flat
+field equals the tyre's at the default stiffness (calibrated over six grid phases; see the module docstring)."""
 PLATE_THICKNESS, PLATE_CHAMFER = 0.004, 0.04
 """Friction plate [m]."""
 BOX_THICKNESS = 0.02

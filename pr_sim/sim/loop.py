@@ -222,8 +222,8 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     CG = np.zeros((n, 6))  # upper body's cg position and acceleration (ground truth under payload)
     SCR = np.zeros(n // 10 + 1, dtype=bool)
     acc6 = np.zeros(6)
+    acc_lin = acc6[3:]  # views made once: no per-step allocation
     obj_acc, OBJ_BODY = mujoco.mj_objectAcceleration, int(mujoco.mjtObj.mjOBJ_BODY)
-    xipos = d.xipos
 
     # Locals for the hot loop (names resolved once).
     ctrl = d.ctrl
@@ -237,6 +237,7 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     wheel_limit = limits.wheel_torque
     roll_lim = limits.roll_torque
     upper, base = h.upper, h.base
+    cg_pos = d.xipos[upper]  # a view: the upper body's cg as MuJoCo updates it
     cos_fall = math.cos(cfg.fall_angle)
     body_geoms, housing_geoms = _body_geoms(m, h)
     ev = sorted(events, key=lambda e: e.step)
@@ -317,9 +318,8 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
             if probe is not None:
                 P[k] = probe
             obj_acc(m, d, OBJ_BODY, upper, acc6, 0)
-            cgk = CG[k]
-            cgk[:3] = xipos[upper]
-            cgk[3:] = acc6[3:]
+            CG[k, :3] = cg_pos
+            CG[k, 3:] = acc_lin
             if k % stride == 0:
                 XP[k // stride] = xpos
                 XQ[k // stride] = xquat

@@ -83,8 +83,9 @@ def test_uncompensated_k0_is_unstable_by_nyquist(name: str) -> None:
 
 _TYRE_XFAIL = pytest.mark.xfail(strict=True, reason=(
     "issue 12: with the compliant tyres (175 kN/m, 1000 N s/m) the linearised MuJoCo roll loop with the "
-    "designed gains has its upward gain margin near 0-2 dB at ~56 Hz (the housing bouncing and rolling on "
-    "its tyres moves the pivot); C_roll has to be redesigned for compliant tyres (open)"))
+    "designed gains has an upward gain margin of 0.6-2.3 dB at 24-25 rad/s and -18/-6 deg of phase margin at "
+    "a second crossover near 27-29 rad/s (the housing bouncing and rolling on its tyres moves the pivot); "
+    "C_roll has to be redesigned for compliant tyres (open)"))
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=_TYRE_XFAIL) if n.startswith("mujoco") else n

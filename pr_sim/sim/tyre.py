@@ -54,12 +54,13 @@ polyurethane and filled rubbers spans about 0.1-0.6 at these frequencies).
 
 Why the stiff, lossy end: with a 100 kN/m, c = 400 N s/m tyre (a pneumatic-like
 1.8 mm, eta = 0.3) the paper's roll loop with the designed gains limit-cycles
-at rest (4.5 Hz plus 54 Hz, roll 0.1 rad): the linearised loop's upward gain
-margin goes to 0 dB near 55 Hz, where the housing rolls and bounces on its
+at rest (4.5 Hz plus 54 Hz, roll 0.1 rad): the linearised loop is unstable,
+|L| crossing 1 again near 25 rad/s, as the housing rolls and bounces on its
 tyres and the pivot of the upper body is no longer the axle. No gain set on
 the design grid meets the margins on that plant (``pr_sim.design.roll_design``);
-the best found (a 3 Hz roll-off) is stable with 4.5 dB but misses the bump's
-bounds. Redesigning C_roll for compliant tyres is open (see the issue's
+the best found on a wider grid (a 3 Hz roll-off) is stable with 4.5 dB but
+misses the bump's bounds. Even at these defaults the upward gain margin is
+only 0.6-2.3 dB (at 24-25 rad/s; it was 8-11 dB with the rigid tyre). Redesigning C_roll for compliant tyres is open (see the issue's
 closing note); these defaults are the softest tyre on which the paper's
 experiments still pass.
 """

@@ -54,7 +54,7 @@ polyurethane and filled rubbers spans about 0.1-0.6 at these frequencies).
 
 Why the stiff, lossy end: with a 100 kN/m, c = 400 N s/m tyre (a pneumatic-like
 1.8 mm, eta = 0.3) the paper's roll loop with the designed gains limit-cycles
-at rest (4.5 Hz plus 54 Hz, roll 0.1 rad): the linearised loop is unstable,
+at rest (about 4 Hz plus 56 Hz, roll 0.15 rad): the linearised loop is unstable,
 |L| crossing 1 again near 25 rad/s, as the housing rolls and bounces on its
 tyres and the pivot of the upper body is no longer the axle. No gain set on
 the design grid meets the margins on that plant (``pr_sim.design.roll_design``);

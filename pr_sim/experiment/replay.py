@@ -86,7 +86,10 @@ def replay_inputs(rec: dict[str, Any], d: Path):
         dist = validate(rec["disturbances"], where)
     except (AttributeError, TypeError):
         raise InputError(f"{where}: 'disturbances' is malformed") from None
-    sc = Scenario(name, str(rec.get("scenario_description") or ""), {}, dist, bounds, path)
+    terrain = rec.get("terrain", [])
+    if not isinstance(terrain, list):
+        raise InputError(f"{where}: 'terrain' is malformed")
+    sc = Scenario(name, str(rec.get("scenario_description") or ""), {}, dist, bounds, path, terrain=terrain)
     return sc, params
 
 

@@ -143,6 +143,7 @@ class Run:
             "overrides": self.overrides,
             "params": self.params,
             "disturbances": list(self.scenario.disturbances),
+            "terrain": list(self.scenario.terrain),
             "bounds": self.scenario.bounds,
             "checks": self.checks,
             "passed": self.passed,

@@ -14,6 +14,12 @@ Format (every key optional except ``description``)::
     duration = 0.2
     force = [0.0, 40.0, 0.0]
 
+    [[terrain]]         # features along the path, see pr_sim.sim.terrain_library
+    kind = "step"
+    side = "left"
+    start = 2.0
+    height = 0.025
+
     [bounds]            # pass/fail checks on metrics (see pr_sim.experiment.metrics)
     max_abs_roll = { max = 0.02 }
     steady_a_y_true = { abs_max = 0.05 }
@@ -40,7 +46,7 @@ from pr_sim.scenarios import DIRECTORY as SCENARIO_DIR
 BOUND_OPS = ("max", "min", "abs_max", "equals")
 
 
-TOP_LEVEL = ("description", "params", "disturbances", "bounds", "recording", "person")
+TOP_LEVEL = ("description", "params", "disturbances", "bounds", "terrain", "recording", "person")
 """The tables and keys a scenario file may have."""
 
 
@@ -66,6 +72,8 @@ class Scenario:
     """The ``[recording]`` table: layout and panels of its Rerun recording (see :mod:`pr_sim.io.panels`)."""
     person: Mapping[str, Any] | None = None
     """The ``[person]`` table: a walking person the robot follows (see :mod:`pr_sim.sim.person`)."""
+    terrain: Sequence[Mapping[str, Any]] = ()
+    """The ``[[terrain]]`` tables: features along the path (see :mod:`pr_sim.sim.terrain_library`)."""
 
     def __post_init__(self) -> None:
         where = f"scenario {self.name}"
@@ -95,6 +103,13 @@ class Scenario:
         object.__setattr__(self, "bounds", {k: dict(v) for k, v in self.bounds.items()})
         object.__setattr__(self, "description", self.description.strip())
         validate_person(self.person, where)
+        terrain = self.terrain
+        if isinstance(terrain, (str, bytes)) or not isinstance(terrain, Sequence) or \
+                not all(isinstance(t, Mapping) for t in terrain):
+            raise InputError(f"{where}: 'terrain' must be an array of tables ([[terrain]])")
+        from pr_sim.sim.terrain_library import validate as validate_terrain
+
+        object.__setattr__(self, "terrain", validate_terrain([dict(t) for t in terrain], where))
 
     @classmethod
     def from_mapping(cls, raw: Mapping[str, Any], name: str, path: Path | None = None) -> Scenario:
@@ -107,7 +122,7 @@ class Scenario:
         if not isinstance(desc, str) or not desc.strip():
             raise InputError(f"{where}: needs a one-line 'description'")
         return cls(name, desc, raw.get("params", {}), raw.get("disturbances", []), raw.get("bounds", {}), path,
-                   raw.get("recording", {}), raw.get("person"))
+                   raw.get("recording", {}), raw.get("person"), raw.get("terrain", []))
 
 
 def available(directory: Path = SCENARIO_DIR) -> list[str]:

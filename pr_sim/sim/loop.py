@@ -107,7 +107,8 @@ class LoopConfig:
     """Body poses are recorded every this many control steps (for 3D playback)."""
     fall_angle: float = 0.7
     """The robot has fallen when the upper body or the axle housing tilts more than this from vertical [rad],
-    or when any of its geoms other than the tyres touches the floor or terrain (checked every 10 ms)."""
+    or when an upper-body geom touches the floor or terrain (checked every 10 ms). The axle housing touching
+    the ground is a scrape (recorded in :attr:`RunResult.scrape`), not a fall."""
     seed: int = 0
     """Seed of the sensor noise."""
 
@@ -139,6 +140,11 @@ class RunResult:
     turn_on_bias: np.ndarray = field(default_factory=lambda: np.zeros(8))
     extras: dict[str, np.ndarray] = field(default_factory=dict)
     """What the world recorded (the range finder's scans, see :mod:`pr_sim.sim.world`)."""
+    cg: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    """Upper body's centre of gravity (xipos, world) [m] and its linear acceleration (mj_objectAcceleration,
+    world, the state and command of the sensordata row) [m/s^2], one row per step: the loaded body as built."""
+    scrape: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    """Per 10 ms contact check: the axle housing touched the ground (a scrape, not a fall)."""
 
     @property
     def t_end(self) -> float:
@@ -216,7 +222,7 @@ class ClosedLoop:
         """Control steps completed."""
         self.done = False
         self._ev_i = 0
-        self._body_geoms = _body_geoms(m, self.h)
+        self._body_geoms, self._housing_geoms = _body_geoms(m, self.h)
         self.signal_names: tuple[str, ...] = ()
         self._started = False
         self.world = world
@@ -234,6 +240,9 @@ class ClosedLoop:
         self.P = np.full((n, len(self.signal_names)), np.nan)
         self.XP = np.zeros(((n + stride - 1) // stride, m.nbody, 3))
         self.XQ = np.zeros(((n + stride - 1) // stride, m.nbody, 4))
+        self.CG = np.zeros((n, 6))  # upper body's cg position and acceleration (ground truth under payload)
+        self.SCR = np.zeros(n // 10 + 1, dtype=bool)  # per 10 ms contact check: the housing touched the ground
+        self._acc6 = np.zeros(6)
 
     def start(self) -> None:
         """Reset the controller and compute the first sampling instant (t = 0) under zero command."""
@@ -290,7 +299,11 @@ class ClosedLoop:
         peak, knee_speed = lim.wheel_peak, lim.knee * lim.wheel_no_load_speed
         upper, base = h.upper, h.base
         cos_fall = math.cos(cfg.fall_angle)
-        body_geoms = self._body_geoms
+        body_geoms, housing_geoms = self._body_geoms, self._housing_geoms
+        CG, SCR, acc6 = self.CG, self.SCR, self._acc6
+        acc_lin = acc6[3:]  # views made once: no per-step allocation
+        cg_pos = d.xipos[upper]  # a view: the upper body's cg as MuJoCo updates it
+        obj_acc, OBJ_BODY = mujoco.mj_objectAcceleration, int(mujoco.mjtObj.mjOBJ_BODY)
         ev, ev_i = self.events, self._ev_i
         next_ev = ev[ev_i].step if ev_i < len(ev) else -1
         ctx = self.ctx
@@ -363,6 +376,9 @@ class ClosedLoop:
                 UM[k] = sensors.values + [tl, tr, tq]
                 if probe is not None:
                     P[k] = probe
+                obj_acc(m, d, OBJ_BODY, upper, acc6, 0)
+                CG[k, :3] = cg_pos
+                CG[k, 3:] = acc_lin
                 if k % stride == 0:
                     XP[k // stride] = xpos
                     XQ[k // stride] = xquat
@@ -381,6 +397,8 @@ class ClosedLoop:
                     break
                 if k % 10 == 0 and d.ncon:
                     contact_geom = _touching(d, body_geoms)
+                    if housing_geoms:
+                        SCR[(k - 1) // 10] = _touching(d, housing_geoms) is not None
                     if contact_geom is not None:
                         status, reason = Status.FELL, f"'{contact_geom}' touched the ground at t = {t + dt:.3f} s"
                         break
@@ -408,7 +426,8 @@ class ClosedLoop:
         return RunResult(self.status, self.reason, nrec, self.T[:nrec], self.Q[:nrec], self.V[:nrec],
                          self.S[:nrec], self.UM[:nrec, nm:], self.UM[:nrec, :nm], self.P[:nrec],
                          self.signal_names, self.refs[:nrec], self.XP[:npose], self.XQ[:npose], stride,
-                         turn_on_bias=self.sensors.turn_on_bias,
+                         turn_on_bias=self.sensors.turn_on_bias, cg=self.CG[:nrec],
+                         scrape=self.SCR[:(nrec + 9) // 10],
                          extras=self.world.record() if self.world is not None else {})
 
 
@@ -437,12 +456,15 @@ def _capture_warning(msg: str) -> None:
     _WARNINGS.append(one_line(msg))
 
 
-def _body_geoms(m: mujoco.MjModel, h: Handles) -> dict[int, str]:
-    """The robot's collision geoms other than the tyres: touching the ground with one is a fall."""
+def _body_geoms(m: mujoco.MjModel, h: Handles) -> tuple[dict[int, str], dict[int, str]]:
+    """The robot's collision geoms other than the tyres: (upper body: touching the ground is a fall,
+    axle housing: touching it is a scrape)."""
     robot_bodies = {i for i in range(m.nbody) if m.body_rootid[i] == m.body_rootid[h.base]}
-    return {g: (m.geom(g).name or f"geom {g}") for g in range(m.ngeom)
-            if m.geom_bodyid[g] in robot_bodies and g not in (h.tyre_left, h.tyre_right)
-            and (m.geom_contype[g] or m.geom_conaffinity[g])}
+    geoms = {g: (m.geom(g).name or f"geom {g}") for g in range(m.ngeom)
+             if m.geom_bodyid[g] in robot_bodies and g not in (h.tyre_left, h.tyre_right)
+             and (m.geom_contype[g] or m.geom_conaffinity[g])}
+    housing = {g: n for g, n in geoms.items() if m.geom_bodyid[g] in (h.base, h.wheel_left_body, h.wheel_right_body)}
+    return {g: n for g, n in geoms.items() if g not in housing}, housing
 
 
 def _touching(d: mujoco.MjData, body_geoms: dict[int, str]) -> str | None:

@@ -5,7 +5,8 @@ from pr_sim.controllers.mixer import Mixer
 from pr_sim.controllers.reference import ReferenceGenerator
 from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.yaw_rate import YawRateController
-from pr_sim.interface import Block, Command, Measurements, References, RobotInfo, RollController, signals_of
+from pr_sim.interface import (Block, Command, Measurements, PreviewUser, References, RobotInfo, RollController,
+                              signals_of)
 
 
 class Fig4Controller:
@@ -33,7 +34,7 @@ class Fig4Controller:
         self.signals = tuple(s for b in self.blocks for s in signals_of(b))
         self.probe = [0.0] * len(self.signals)
         self._slices: tuple[tuple[object, int, int], ...] = ()
-        self._roll_preview = hasattr(roll, "preview")
+        self._roll_preview = isinstance(roll, PreviewUser)
         """C_roll takes a preview of the references (:class:`~pr_sim.interface.Preview`)."""
 
     def reset(self, robot: RobotInfo) -> None:

@@ -204,6 +204,13 @@ class Block(Protocol):
 
 
 @runtime_checkable
+class PreviewUser(Protocol):
+    """A block that reads the references to come: the diagram sets ``preview`` before each update."""
+
+    preview: Preview | None
+
+
+@runtime_checkable
 class RollController(Protocol):
     """The C_roll block of Fig. 4: measurements and theta_ref [rad] in, tau_roll [N m] out."""
 

@@ -1,7 +1,7 @@
 """Terrain built in code from scenario parameters (MjSpec), never hand-copied XML.
 
 The builder is :mod:`pr_sim.sim.terrain_library`; this module keeps the
-paper's strip as a one-call API and its height profile for plots.
+paper's strip as a one-call API.
 
 The paper's uneven strip (Fig. 11): under one wheel only, a slope rising to
 ``height``, a plateau, and an edge of ``height`` straight back down to the
@@ -11,7 +11,6 @@ wheel) and ``strip_width`` wide, so the other wheel stays on the flat floor.
 from __future__ import annotations
 
 import mujoco
-import numpy as np
 
 
 def add_bump(spec: mujoco.MjSpec, *, side: str, height: float, start: float, slope_length: float,
@@ -26,9 +25,3 @@ def add_bump(spec: mujoco.MjSpec, *, side: str, height: float, start: float, slo
     feats = validate([{"kind": "bump", "side": side, "start": start, "height": height, "length": plateau_length,
                        "slope_length": slope_length, "exit": exit, "width": width}], "add_bump")
     add_features(spec, feats, tread=tread, friction=1.0)
-
-
-def bump_profile(x: np.ndarray, *, height: float, start: float, slope_length: float, plateau_length: float) -> np.ndarray:
-    """Height of the strip's surface at x [m] (for plots and checks)."""
-    up = np.clip((x - start) / slope_length, 0.0, 1.0) * height
-    return np.where(x > start + slope_length + plateau_length, 0.0, up)

@@ -31,7 +31,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-import mujoco
+from pr_sim.sim.lazy import mujoco
 import numpy as np
 
 from pr_sim.errors import InputError

@@ -74,7 +74,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import mujoco
+from pr_sim.sim.lazy import mujoco
 import numpy as np
 
 from pr_sim.errors import InputError

@@ -1,0 +1,21 @@
+"""``mujoco`` imported on first use: modules whose checks run before any simulation (a scenario's
+``[[terrain]]`` and ``[person]`` tables, read by ``pr-sim list``) import it from here, so that checking
+a scenario costs no MuJoCo import (about 0.5 s)."""
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+from typing import Any
+
+
+class _LazyModule(ModuleType):
+    def __init__(self, name: str) -> None:
+        super().__init__(name)
+        self._name = name
+
+    def __getattr__(self, attr: str) -> Any:
+        module = importlib.import_module(self._name)
+        return getattr(module, attr)
+
+
+mujoco = _LazyModule("mujoco")

@@ -111,9 +111,9 @@ def _call(factory: Any, ctx: BuildContext, what: str, label: object) -> Any:
         takes_ctx = False
     try:
         return factory(ctx) if takes_ctx else factory()
-    except InputError:
+    except (InputError, KeyboardInterrupt):
         raise
-    except (Exception, SystemExit) as exc:
+    except BaseException as exc:  # Exception, SystemExit, GeneratorExit, a user's BaseException subclass
         raise InputError(f"{what} {label} failed to construct: {type(exc).__name__}: {one_line(exc)}") from None
 
 

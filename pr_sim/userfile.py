@@ -31,17 +31,16 @@ _MODULES: dict[tuple[str, int, int], ModuleType] = {}
 def load_module(file: Path, what: str) -> ModuleType:
     """Import ``file`` once per process (per path, size and modification time).
 
+    Whatever the file raises while it is imported (any ``BaseException`` but
+    a real ``KeyboardInterrupt``) is a one-line :class:`InputError`.
+
     The module is in ``sys.modules`` while it executes, so ``from __future__
     import annotations`` with ``@dataclass`` works in a user's file.
     """
-    try:
-        st = file.stat()
-    except FileNotFoundError:
-        raise InputError(f"{what} file not found: {file}") from None
-    except OSError as exc:
-        raise InputError(f"{what} file {file}: {one_line(exc.strerror or exc)}") from None
-    if not file.is_file():
-        raise InputError(f"{what} file {file} is not a file")
+    from pr_sim.paths import existing_file
+
+    existing_file(file, what)
+    st = file.stat()
     key = (str(file.resolve()), st.st_size, st.st_mtime_ns)
     if key in _MODULES:
         return _MODULES[key]
@@ -56,7 +55,10 @@ def load_module(file: Path, what: str) -> ModuleType:
     except SystemExit as exc:
         del sys.modules[name]
         raise InputError(f"{what} file {file} exited (SystemExit {exc.code!r}) while it was loaded") from None
-    except Exception as exc:
+    except KeyboardInterrupt:  # a real Ctrl-C while the file was imported
+        del sys.modules[name]
+        raise
+    except BaseException as exc:  # Exception, GeneratorExit, a user's BaseException subclass
         del sys.modules[name]
         raise InputError(f"{what} file {file} failed to import: {type(exc).__name__}: {one_line(exc)}") from None
     _MODULES[key] = mod

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 
@@ -22,6 +23,17 @@ def run(args: argparse.Namespace) -> int:
     Exit status 1 if any compensated (derived-k) loop is unstable; the k = 0
     loops are expected to be unstable and do not count.
     """
+    from pr_sim.errors import InputError
+    from pr_sim.paths import is_dir, probe
+
+    if probe(args.out, "--out") is not None and not is_dir(args.out, "--out"):
+        raise InputError(f"--out {args.out} is a file, not a folder")
+    try:  # before the analysis, not after it
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create output folder {args.out}: {exc.strerror or exc}") from None
+    if not os.access(args.out, os.W_OK | os.X_OK):
+        raise InputError(f"output folder {args.out} is not writable")
     from pr_sim.design import analysis as an
 
     from pr_sim.experiment.plants import plant_cases

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -33,6 +34,8 @@ def main(args: argparse.Namespace) -> int:
             raise InputError(f"--json: folder {parent} does not exist")
         if args.json.is_dir():
             raise InputError(f"--json: {args.json} is a folder")
+        if not os.access(parent, os.W_OK | os.X_OK) or (args.json.exists() and not os.access(args.json, os.W_OK)):
+            raise InputError(f"--json: {args.json} is not writable")  # before the benchmark, not after it
     from pr_sim.bench.report import format_report
     from pr_sim.bench.run import run_bench
 

@@ -41,9 +41,14 @@ def main(argv: list[str] | None = None) -> int:
     if argv[:1] == ["rerun"]:
         print("pr-sim: note: `pr-sim rerun` is now `pr-sim replay`", file=sys.stderr)
         argv[0] = "replay"
-    args = parser().parse_args(argv)
+    from pr_sim.cli.safety import check_environment, last_resort
+
     try:
-        return int(args.func(args) or 0)
+        check_environment()
+        args = parser().parse_args(argv)
+        status = int(args.func(args) or 0)
+        sys.stdout.flush()  # a full or closed stdout is reported here, not by the interpreter at exit
+        return status
     except InputError as exc:
         print(f"pr-sim: error: {one_line(exc)}", file=sys.stderr)
         return 2
@@ -53,6 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as exc:
         print("pr-sim: interrupted", file=sys.stderr)
         return 128 + getattr(exc, "signum", 2)
+    except (OSError, MemoryError, ImportError, RuntimeError) as exc:  # never a traceback
+        return last_resort(exc)
 
 
 if __name__ == "__main__":

@@ -44,9 +44,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 def load_record(d: Path) -> dict[str, Any]:
     """``d/metrics.json`` as a dict; :class:`InputError` if it is missing, unreadable or not a pr-sim run."""
     path = d / "metrics.json"
-    if not d.is_dir():
+    from pr_sim.paths import is_dir, probe
+
+    if not is_dir(d, "run folder"):
         raise InputError(f"run folder not found: {d}")
-    if not path.is_file():
+    if probe(path, "run folder") is None or not path.is_file():
         raise InputError(f"{d} holds no metrics.json: not the output folder of a `pr-sim run`")
     try:
         rec = json.loads(path.read_text(encoding="utf-8"))
@@ -77,6 +79,16 @@ def _absolute(key: str, value: str, cwd: Path | None) -> str:
     return value  # a built-in controller's name
 
 
+ADDED_LATER = ("isolate",)
+"""Parameters newer than some metrics.json files; their default repeats the old run."""
+
+
+def common_rows(old: dict[str, np.ndarray], new: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], int]:
+    """``new`` cut to the rows of ``old`` (an interrupted run is compared over the steps it has)."""
+    n = len(next(iter(old.values()))) if old else 0
+    return {k: np.asarray(v)[:n] for k, v in new.items()}, n
+
+
 def replay_inputs(rec: dict[str, Any], d: Path):
     """The :class:`Scenario` and the typed parameters that repeat the run recorded in ``rec``."""
     from pr_sim.sim.disturbances import validate
@@ -85,6 +97,10 @@ def replay_inputs(rec: dict[str, Any], d: Path):
 
     where = f"{d / 'metrics.json'}"
     cwd = Path(rec["cwd"]) if isinstance(rec.get("cwd"), str) else None
+    missing = [k for k in PARAMS if k not in rec["params"] and k not in ADDED_LATER]
+    if missing:
+        raise InputError(f"{where} lacks parameter(s) {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}: "
+                         "cannot repeat the run (a default would not be the value it ran with)")
     params: dict[str, Any] = {}
     for k, v in rec["params"].items():
         if v is None and k in PARAMS and PARAMS[k].type is float:
@@ -202,7 +218,8 @@ def main(args: argparse.Namespace) -> int:
     overrides = rec.get("overrides") if isinstance(rec.get("overrides"), dict) else {}
     with hold_signals(defer=False) as hold:  # as in `pr-sim run`: after the loop, a Ctrl-C waits for the files
         run = finish(sc, overrides, params, sim, after_loop=hold.defer)
-        diffs = compare_traces(old, run.trace)
+        was_cut = rec.get("status") == Status.INTERRUPTED
+        diffs = compare_traces(old, common_rows(old, run.trace)[0] if was_cut else run.trace)
         run.extra.update({"rerun_of": str(d.resolve()), "rerun_identical": not diffs})
         if args.out is not None:
             write(run, args.out, overwrite=True, recording=not args.no_recording)
@@ -214,6 +231,9 @@ def main(args: argparse.Namespace) -> int:
     head = f"rerun of {d} ({sc.name}, seed {params['seed']}): status={m['status']} t_end={m['t_end']:.3f} s"
     if rec.get("status") not in (None, m["status"]):
         head += f" (was {rec['status']})"
+    if not diffs and was_cut:
+        print(f"{head}: the {n} rows the interrupted run has are identical bit for bit ({len(old)} columns)")
+        return 0
     if not diffs:
         print(f"{head}: trace identical bit for bit ({n} rows x {len(old)} columns)")
         return 0

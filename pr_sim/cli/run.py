@@ -5,7 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from pr_sim.cli.args import add_no_recording, add_set_args, overrides
+from pr_sim.cli.args import add_no_recording, add_set_args, out_path, overrides
 from pr_sim.errors import InputError
 
 
@@ -13,7 +13,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run a scenario headless and write metrics, trace and recording")
     p.add_argument("scenario", help="scenario name (see `pr-sim list`) or path to a .toml file")
     add_set_args(p)
-    p.add_argument("--out", type=Path, default=None, help="output folder (default out/SCENARIO)")
+    p.add_argument("--out", type=out_path, default=None, help="output folder (default out/SCENARIO)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier run in the output folder")
     add_no_recording(p, "do not write recording.rrd")
     p.add_argument("--spawn", action="store_true", help="open the Rerun viewer on the run")
@@ -25,9 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from pr_sim.io.atomic import prepare_dir
+    from pr_sim.io.lock import lock_dir
     from pr_sim.experiment.outputs import stream_to_viewer, write
-    from pr_sim.experiment.runner import finish, prepare
+    from pr_sim.experiment.runner import finish, precheck, prepare
     from pr_sim.io.signals import hold_signals
 
     ov = overrides(args)
@@ -41,11 +41,12 @@ def main(args: argparse.Namespace) -> int:
             raise InputError("--compare is not available in this version of pr-sim (no pr_sim.experiment.compare)") from None
 
         return run_compare(args.scenario, ov, args.compare, out, overwrite=args.overwrite,
-                           spawn=args.spawn, connect=args.connect)
-    sc, params, sim = prepare(args.scenario, ov)  # every input error before anything is written
-    prepare_dir(out, args.overwrite)  # an unwritable or occupied folder too, before the run
-    with hold_signals(defer=False) as hold:  # a Ctrl-C after the loop waits until the files are written
-        run = finish(sc, ov, params, sim, after_loop=hold.defer)
+                           spawn=args.spawn, connect=args.connect, recording=not args.no_recording)
+    precheck(args.scenario, ov)  # bad values before any folder is made or user file imported
+    # The folder is this run's (locked) from before any user file is imported until its files are in place.
+    with lock_dir(out, args.overwrite), hold_signals(defer=False) as hold:
+        sc, params, sim = prepare(args.scenario, ov)  # every input error before anything is written
+        run = finish(sc, ov, params, sim, after_loop=hold.defer)  # a Ctrl-C after the loop waits for the files
         write(run, out, overwrite=True, recording=not args.no_recording)
         print_summary(run, out)
     if args.spawn or args.connect:  # streaming may wait for a viewer: interruptible

@@ -214,6 +214,9 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     spec = load_spec(model_path)
     spec.option.timestep = p["timestep"]
     nominal = compile_spec(spec)
+    from pr_sim.sim.model import check_simulable
+
+    check_simulable(nominal)  # before any user file is imported (build_controller)
     h_nom = Handles.resolve(nominal)
     facts = model_facts(nominal, h_nom)
     robot = robot_info(nominal, CONTROL_DT, h_nom)
@@ -259,7 +262,9 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     from pr_sim.sim.disturbances import scenario_events
 
     events += scenario_events(disturbances, m, h)
-    n = max(1, round(p["duration"] / CONTROL_DT))
+    from pr_sim.experiment.params import control_steps
+
+    n = max(1, control_steps(p["duration"], CONTROL_DT))
     cfg = LoopConfig(n_steps=n, control_dt=CONTROL_DT, pose_stride=p["pose_stride"], fall_angle=p["fall_angle"],
                      seed=p["seed"])
     return Simulation(p, m, d, h, robot, facts, controller, references(p, n), cfg, sensor_params(p), limits, events,

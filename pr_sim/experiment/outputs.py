@@ -6,7 +6,8 @@ from pathlib import Path
 
 from pr_sim.errors import OutputError, one_line
 from pr_sim.experiment.run import Run
-from pr_sim.io.atomic import commit, discard, json_text, prepare_dir, stage
+from pr_sim.io.atomic import commit, discard, json_text, stage
+from pr_sim.io.lock import lock_dir
 from pr_sim.io.trace import parquet_writer
 from pr_sim.io.signals import hold_signals
 
@@ -24,9 +25,8 @@ def write(run: Run, out: Path, *, overwrite: bool = False, recording: bool = Tru
     a failure or a signal while writing leaves the earlier files as they
     were. A recording.rrd of an earlier run is removed when this run writes none.
     """
-    prepare_dir(out, overwrite)
     staged: dict[str, Path] = {}
-    with hold_signals():
+    with lock_dir(out, overwrite), hold_signals():  # the caller's lock if it holds one (pr-sim run)
         try:
             staged["trace.parquet"] = stage(out / "trace.parquet", parquet_writer(run.trace, trace_metadata(run)))
             if recording:
@@ -39,6 +39,9 @@ def write(run: Run, out: Path, *, overwrite: bool = False, recording: bool = Tru
         except OSError as exc:
             discard(staged)
             raise OutputError(f"cannot write the outputs to {out}: {exc.strerror or exc}") from exc
+        except (MemoryError, ImportError, RuntimeError) as exc:  # out of memory; Rerun's own write errors
+            discard(staged)
+            raise OutputError(f"cannot write the outputs to {out}: {type(exc).__name__}: {one_line(exc)}") from exc
         except BaseException:
             discard(staged)
             raise

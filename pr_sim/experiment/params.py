@@ -48,10 +48,12 @@ def _fmt_int(x: float) -> str:
 P = Param
 PARAMS: dict[str, Param] = {
     # run
-    "duration": P(float, 10.0, "simulated time [s]", 0.0, 3600.0, open_lo=True),
+    "duration": P(float, 10.0, "simulated time [s] (a whole number of 1 ms control periods, rounded half up)",
+                  0.001, 3600.0),
     "seed": P(int, 0, "seed of the sensor noise (same seed, same run, bit for bit)", 0, 2**63 - 1),
     "model": P(str, "", "MJCF scene file; empty = models/scene.xml"),
-    "timestep": P(float, 0.001, "physics timestep [s]; must divide the 1 ms control period", 0.0, 0.001, open_lo=True),
+    "timestep": P(float, 0.001, "physics timestep [s]; must divide the 1 ms control period (at most 1000 "
+                  "substeps)", 1e-6, 0.001),
     "pose_stride": P(int, 10, "record body poses every N control steps (3D playback)", 1, 1000),
     "fall_angle": P(float, 0.7, "tilt from vertical that counts as a fall [rad]", 0.05, 1.5),
     # references (Fig. 4 inputs)
@@ -124,6 +126,8 @@ PARAMS: dict[str, Param] = {
     "steady_start": P(float, 10.0, "start of the steady window for steady_* metrics [s]", 0.0, 3600.0),
     "window_start": P(float, math.nan, "start of the window for window_* metrics [s]; nan = none", 0.0, 3600.0),
     "window_end": P(float, math.nan, "end of that window [s]", 0.0, 3600.0),
+    "isolate": P(bool, False, "run the controller in a separate process that sees only Measurements and "
+                 "references (for controllers you did not write; see docs/errors.md)"),
     "expect_fall": P(bool, False, "the scenario is expected to be unstable: fall or roll to the stop (e.g. k = 0)"),
 }
 
@@ -188,7 +192,18 @@ def resolve(base: dict[str, Any], overrides: dict[str, Any], from_text: bool = T
     return out
 
 
+def control_steps(seconds: float, dt: float = 1e-3) -> int:
+    """``seconds`` as a whole number of control periods, rounded half up (0.0025 s -> 3, not banker's 2)."""
+    return int(math.floor(seconds / dt + 0.5 + 1e-9))
+
+
 def _cross_checks(p: dict[str, Any]) -> None:
+    w0, w1 = p["window_start"], p["window_end"]
+    if math.isnan(w0) != math.isnan(w1):
+        raise InputError("parameters 'window_start' and 'window_end' must be set together "
+                         f"(got window_start = {w0}, window_end = {w1})")
+    if w1 < w0:
+        raise InputError(f"parameter 'window_end' = {w1} must be >= window_start = {w0}")
     if p["v_ramp_end"] < p["v_ramp_start"]:
         raise InputError(f"parameter 'v_ramp_end' = {p['v_ramp_end']} must be >= v_ramp_start = {p['v_ramp_start']}")
     if p["omega_ramp_end"] < p["omega_ramp_start"]:

@@ -48,7 +48,7 @@ def input_files(sc: Scenario, params: dict[str, Any], cwd: str | None = None) ->
     """
     from pr_sim.sim.model import DEFAULT_SCENE
 
-    base = Path(cwd or os.getcwd())
+    base = Path(cwd or working_folder())
     model = base / params["model"] if params.get("model") else DEFAULT_SCENE
     files: dict[str, Path] = {"model": model}
     if sc.path is not None:
@@ -62,6 +62,14 @@ def input_files(sc: Scenario, params: dict[str, Any], cwd: str | None = None) ->
         if is_file_ref(str(params.get(key, ""))):
             files[key] = base / split_ref(params[key])[0]
     return {k: {"path": str(p.resolve()), "sha256": _sha256(p)} for k, p in files.items()}
+
+
+def working_folder() -> str:
+    """The current folder, or ``$PWD`` (or '') if it was deleted while the run ran (no traceback, files still written)."""
+    try:
+        return os.getcwd()
+    except OSError:
+        return os.environ.get("PWD", "")
 
 
 @dataclass
@@ -87,7 +95,7 @@ class Run:
     """Wall time of the closed loop alone [s]."""
     extra: dict[str, Any] = field(default_factory=dict)
     """Further entries for metrics.json (e.g. what `pr-sim replay` repeated)."""
-    cwd: str = field(default_factory=os.getcwd)
+    cwd: str = field(default_factory=lambda: working_folder())
     """The folder relative paths (model, controller files) were read from."""
 
     @property

@@ -33,6 +33,24 @@ def split_blocks(overrides: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str
     return ov, blocks
 
 
+def precheck(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None, from_text: bool = True) -> None:
+    """The cheap input checks of :func:`prepare` (scenario, parameters, controller names): no model, no user file.
+
+    The command line calls it before it takes the output folder, so a bad
+    value is refused before any folder is created or any user file imported.
+    """
+    sc = scenario if isinstance(scenario, Scenario) else load(scenario)
+    ov, blocks = split_blocks(overrides or {})
+    for slot in blocks:
+        ov.pop(slot)
+    params = resolve(sc.params, ov, from_text=from_text)
+    from pr_sim.controllers import registry
+
+    for slot in SLOTS:
+        if slot not in blocks:
+            registry.check_name(slot, params[slot])
+
+
 def prepare(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None,
             from_text: bool = True) -> tuple[Scenario, dict[str, Any], Simulation]:
     """Load, resolve and build: every input problem is raised here, before any simulation.

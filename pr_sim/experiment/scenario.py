@@ -104,17 +104,23 @@ def available(directory: Path = SCENARIO_DIR) -> list[str]:
 
 def find(name: str, directory: Path = SCENARIO_DIR) -> Path:
     """Path of a scenario given by name or by file path."""
+    from pr_sim.paths import probe, shown
+
+    if not isinstance(name, str) or not name.strip():
+        raise InputError("a scenario name or .toml path is needed, got an empty one")
     p = Path(name)
     if p.suffix == ".toml" or "/" in name or os.sep in name:
-        if not p.exists():
-            raise InputError(f"scenario file not found: {name}")
+        if probe(p, "scenario file") is None:
+            raise InputError(f"scenario file not found: {shown(name)}")
         if not p.is_file():
-            raise InputError(f"scenario file {name} is not a file")
+            raise InputError(f"scenario file {shown(name)} is not a file")
         if p.suffix != ".toml":
-            raise InputError(f"scenario file {name} must be a .toml file")
+            raise InputError(f"scenario file {shown(name)} must be a .toml file")
         return p
+    if len(name) > 200 or "\0" in name:
+        raise InputError(f"unknown scenario '{shown(name)}'; `pr-sim list` shows them")
     cand = directory / f"{name}.toml"
-    if not cand.is_file():
+    if probe(cand, "scenario file") is None or not cand.is_file():
         raise InputError(f"unknown scenario '{name}'{closest(name, available(directory))}; "
                          f"`pr-sim list` shows them")
     return cand

@@ -34,14 +34,24 @@ _FILE_MODE = 0o666 & ~_current_umask()
 """Mode of the files written (what ``open()`` would give); mkstemp alone would make them 0600."""
 
 
-def prepare_dir(out: Path, overwrite: bool) -> None:
+def stale_temporaries(out: Path) -> list[Path]:
+    """Hidden temporaries of output files left by a killed run (``.metrics.json.XXXX.tmp``,
+    ``..recording.rrd.XXXX.tmp.PID.tmp`` from a recording staged inside a staged file, ...)."""
+    return [p for name in OUTPUT_FILES for p in out.glob(f".*{name}.*{TEMP_SUFFIX}")]
+
+
+def prepare_dir(out: Path, overwrite: bool, locked: bool = False) -> None:
     """Create the output folder; refuse to mix with an earlier run's files unless ``overwrite``.
 
     Raises :class:`InputError` (exit status 2) if the folder cannot be created
     or written, or already holds a run and ``overwrite`` is false. Nothing in
-    the folder is changed when it refuses.
+    the folder is changed when it refuses. ``locked``: the caller holds the
+    folder's lock (:func:`pr_sim.io.lock.lock_dir`), so temporaries left by a
+    killed run are removed even without ``overwrite`` (no other writer can own them).
     """
-    if out.exists() and not out.is_dir():
+    from pr_sim.paths import is_dir, probe
+
+    if probe(out, "output folder") is not None and not is_dir(out, "output folder"):
         raise InputError(f"output folder {out} is a file, not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -59,10 +69,9 @@ def prepare_dir(out: Path, overwrite: bool) -> None:
         os.unlink(probe)
     except OSError as exc:
         raise InputError(f"output folder {out} is not writable: {exc.strerror or exc}") from None
-    if overwrite:  # temporaries left by an earlier run that was killed (SIGKILL, power loss)
-        for name in OUTPUT_FILES:
-            for stale in out.glob(f".{name}.*{TEMP_SUFFIX}"):
-                stale.unlink(missing_ok=True)
+    if overwrite or locked:  # temporaries left by an earlier run that was killed (SIGKILL, power loss)
+        for stale in stale_temporaries(out):
+            stale.unlink(missing_ok=True)
 
 
 def _fsync_file(path: Path) -> None:

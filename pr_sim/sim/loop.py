@@ -29,7 +29,6 @@ interrupt (SIGINT/SIGTERM). Everything up to that step is kept.
 from __future__ import annotations
 
 import math
-import signal
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -42,6 +41,10 @@ from pr_sim.interface import Command, Controller, Measurements, References, Robo
 from pr_sim.sim.model import Handles
 from pr_sim.sim.sensors import MEAS_FIELDS, SensorParams, SensorSuite
 from pr_sim.status import Status
+from pr_sim.sim.watchdog import ControllerExit, ControllerHung, Watchdog
+
+_isfinite = math.isfinite
+"""Bound at import: a controller that replaces ``math.isfinite`` in its reset cannot switch off the checks."""
 
 CONTROL_DT = 1e-3
 """The control period [s]: the loop runs at 1 kHz."""
@@ -140,29 +143,6 @@ class RunResult:
     @property
     def t_end(self) -> float:
         return float(self.t[self.n - 1]) if self.n else 0.0
-
-
-class _Interrupt:
-    """SIGINT/SIGTERM set a flag the loop checks; the run then ends cleanly as 'interrupted'."""
-
-    def __init__(self) -> None:
-        self.hit = False
-        self._old: dict[int, object] = {}
-
-    def __enter__(self) -> _Interrupt:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[sig] = signal.signal(sig, self._handler)
-            except ValueError:  # not in the main thread
-                pass
-        return self
-
-    def _handler(self, signum: int, frame: object) -> None:
-        self.hit = True
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
 
 
 _STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -285,7 +265,7 @@ class ClosedLoop:
         act_faults = ctx.actuator_faults
         sample = sensors.sample
         step1, step2, mstep, fwd_skip = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step, mujoco.mj_forwardSkip
-        isfinite = math.isfinite
+        isfinite = _isfinite
         update = self.controller.update
         probe = getattr(self.controller, "probe", None) if self.signal_names else None
         refs_l = self._refs_l
@@ -294,7 +274,7 @@ class ClosedLoop:
         _WARNINGS.clear()
         old_warning = mujoco.get_mju_user_warning()
         mujoco.set_mju_user_warning(_capture_warning)
-        with _Interrupt() as intr:
+        with Watchdog() as intr:  # a ControllerHung outside the controller call ends the block (intr.stopped)
             while k < k_stop:
                 t = k * dt
                 while k == next_ev:
@@ -315,8 +295,7 @@ class ClosedLoop:
                     tl, tr, tq = cmd.tau_left, cmd.tau_right, cmd.tau_roll
                     finite = isfinite(tl + tr + tq)
                 except BaseException as exc:  # a user's controller failing must not crash the run
-                    status, reason = Status.CONTROLLER_ERROR, (f"controller raised {type(exc).__name__}: "
-                                                               f"{one_line(exc)} at t = {t:.3f} s")
+                    status, reason = _controller_failure(exc, t)
                     break
                 if not finite:
                     status, reason = Status.CONTROLLER_ERROR, f"controller output is not finite at t = {t:.3f} s"
@@ -374,6 +353,8 @@ class ClosedLoop:
             else:
                 if k >= n and any(w.number for w in d.warning):
                     status, reason = Status.DIVERGED, _warning_reason(d, n * dt)
+        if intr.stopped is not None:
+            status, reason = Status.INTERRUPTED, f"interrupted by signal at t = {k * dt:.3f} s ({intr.stopped})"
         mujoco.set_mju_user_warning(old_warning)
         self.k, self._ev_i = k, ev_i
         if status is not Status.OK:
@@ -404,6 +385,15 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     loop.start()
     loop.advance()
     return loop.result()
+
+
+def _controller_failure(exc: BaseException, t: float) -> tuple[Status, str]:
+    """The status and reason of a controller call that raised ``exc`` at ``t``."""
+    if isinstance(exc, ControllerHung):
+        return Status.INTERRUPTED, f"interrupted by signal at t = {t:.3f} s ({exc})"
+    if isinstance(exc, ControllerExit) or isinstance(exc.__cause__, ControllerExit):
+        return Status.CONTROLLER_ERROR, f"controller called os._exit at t = {t:.3f} s: {one_line(exc)}"
+    return Status.CONTROLLER_ERROR, f"controller raised {type(exc).__name__}: {one_line(exc)} at t = {t:.3f} s"
 
 
 def _warning_reason(d: mujoco.MjData, t: float) -> str:

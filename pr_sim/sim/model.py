@@ -36,11 +36,9 @@ def load_spec(path: str | Path = DEFAULT_SCENE) -> mujoco.MjSpec:
     Raises :class:`InputError` (one line, MuJoCo's own message) if the file
     is missing or invalid.
     """
-    p = Path(path)
-    if not p.exists():
-        raise InputError(f"model file not found: {p}")
-    if not p.is_file():
-        raise InputError(f"model file {p} is not a file")
+    from pr_sim.paths import existing_file
+
+    p = existing_file(path, "model")
     try:
         return mujoco.MjSpec.from_file(str(p))
     except Exception as exc:  # mujoco raises ValueError with its parser message

@@ -134,7 +134,7 @@ CASES = [
     ("inf", S + ("--set", "duration=inf"), ("'duration' must be a finite number",)),
     ("inf-where-nan-allowed", S + ("--set", "k=inf"), ("'k' must be a finite number",)),
     ("overflow", S + ("--set", "duration=1e400"), ("'duration' must be a finite number",)),
-    ("negative-duration", S + ("--set", "duration=-1"), ("'duration' = -1.0 is out of range (0, 3600]",)),
+    ("negative-duration", S + ("--set", "duration=-1"), ("'duration' = -1.0 is out of range [0.001, 3600]",)),
     ("zero-duration", S + ("--set", "duration=0"), ("'duration' = 0.0 is out of range",)),
     ("timestep", S + ("--set", "timestep=0.0003"), ("'timestep' = 0.0003 does not divide the 1 ms",)),
     ("timestep-too-big", S + ("--set", "timestep=0.002"), ("'timestep' = 0.002 is out of range",)),

@@ -312,4 +312,4 @@ def test_signal_before_the_loop_stops_at_once(ctrl, tmp_path, capsys, monkeypatc
     monkeypatch.setattr(runner, "finish", finish_after_signal)
     rc, out, err = main(capsys, *S, "--set", "duration=600", "--out", tmp_path / "o")
     assert rc == 130 and "pr-sim: interrupted" in err
-    assert list((tmp_path / "o").iterdir()) == []
+    assert not (tmp_path / "o").exists()  # the folder this command made is removed again: nothing written

@@ -159,6 +159,10 @@ def build_controller(p: Mapping[str, Any], robot: RobotInfo, nominal: mujoco.MjM
     ``blocks`` maps a slot to a Python object (an instance, class or factory)
     given through the API; otherwise each slot's parameter names the block.
     """
+    if p.get("isolate"):  # in a worker process that sees only measurements and references
+        from pr_sim.experiment.isolation import isolated
+
+        return isolated(p, blocks)
     from pr_sim.controllers import registry
 
     given = dict(blocks or {})

@@ -128,6 +128,8 @@ PARAMS: dict[str, Param] = {
     "window_end": P(float, math.nan, "end of that window [s]", 0.0, 3600.0),
     "isolate": P(bool, False, "run the controller in a separate process that sees only Measurements and "
                  "references (for controllers you did not write; see docs/errors.md)"),
+    "isolate_timeout": P(float, 2.0, "with isolate: longest wait for the controller's answer [s]; longer ends "
+                         "the run as controller-error", 0.0, 60.0, open_lo=True),
     "expect_fall": P(bool, False, "the scenario is expected to be unstable: fall or roll to the stop (e.g. k = 0)"),
 }
 

@@ -49,6 +49,9 @@ _isfinite = math.isfinite
 CONTROL_DT = 1e-3
 """The control period [s]: the loop runs at 1 kHz."""
 
+REF_BLOCK = 4096
+"""Rows of the reference profile turned into Python floats at a time (not the whole run up front)."""
+
 FATAL_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                   mujoco.mjtWarning.mjWARN_BADQPOS)
 
@@ -179,7 +182,6 @@ class ClosedLoop:
         if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
             raise ValueError("the RK4 integrator cannot be split into mj_step1/mj_step2; use implicitfast")
         self.refs = refs
-        self._refs_l = refs.tolist()
         self.limits = limits or ActuatorLimits.from_model(m, self.h)
         self.sensors = SensorSuite(sensor_params, self.h.sadr, n, dt, cfg.seed)
         self.meas, self.ref, self.cmd = Measurements(), References(), Command()
@@ -201,7 +203,10 @@ class ClosedLoop:
         self.T = np.round(np.arange(n) * self.cfg.control_dt, 9)
         self.Q, self.V, self.S = np.zeros((n, m.nq)), np.zeros((n, m.nv)), np.zeros((n, m.nsensordata))
         self.UM = np.zeros((n, len(MEAS_FIELDS) + 3))  # measurements, then applied torques (one row write)
-        self.P = np.full((n, len(self.signal_names)), np.nan)
+        # Every row is written when the controller has a probe; only otherwise must the rows start as NaN.
+        has_probe = getattr(self.controller, "probe", None) is not None
+        shape = (n, len(self.signal_names))
+        self.P = np.empty(shape) if has_probe else np.full(shape, np.nan)
         self.XP = np.zeros(((n + stride - 1) // stride, m.nbody, 3))
         self.XQ = np.zeros(((n + stride - 1) // stride, m.nbody, 4))
 
@@ -268,7 +273,8 @@ class ClosedLoop:
         isfinite = _isfinite
         update = self.controller.update
         probe = getattr(self.controller, "probe", None) if self.signal_names else None
-        refs_l = self._refs_l
+        refs = self.refs
+        r0, r1, refs_l = k, k, []  # references as Python floats, REF_BLOCK rows at a time
         k0 = k
         status, reason = Status.OK, ""
         _WARNINGS.clear()
@@ -288,7 +294,10 @@ class ClosedLoop:
                 if not isfinite(meas.acc_y + meas.gyro_x + meas.att_pitch):  # a sum is finite iff all are
                     status, reason = Status.DIVERGED, f"non-finite sensor reading at t = {t:.3f} s"
                     break
-                ref.v_ref, ref.omega_ref = refs_l[k]
+                if k >= r1:
+                    r0, r1 = k, k + REF_BLOCK
+                    refs_l = refs[r0:r1].tolist()
+                ref.v_ref, ref.omega_ref = refs_l[k - r0]
                 # 2. controller
                 try:
                     update(meas, ref, cmd)

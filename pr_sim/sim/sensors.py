@@ -17,9 +17,10 @@ All channels are sampled together by :meth:`SensorSuite.sample` at the
 instant the loop calls it; the loop guarantees that this instant is t_k with
 the command of the last period still applied (see ``loop.py``).
 
-Noise is drawn up front for the whole run from ``numpy.random.default_rng(seed)``,
-so a seed fixes every sample bit for bit and the loop does no per-step
-random-number work.
+Noise comes from ``numpy.random.default_rng(seed)`` in blocks of
+:data:`NOISE_BLOCK` rows (the same numbers as one draw for the whole run),
+so a seed fixes every sample bit for bit, the loop does no per-step
+random-number work, and a 3600 s run starts as fast as a 1 s one.
 """
 from __future__ import annotations
 
@@ -29,6 +30,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pr_sim.interface import Measurements
+
+NOISE_BLOCK = 4096
+"""Rows of sensor noise drawn at a time."""
 
 # IMU channel order in the internal vectors.
 IMU_CHANNELS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "att_roll", "att_pitch")
@@ -149,8 +153,14 @@ class SensorSuite:
         bias = np.concatenate([g.bias + g.bias_sigma * rng.standard_normal(n) for g, n in zip(groups, sizes)])
         res = np.concatenate([np.full(n, g.resolution) for g, n in zip(groups, sizes)])
         self.turn_on_bias = bias
-        # One row of noise per sample, bias folded in, as Python floats (the loop reads rows).
-        self._noise = (rng.standard_normal((n_steps + 1, 8)) * std + bias).tolist()
+        # One row of noise per sample, bias folded in, as Python floats (the loop reads rows), drawn in
+        # blocks of NOISE_BLOCK rows as the run goes: the same numbers as one draw for the whole run
+        # (the generator's stream does not depend on how it is cut), in memory and time that do not
+        # grow with the run's length.
+        self._rng, self._std, self._bias = rng, std, bias
+        self._b0, self._bn = 0, 0
+        self._noise: list[list[float]] = []
+        self._refill(0)
         # An unquantised channel gets a 1e-12 step: far below double precision's
         # relevance for these magnitudes, and it keeps the loop branch-free.
         res = np.where(res > 0, res, 1e-12)
@@ -184,6 +194,11 @@ class SensorSuite:
         """The fast path holds only the attitude output between its updates (VG440: 100 Hz)."""
         self.k = 0
 
+    def _refill(self, k: int) -> None:
+        """Draw the block of noise rows that starts at sample ``k``."""
+        self._noise = (self._rng.standard_normal((NOISE_BLOCK, 8)) * self._std + self._bias).tolist()
+        self._b0, self._bn = k, k + NOISE_BLOCK
+
     def add_fault(self, f: SensorFault) -> None:
         """Schedule a fault (validated: channel and kind must be known)."""
         if f.channel not in FAULT_CHANNELS:
@@ -206,7 +221,9 @@ class SensorSuite:
         """Read MuJoCo's sensordata at this instant and write the hardware readings into ``meas``."""
         k = self.k
         s = sensordata.tolist()
-        nz = self._noise[k]
+        if k >= self._bn:
+            self._refill(k)
+        nz = self._noise[k - self._b0]
         rs, iv = self._res, self._inv
         a, g, q = self._a_acc, self._a_gyro, self._a_quat
         if self._general or self._filtered or k % self._att_update == 0:

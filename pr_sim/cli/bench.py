@@ -34,8 +34,13 @@ def main(args: argparse.Namespace) -> int:
             raise InputError(f"--json: folder {parent} does not exist")
         if args.json.is_dir():
             raise InputError(f"--json: {args.json} is a folder")
-        if not os.access(parent, os.W_OK | os.X_OK) or (args.json.exists() and not os.access(args.json, os.W_OK)):
-            raise InputError(f"--json: {args.json} is not writable")  # before the benchmark, not after it
+        existed = args.json.exists()
+        try:  # really open it for writing, before the benchmark rather than after it
+            os.close(os.open(args.json, os.O_WRONLY | os.O_CREAT, 0o644))
+        except OSError as exc:
+            raise InputError(f"--json: cannot write {args.json}: {exc.strerror or exc}") from None
+        if not existed:
+            args.json.unlink(missing_ok=True)
     from pr_sim.bench.report import format_report
     from pr_sim.bench.run import run_bench
 

@@ -98,7 +98,8 @@ class IsolatedController:
         for fd in fds:
             os.set_inheritable(fd, True)
         cmd = [sys.executable, "-m", "pr_sim.experiment.isolation_worker", *map(str, fds)]
-        self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=sys.stderr.fileno(), pass_fds=fds,
+        # The worker's prints go to our stderr (fd 2, whatever sys.stderr is now), never into our stdout.
+        self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=2, pass_fds=fds,
                                       start_new_session=True, close_fds=True)
         for fd in (req_r, resp_w):
             os.close(fd)

@@ -25,6 +25,7 @@ from pathlib import Path
 
 from pr_sim.errors import InputError
 from pr_sim.paths import probe, shown
+from pr_sim.sim.watchdog import FORCED_EXIT_HOOKS
 
 HOLDER_FILE = ".pr-sim.lock"
 """Who holds the folder (text: pid, start time, command); present only while the lock is held."""
@@ -129,6 +130,18 @@ def _write_holder(out: Path) -> None:
         (out / HOLDER_FILE).write_text(text, encoding="utf-8")
     except OSError as exc:
         raise InputError(f"output folder {shown(out)} is not writable: {exc.strerror or exc}") from None
+
+
+def _drop_notes() -> None:
+    """Before a forced exit (:mod:`pr_sim.sim.watchdog`): remove the holder notes; the kernel drops the locks."""
+    for key in list(_HELD):
+        try:
+            os.unlink(os.path.join(key, HOLDER_FILE))
+        except OSError:
+            pass
+
+
+FORCED_EXIT_HOOKS.append(_drop_notes)
 
 
 def held(out: Path) -> bool:

@@ -114,7 +114,9 @@ def _call(factory: Any, ctx: BuildContext, what: str, label: object) -> Any:
     except (InputError, KeyboardInterrupt):
         raise
     except BaseException as exc:  # Exception, SystemExit, GeneratorExit, a user's BaseException subclass
-        raise InputError(f"{what} {label} failed to construct: {type(exc).__name__}: {one_line(exc)}") from None
+        text = one_line(exc)
+        raise InputError(f"{what} {label} failed to construct: {type(exc).__name__}{': ' + text if text else ''}") \
+            from None
 
 
 _LOADED = False

@@ -60,9 +60,14 @@ def load_module(file: Path, what: str) -> ModuleType:
         raise
     except BaseException as exc:  # Exception, GeneratorExit, a user's BaseException subclass
         del sys.modules[name]
-        raise InputError(f"{what} file {file} failed to import: {type(exc).__name__}: {one_line(exc)}") from None
+        raise InputError(f"{what} file {file} failed to import: {_describe(exc)}") from None
     _MODULES[key] = mod
     return mod
+
+
+def _describe(exc: BaseException) -> str:
+    text = one_line(exc)
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def load_ref(ref: str, what: str) -> Any:

@@ -120,8 +120,14 @@ def raised_cosine(t: np.ndarray, t0: float, t1: float, v0: float, v1: float) -> 
     """v0 before t0, v1 after t1, a raised-cosine (C1-smooth) ramp between."""
     if t1 <= t0:
         return np.where(t < t0, v0, v1)
-    s = np.clip((t - t0) / (t1 - t0), 0.0, 1.0)
-    return v0 + (v1 - v0) * 0.5 * (1.0 - np.cos(np.pi * s))
+    # The same numbers as the formula over the whole of t (bit for bit), evaluated only on the ramp:
+    # a 3600 s run does not spend 0.4 s on cosines of constants before its loop starts.
+    ends = np.float64(v0) + (np.float64(v1) - v0) * 0.5 * (1.0 - np.cos(np.pi * np.array([0.0, 1.0])))
+    out = np.where(t < t0, ends[0], ends[1])
+    i0, i1 = np.searchsorted(t, [t0, t1], side="left")
+    s = np.clip((t[i0:i1] - t0) / (t1 - t0), 0.0, 1.0)
+    out[i0:i1] = v0 + (v1 - v0) * 0.5 * (1.0 - np.cos(np.pi * s))
+    return out
 
 
 def references(p: dict[str, Any], n: int, dt: float = CONTROL_DT) -> np.ndarray:

@@ -10,6 +10,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("check", help="run scenarios (all by default) and check their bounds")
     p.add_argument("scenarios", nargs="*", help="scenario names or .toml paths (default: all in scenarios/)")
     p.add_argument("--seed", type=int, default=None, help="seed for every run")
+    p.add_argument("--isolate", action="store_true", help="run each controller in a separate process (isolate = true)")
     p.set_defaults(func=main)
 
 
@@ -25,6 +26,8 @@ def main(args: argparse.Namespace) -> int:
 
     names = args.scenarios or available()
     ov = {"seed": str(args.seed)} if args.seed is not None else {}
+    if args.isolate:
+        ov["isolate"] = "true"
     prepared = [prepare(n, ov) for n in names]  # refuse bad input before running anything
     failed = []
     print(f"{'scenario':26s} {'metric':22s} {'bound':>18s} {'measured':>12s}  result")

@@ -683,12 +683,15 @@ def test_row13_compare_imports_a_user_file_once(capsys, tmp_path, files):
 
 # ---------------------------------------------------------------------------------------------- row 14
 def test_row14_closed_stdout_is_quiet():
-    p = subprocess.Popen([sys.executable, "-m", "pr_sim.cli.main", "list", "--params"], env=ENV,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    p.stdout.readline()
-    p.stdout.close()  # `| head -1`
-    err = p.stderr.read().decode()
-    p.wait(timeout=60)
+    """`pr-sim list --params | head -1` once head has gone: the reader of stdout is closed before pr-sim writes."""
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        p = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", "list", "--params"], env=ENV, stdout=w,
+                           stderr=subprocess.PIPE, timeout=60)
+    finally:
+        os.close(w)
+    err = p.stderr.decode()
     assert "Traceback" not in err and err == ""
     assert p.returncode == 141
 
@@ -823,6 +826,92 @@ def test_row20_blocks_draw_the_same_noise_as_one_draw():
     std = np.concatenate([np.full(n, g.noise) for g, n in groups])
     whole = rng.standard_normal((3 * NOISE_BLOCK + 1, 8)) * std + bias
     assert np.array_equal(np.array(rows), whole[:len(rows)])
+
+
+def test_row20_long_run_is_recorded_in_chunks_of_bounded_size():
+    """A 3600 s run holds one chunk of record (65 000 rows), not 3.6 million (1.7 GB)."""
+    from pr_sim.experiment import longrun
+    from pr_sim.experiment.runner import prepare
+    from pr_sim.sim.loop import ClosedLoop
+
+    _, _, sim = prepare("stand-still", {"duration": 3600.0}, from_text=False)
+    assert longrun.is_long(sim)
+    chunks = []
+    loop = ClosedLoop(sim.model, sim.data, sim.controller, sim.robot, sim.refs, sim.config, sim.sensors,
+                      sim.limits, sim.events, sim.handles, sink=chunks.append, chunk_rows=longrun.CHUNK_ROWS)
+    loop.start()
+    loop.advance(longrun.CHUNK_ROWS + 10)
+    assert loop.Q.shape[0] == loop.S.shape[0] == loop.UM.shape[0] == longrun.CHUNK_ROWS
+    assert len(chunks) == 1 and chunks[0].n == longrun.CHUNK_ROWS and chunks[0].start == 0
+    tail = loop.result()
+    assert tail.start == longrun.CHUNK_ROWS and tail.n == 10
+    assert tail.t[0] == pytest.approx(longrun.CHUNK_ROWS * 1e-3)
+
+
+@pytest.mark.parametrize("scenario", ["flat-turn", "bump"])
+def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatch, scenario):
+    """Recorded in chunks of 1000 rows, the trace is the whole run's bit for bit; the metrics agree to 1e-9."""
+    import math
+
+    from pr_sim.experiment import longrun
+    from pr_sim.experiment.runner import execute, prepare
+    from pr_sim.io.lock import lock_dir
+    from pr_sim.io.trace import read_parquet
+
+    whole = execute(scenario, {}, from_text=False)
+    monkeypatch.setattr(longrun, "CHUNK_ROWS", 1000)
+    out = tmp_path / "o"
+    with lock_dir(out):
+        sc, p, sim = prepare(scenario, {}, from_text=False)
+        run = longrun.run_long(sc, {}, p, sim, out)
+    tr = read_parquet(out / "trace.parquet")
+    assert list(tr) == list(whole.trace)
+    for k in whole.trace:
+        assert np.array_equal(whole.trace[k].view(np.uint64), np.asarray(tr[k]).view(np.uint64)), k
+    for k, v in whole.metrics.items():
+        w = run.metrics[k]
+        if isinstance(v, float) and math.isfinite(v):
+            assert abs(w - v) <= 1e-9 * max(1.0, abs(v)), (k, v, w)
+        else:
+            assert v == w or (math.isnan(v) and math.isnan(w)), (k, v, w)
+    assert sorted(x.name for x in out.iterdir()) == ["metrics.json", "trace.parquet"]
+
+
+def test_row20_long_run_through_the_command_line(capsys, tmp_path, monkeypatch, files):
+    """`pr-sim run` takes the chunked path beyond LONG_RUN_STEPS (made small here); SIGINT-free, a fall too."""
+    from pr_sim.experiment import longrun
+
+    monkeypatch.setattr(longrun, "LONG_RUN_STEPS", 500)
+    monkeypatch.setattr(longrun, "CHUNK_ROWS", 300)
+    rc, out, err = main(capsys, "run", "stand-still", "--set", "duration=1", "--out", tmp_path / "o")
+    assert rc == 0, err
+    assert "recorded in chunks" in err
+    assert record(tmp_path / "o")["t_end"] == pytest.approx(0.999) and trace_rows(tmp_path / "o") == 1000
+    rc, out, err = main(capsys, *S, "--set", "duration=1", "--set", f"controller={files['c']}:RaisesBase",
+                        "--out", tmp_path / "e")
+    assert rc == 1 and record(tmp_path / "e")["status"] == "controller-error" and trace_rows(tmp_path / "e") == 300
+
+
+@pytest.mark.slow
+def test_row20_3600_s_run_peak_memory_and_loop_start(tmp_path, files):
+    """The real thing (about 2.5 min): peak RSS under 500 MB; prints it and the loop's start time."""
+    import resource
+
+    marker = tmp_path / "first-step"
+    ctrl = tmp_path / "stamp.py"
+    ctrl.write_text("import os, time\nclass Stamp:\n    def reset(self, robot): self.done = False\n"
+                    "    def update(self, meas, ref, out):\n        if not self.done:\n            self.done = True\n"
+                    "            open(os.environ['PR_SIM_MARKER'], 'w').write(repr(time.time()))\n")
+    t0 = time.time()
+    r = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", *S, "--set", "duration=3600",
+                        "--set", f"controller={ctrl}:Stamp", "--out", str(tmp_path / "o")],
+                       env={**ENV, "PR_SIM_MARKER": str(marker)}, capture_output=True, text=True, timeout=1800)
+    assert r.returncode in (0, 1), r.stderr
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    start_s = float(marker.read_text()) - t0
+    print(f"\n3600 s run: peak RSS {peak_mb:.0f} MB, loop started {start_s:.2f} s after the command")
+    assert peak_mb <= 500
+    assert trace_rows(tmp_path / "o") == 3_600_000
 
 
 # ---------------------------------------------------------------------------------------------- row 21

@@ -27,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     from pr_sim.io.lock import lock_dir
     from pr_sim.experiment.outputs import stream_to_viewer, write
+    from pr_sim.experiment.longrun import is_long, run_long
     from pr_sim.experiment.runner import finish, precheck, prepare
     from pr_sim.io.signals import hold_signals
 
@@ -46,10 +47,13 @@ def main(args: argparse.Namespace) -> int:
     # The folder is this run's (locked) from before any user file is imported until its files are in place.
     with lock_dir(out, args.overwrite), hold_signals(defer=False) as hold:
         sc, params, sim = prepare(args.scenario, ov)  # every input error before anything is written
-        run = finish(sc, ov, params, sim, after_loop=hold.defer)  # a Ctrl-C after the loop waits for the files
-        write(run, out, overwrite=True, recording=not args.no_recording)
+        if is_long(sim):  # recorded, derived and written in chunks: memory that does not grow with its length
+            run = run_long(sc, ov, params, sim, out, after_loop=hold.defer)
+        else:
+            run = finish(sc, ov, params, sim, after_loop=hold.defer)  # a Ctrl-C after the loop waits for the files
+            write(run, out, overwrite=True, recording=not args.no_recording)
         print_summary(run, out)
-    if args.spawn or args.connect:  # streaming may wait for a viewer: interruptible
+    if (args.spawn or args.connect) and not is_long(sim):  # streaming may wait for a viewer: interruptible
         stream_to_viewer(run, args.spawn, args.connect)
     return 0 if run.passed else 1
 

@@ -142,6 +142,8 @@ class RunResult:
     body_quat: np.ndarray
     pose_stride: int
     turn_on_bias: np.ndarray = field(default_factory=lambda: np.zeros(8))
+    start: int = 0
+    """Index of row 0 in the whole run (> 0 for a later chunk of a run recorded in chunks)."""
 
     @property
     def t_end(self) -> float:
@@ -172,8 +174,16 @@ class ClosedLoop:
     def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot: RobotInfo,
                  refs: np.ndarray, cfg: LoopConfig, sensor_params: SensorParams = SensorParams(),
                  limits: ActuatorLimits | None = None, events: Sequence[Event] = (),
-                 handles: Handles | None = None) -> None:
+                 handles: Handles | None = None, sink: Callable[[RunResult], None] | None = None,
+                 chunk_rows: int = 65_536) -> None:
         self.m, self.d, self.controller, self.robot, self.cfg = m, d, controller, robot, cfg
+        stride = max(1, cfg.pose_stride)
+        self.sink = sink
+        """Called with each full chunk of ``chunk_rows`` rows when given (a long run: memory that does not
+        grow with its length); :meth:`result` then returns the rows since the last chunk."""
+        self.cap = cfg.n_steps if sink is None else max(stride, -(-chunk_rows // stride) * stride)
+        self.base = 0
+        """Index in the run of the first row held in the buffers."""
         self.h = handles or Handles.resolve(m)
         n, dt = cfg.n_steps, cfg.control_dt
         self.n_sub = round(dt / m.opt.timestep)
@@ -198,9 +208,9 @@ class ClosedLoop:
         self._started = False
 
     def _allocate(self) -> None:
-        m, n = self.m, self.cfg.n_steps
+        m, n = self.m, self.cap
         stride = max(1, self.cfg.pose_stride)
-        self.T = np.round(np.arange(n) * self.cfg.control_dt, 9)
+        self.T = np.round(np.arange(n) * self.cfg.control_dt, 9) if self.sink is None else None
         self.Q, self.V, self.S = np.zeros((n, m.nq)), np.zeros((n, m.nv)), np.zeros((n, m.nsensordata))
         self.UM = np.zeros((n, len(MEAS_FIELDS) + 3))  # measurements, then applied torques (one row write)
         # Every row is written when the controller has a probe; only otherwise must the rows start as NaN.
@@ -275,6 +285,7 @@ class ClosedLoop:
         probe = getattr(self.controller, "probe", None) if self.signal_names else None
         refs = self.refs
         r0, r1, refs_l = k, k, []  # references as Python floats, REF_BLOCK rows at a time
+        row0, cap = self.base, self.cap
         k0 = k
         status, reason = Status.OK, ""
         _WARNINGS.clear()
@@ -328,16 +339,21 @@ class ClosedLoop:
                 ctrl[a_wl] = tl * inv_gw
                 ctrl[a_wr] = tr * inv_gw
                 ctrl[a_roll] = tq * inv_gr
-                # record row k
-                Q[k] = qpos
-                V[k] = qvel
-                S[k] = sd
-                UM[k] = sensors.values + [tl, tr, tq]
+                # record row k (row j of the buffers: j = k unless the run is recorded in chunks)
+                j = k - row0
+                if j == cap:
+                    self.k, self._ev_i = k, ev_i
+                    self._spill()
+                    row0, j = k, 0
+                Q[j] = qpos
+                V[j] = qvel
+                S[j] = sd
+                UM[j] = sensors.values + [tl, tr, tq]
                 if probe is not None:
-                    P[k] = probe
+                    P[j] = probe
                 if k % stride == 0:
-                    XP[k // stride] = xpos
-                    XQ[k // stride] = xquat
+                    XP[j // stride] = xpos
+                    XQ[j // stride] = xquat
                 # 3. hold u_k over the period and integrate
                 step2(m, d)
                 for _ in range(n_sub - 1):
@@ -372,17 +388,24 @@ class ClosedLoop:
             self.done = True
         return k - k0
 
+    def _spill(self) -> None:
+        """Hand the full buffers to the sink; they then hold the rows from ``self.k`` on."""
+        self.sink(self.result())
+        self.base = self.k
+
     def result(self) -> RunResult:
-        """The raw record of the steps run so far."""
+        """The raw record of the steps run so far (recorded in chunks: of the steps since the last chunk)."""
         if not self._started:
             self.start()
-        nrec, stride = self.k, max(1, self.cfg.pose_stride)
+        b, stride = self.base, max(1, self.cfg.pose_stride)
+        nrec = self.k - b
         npose = (nrec + stride - 1) // stride
         nm = len(MEAS_FIELDS)
-        return RunResult(self.status, self.reason, nrec, self.T[:nrec], self.Q[:nrec], self.V[:nrec],
+        t = self.T[:nrec] if self.T is not None else np.round(np.arange(b, b + nrec) * self.cfg.control_dt, 9)
+        return RunResult(self.status, self.reason, nrec, t, self.Q[:nrec], self.V[:nrec],
                          self.S[:nrec], self.UM[:nrec, nm:], self.UM[:nrec, :nm], self.P[:nrec],
-                         self.signal_names, self.refs[:nrec], self.XP[:npose], self.XQ[:npose], stride,
-                         turn_on_bias=self.sensors.turn_on_bias)
+                         self.signal_names, self.refs[b:b + nrec], self.XP[:npose], self.XQ[:npose], stride,
+                         turn_on_bias=self.sensors.turn_on_bias, start=b)
 
 
 def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot: RobotInfo,

@@ -36,11 +36,8 @@ def test_isolated_run_is_bit_identical_to_the_in_process_run():
 
 def test_isolated_worker_is_gone_after_the_run():
     run, _ = _timed(isolate=True, duration=0.05)
-    ctrl = run.sim.controller
-    proc = ctrl._proc
-    assert proc.poll() is None  # alive while the Simulation may still be stepped
-    ctrl.close()
-    assert proc.poll() is not None
+    proc = run.sim.controller._proc
+    assert proc.poll() is not None  # ended with the run (finish), not left until the interpreter exits
     out = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True)
     assert out.stdout.strip() == ""
 

@@ -218,6 +218,8 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
         loop.start()
         loop.advance()
         holder.append(time.perf_counter() - t0)  # type: ignore[arg-type]
+        if params.get("isolate"):
+            getattr(sim.controller, "close", lambda: None)()
         if after_loop is not None:
             after_loop()
         w(loop.result())

@@ -100,6 +100,8 @@ def finish(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], sim:
     t0 = time.perf_counter()
     res = sim.run()
     wall = time.perf_counter() - t0
+    if params.get("isolate"):  # the run is over: its controller's worker process goes now, not at exit
+        getattr(sim.controller, "close", lambda: None)()
     if after_loop is not None:
         after_loop()
     cols, metrics = derive(sim, params, res)

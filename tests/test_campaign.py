@@ -429,9 +429,14 @@ def test_row06_mode_000_folder_is_refused(capsys, tmp_path, files):
 SWEEP_XFAIL = pytest.mark.xfail(strict=False, reason="sweep signals: studies issue")
 
 
-def _sweep_then_signal(tmp_path: Path, files: dict[str, Path], sig: int) -> tuple[subprocess.Popen, str]:
+def _sweep_then_signal(tmp_path: Path, files: dict[str, Path], sig: int) -> tuple[subprocess.Popen, str, str]:
+    """A 2-run sweep (300 s runs, so they are surely running), then ``sig`` to its parent alone.
+
+    Returns the process, its stderr and what ``pgrep -g`` finds of its process group 1 s after it ended
+    (workers that outlived it). The group is killed afterwards in any case: nothing outlives the test.
+    """
     out, marker = tmp_path / "sw", tmp_path / "marker"
-    p = subprocess.Popen([sys.executable, "-m", "pr_sim.cli.main", "sweep", "stand-still", "--set", "duration=30",
+    p = subprocess.Popen([sys.executable, "-m", "pr_sim.cli.main", "sweep", "stand-still", "--set", "duration=300",
                           "--set", f"controller={files['c']}:WaitsForFile", "--set", "seed=1,2",
                           "--workers", "2", "--out", str(out)],
                          env={**ENV, "PR_SIM_MARKER": str(marker), "PR_SIM_GO": str(tmp_path / "go")},
@@ -439,46 +444,44 @@ def _sweep_then_signal(tmp_path: Path, files: dict[str, Path], sig: int) -> tupl
     try:
         wait_for(marker, p, timeout=120)
         (tmp_path / "go").touch()
-        time.sleep(0.5)
+        time.sleep(1.0)
         p.send_signal(sig)  # to the parent alone
-        _, err = p.communicate(timeout=60)
+        try:
+            _, err = p.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            err = "the sweep did not end within 30 s of the signal"
+        time.sleep(1.0)
+        left = subprocess.run(["pgrep", "-g", str(p.pid)], capture_output=True, text=True).stdout.strip()
     finally:
-        if p.poll() is None:
+        try:
             os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        if p.poll() is None:
             p.communicate()
-    return p, err
-
-
-def _children_of(pid: int) -> list[int]:
-    try:
-        return [int(x) for x in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
-    except OSError:
-        return []
+    return p, err, left
 
 
 @SWEEP_XFAIL
 def test_row07_sweep_sigterm_writes_summary_and_leaves_no_worker(tmp_path, files):
-    before = set(_children_of(os.getpid()))
-    p, err = _sweep_then_signal(tmp_path, files, signal.SIGTERM)
+    p, err, left = _sweep_then_signal(tmp_path, files, signal.SIGTERM)
+    assert left == "", "sweep workers outlived the command"
     assert p.returncode in (1, 143), err
     assert (tmp_path / "sw" / "summary.csv").is_file()
     rows = (tmp_path / "sw" / "summary.csv").read_text().splitlines()[1:]
-    assert rows and all(("interrupted" in r) or ("not-run" in r) or ("ok" in r) for r in rows)
+    assert len(rows) == 2 and all(("interrupted" in r) or ("not-run" in r) for r in rows)
     for d in (tmp_path / "sw").iterdir():
         if d.is_dir():
             assert (d / "metrics.json").is_file(), d  # no empty run folder
-    time.sleep(1.0)
-    out = subprocess.run(["pgrep", "-f", str(tmp_path / "sw")], capture_output=True, text=True)
-    assert out.stdout.strip() == "", "sweep workers outlived the command"
-    assert set(_children_of(os.getpid())) <= before
 
 
 @SWEEP_XFAIL
 def test_row19_sweep_sigint_to_the_parent_interrupts_running_runs(tmp_path, files):
-    p, err = _sweep_then_signal(tmp_path, files, signal.SIGINT)
+    p, err, left = _sweep_then_signal(tmp_path, files, signal.SIGINT)
+    assert left == "", "sweep workers outlived the command"
     assert p.returncode in (1, 130), err
     statuses = [record(d)["status"] for d in (tmp_path / "sw").iterdir() if (d / "metrics.json").is_file()]
-    assert statuses and all(s == "interrupted" for s in statuses)  # not run to their 30 s end
+    assert statuses and all(s == "interrupted" for s in statuses)  # not run to their 300 s end
 
 
 def test_row13_sweep_imports_a_user_file_once_per_process(tmp_path, files, capsys):

@@ -13,7 +13,7 @@ import numbers
 import reprlib
 from typing import Any
 
-from pr_sim.errors import InputError, one_line
+from pr_sim.errors import InputError, describe
 from pr_sim.interface import Command, Measurements, References, RobotInfo, signals_of
 
 
@@ -53,7 +53,7 @@ class _Guard:
         try:
             self.inner.reset(robot)
         except BaseException as exc:  # reported at the first step, as a controller error
-            self._failed = f"reset(robot) raised {type(exc).__name__}: {one_line(exc)}"
+            self._failed = f"reset(robot) raised {describe(exc)}"
         if self.signals:
             self.probe = getattr(self.inner, "probe", None)
 

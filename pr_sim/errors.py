@@ -27,6 +27,12 @@ def one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
+def describe(exc: BaseException) -> str:
+    """``TypeName: message`` of an exception on one line (``TypeName`` alone when it has no message)."""
+    text = one_line(exc)
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
 def closest(name: str, options: Iterable[str]) -> str:
     """' (did you mean: a, b?)' for a mistyped name, or ''."""
     near = difflib.get_close_matches(name, list(options), n=3, cutoff=0.5)

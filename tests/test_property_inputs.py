@@ -12,7 +12,6 @@ import math
 import string
 from pathlib import Path
 
-import pytest
 from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 from pr_sim.cli.main import main as cli_main

@@ -42,7 +42,7 @@ from collections.abc import Mapping
 from operator import attrgetter
 from typing import Any
 
-from pr_sim.errors import InputError, one_line
+from pr_sim.errors import InputError
 from pr_sim.interface import Command, Measurements, References, RobotInfo
 
 MEAS_NAMES = ("t", "acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z", "att_roll", "att_pitch",
@@ -218,6 +218,3 @@ def isolated(params: Mapping[str, Any], blocks: Mapping[str, Any] | None) -> Iso
     child = {**params, "isolate": False}
     return IsolatedController(child, params["isolate_timeout"])
 
-
-def error_text(exc: BaseException) -> str:
-    return f"{type(exc).__name__}: {one_line(exc)}"

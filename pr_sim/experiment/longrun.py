@@ -201,7 +201,6 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
     Returns the :class:`Run` (its trace read from the written file on demand).
     """
     from pr_sim.errors import OutputError, one_line
-    from pr_sim.experiment.outputs import trace_metadata
     from pr_sim.io.atomic import commit, discard, json_text, stage
     from pr_sim.io.signals import hold_signals
 

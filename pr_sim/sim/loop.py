@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 
 from pr_sim.sim.actuators import ActuatorLimits
-from pr_sim.errors import one_line
+from pr_sim.errors import describe, one_line
 from pr_sim.interface import Command, Controller, Measurements, References, RobotInfo, signals_of
 from pr_sim.sim.model import Handles
 from pr_sim.sim.sensors import MEAS_FIELDS, SensorParams, SensorSuite
@@ -229,7 +229,7 @@ class ClosedLoop:
         except BaseException as exc:  # a user's controller failing must not crash the run
             self.signal_names = ()
             self._allocate()
-            self._end(Status.CONTROLLER_ERROR, f"controller reset raised {type(exc).__name__}: {one_line(exc)}")
+            self._end(Status.CONTROLLER_ERROR, f"controller reset raised {describe(exc)}")
             return
         self._allocate()
         m, d = self.m, self.d
@@ -425,7 +425,7 @@ def _controller_failure(exc: BaseException, t: float) -> tuple[Status, str]:
         return Status.INTERRUPTED, f"interrupted by signal at t = {t:.3f} s ({exc})"
     if isinstance(exc, ControllerExit) or isinstance(exc.__cause__, ControllerExit):
         return Status.CONTROLLER_ERROR, f"controller called os._exit at t = {t:.3f} s: {one_line(exc)}"
-    return Status.CONTROLLER_ERROR, f"controller raised {type(exc).__name__}: {one_line(exc)} at t = {t:.3f} s"
+    return Status.CONTROLLER_ERROR, f"controller raised {describe(exc)} at t = {t:.3f} s"
 
 
 def _warning_reason(d: mujoco.MjData, t: float) -> str:

@@ -902,12 +902,14 @@ def test_row20_3600_s_run_peak_memory_and_loop_start(tmp_path, files):
 
     marker = tmp_path / "first-step"
     ctrl = tmp_path / "stamp.py"
-    ctrl.write_text("import os, time\nclass Stamp:\n    def reset(self, robot): self.done = False\n"
-                    "    def update(self, meas, ref, out):\n        if not self.done:\n            self.done = True\n"
-                    "            open(os.environ['PR_SIM_MARKER'], 'w').write(repr(time.time()))\n")
+    ctrl.write_text("import os, time\nclass Stamp:\n    '''The README's StiffUpright C_roll, noting the time of its first step.'''\n"
+                    "    def reset(self, robot): self.done = False\n"
+                    "    def update(self, meas, theta_ref):\n        if not self.done:\n            self.done = True\n"
+                    "            open(os.environ['PR_SIM_MARKER'], 'w').write(repr(time.time()))\n"
+                    "        return 900.0 * (theta_ref - meas.att_roll) - 90.0 * meas.gyro_x\n")
     t0 = time.time()
     r = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", *S, "--set", "duration=3600",
-                        "--set", f"controller={ctrl}:Stamp", "--out", str(tmp_path / "o")],
+                        "--set", f"roll_controller={ctrl}:Stamp", "--out", str(tmp_path / "o")],
                        env={**ENV, "PR_SIM_MARKER": str(marker)}, capture_output=True, text=True, timeout=1800)
     assert r.returncode in (0, 1), r.stderr
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024

@@ -130,12 +130,47 @@ def raised_cosine(t: np.ndarray, t0: float, t1: float, v0: float, v1: float) -> 
     return out
 
 
-def references(p: dict[str, Any], n: int, dt: float = CONTROL_DT) -> np.ndarray:
-    """(n, 2) v_ref, omega_ref profiles."""
-    t = np.arange(n) * dt
+def references(p: dict[str, Any], n: int, dt: float = CONTROL_DT, first: int = 0) -> np.ndarray:
+    """(n, 2) v_ref, omega_ref profiles (of the steps ``first`` to ``first + n``)."""
+    t = np.arange(first, first + n) * dt
     v = raised_cosine(t, p["v_ramp_start"], p["v_ramp_end"], p["initial_speed"], p["v_ref"])
     w = raised_cosine(t, p["omega_ramp_start"], p["omega_ramp_end"], 0.0, p["omega_ref"])
     return np.stack([v, w], axis=1)
+
+
+LAZY_REFERENCES = 600_000
+"""Runs of more steps get a :class:`ReferenceProfile` (rows computed when asked for) instead of an array."""
+
+
+class ReferenceProfile:
+    """The (n, 2) references of a long run, computed for the rows sliced (the same numbers as the array).
+
+    A 3600 s run would otherwise build 3.6 million rows (58 MB, 0.3 s) before its loop starts.
+    Supports what the loop and the API use: ``len``, ``shape``, ``prof[a:b]``, ``prof[i]``, ``prof[i, j]``.
+    """
+
+    def __init__(self, p: dict[str, Any], n: int, dt: float = CONTROL_DT) -> None:
+        self.p, self.n, self.dt = p, n, dt
+        self.shape = (n, 2)
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, key: Any) -> Any:
+        col = None
+        if isinstance(key, tuple):
+            key, col = key
+        if isinstance(key, slice):
+            a, b, step = key.indices(self.n)
+            rows = references(self.p, max(0, b - a), self.dt, a)[::step] if step > 0 else np.asarray(self)[key]
+        else:
+            i = range(self.n)[key]
+            rows = references(self.p, 1, self.dt, i)[0]
+        return rows if col is None else rows[..., col]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        a = references(self.p, self.n, self.dt)
+        return a if dtype is None else a.astype(dtype)
 
 
 def sensor_params(p: dict[str, Any]) -> SensorParams:
@@ -277,5 +312,6 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     n = max(1, control_steps(p["duration"], CONTROL_DT))
     cfg = LoopConfig(n_steps=n, control_dt=CONTROL_DT, pose_stride=p["pose_stride"], fall_angle=p["fall_angle"],
                      seed=p["seed"])
-    return Simulation(p, m, d, h, robot, facts, controller, references(p, n), cfg, sensor_params(p), limits, events,
+    refs = references(p, n) if n <= LAZY_REFERENCES else ReferenceProfile(p, n)
+    return Simulation(p, m, d, h, robot, facts, controller, refs, cfg, sensor_params(p), limits, events,
                       (p, disturbances, blocks))

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -35,6 +36,13 @@ def main(args: argparse.Namespace) -> int:
             raise InputError(f"--json: folder {parent} does not exist")
         if args.json.is_dir():
             raise InputError(f"--json: {args.json} is a folder")
+        existed = args.json.exists()
+        try:  # really open it for writing, before the benchmark rather than after it
+            os.close(os.open(args.json, os.O_WRONLY | os.O_CREAT, 0o644))
+        except OSError as exc:
+            raise InputError(f"--json: cannot write {args.json}: {exc.strerror or exc}") from None
+        if not existed:
+            args.json.unlink(missing_ok=True)
     from pr_sim.bench.report import format_report
     from pr_sim.bench.run import run_bench
 

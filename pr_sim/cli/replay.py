@@ -36,7 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from pr_sim.experiment.replay import compare_traces, file_warnings, load_record, replay_inputs, version_warnings
+    from pr_sim.experiment.replay import (common_rows, compare_traces, file_warnings, load_record, replay_inputs,
+                                          version_warnings)
     from pr_sim.io.atomic import prepare_dir
     from pr_sim.io.trace import read_parquet
     from pr_sim.experiment.outputs import write
@@ -64,7 +65,8 @@ def main(args: argparse.Namespace) -> int:
     overrides = rec.get("overrides") if isinstance(rec.get("overrides"), dict) else {}
     with hold_signals(defer=False) as hold:  # as in `pr-sim run`: after the loop, a Ctrl-C waits for the files
         run = finish(sc, overrides, params, sim, after_loop=hold.defer)
-        diffs = compare_traces(old, run.trace)
+        was_cut = rec.get("status") == Status.INTERRUPTED
+        diffs = compare_traces(old, common_rows(old, run.trace)[0] if was_cut else run.trace)
         run.extra.update({"rerun_of": str(d.resolve()), "rerun_identical": not diffs})
         if args.out is not None:
             write(run, args.out, overwrite=True, recording=not args.no_recording)
@@ -76,6 +78,9 @@ def main(args: argparse.Namespace) -> int:
     head = f"rerun of {d} ({sc.name}, seed {params['seed']}): status={m['status']} t_end={m['t_end']:.3f} s"
     if rec.get("status") not in (None, m["status"]):
         head += f" (was {rec['status']})"
+    if not diffs and was_cut:
+        print(f"{head}: the {n} rows the interrupted run has are identical bit for bit ({len(old)} columns)")
+        return 0
     if not diffs:
         print(f"{head}: trace identical bit for bit ({n} rows x {len(old)} columns)")
         return 0

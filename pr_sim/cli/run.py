@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from pr_sim.cli.args import add_no_recording, add_set_args, overrides
+from pr_sim.cli.args import add_no_recording, add_set_args, out_path, overrides
 from pr_sim.cli.progress import Progress, add_output_args, progress_enabled, quiet_stdout
 from pr_sim.errors import InputError, one_line
 from pr_sim.experiment.verdict import default_out, steady_warning, verdict
@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "(e.g. FELL); exit 0 for PASS, 1 otherwise, 2 for bad input.")
     p.add_argument("scenario", help="scenario name (see `pr-sim list`) or path to a .toml file")
     add_set_args(p)
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=out_path, default=None,
                    help="output folder (default out/SCENARIO, or out/SCENARIO-HASH with --set or --compare)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier run in the output folder")
     add_no_recording(p, "do not write recording.rrd")
@@ -65,8 +65,8 @@ def main(args: argparse.Namespace) -> int:
         print(line)
         return code
     with quiet_stdout(args.quiet):
-        run = _run(args, ov, out)
-    if args.spawn or args.connect:  # streaming may wait for a viewer: interruptible
+        run, long = _run(args, ov, out)
+    if (args.spawn or args.connect) and not long:  # streaming may wait for a viewer: interruptible
         from pr_sim.experiment.outputs import stream_to_viewer
 
         stream_to_viewer(run, args.spawn, args.connect, port=args.viewer_port, files=out, quiet=args.quiet)
@@ -82,28 +82,35 @@ def _bar_factory(args: argparse.Namespace) -> Callable[[str], Progress] | None:
     return lambda label: Progress(label, True, unit="s simulated")
 
 
-def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> Run:
+def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> tuple[Run, bool]:
+    """The run and its files; (run, recorded in chunks)."""
+    from pr_sim.experiment.longrun import is_long, run_long
     from pr_sim.experiment.outputs import write
-    from pr_sim.experiment.runner import finish, prepare
-    from pr_sim.io.atomic import prepare_dir
+    from pr_sim.experiment.runner import finish, precheck, prepare
+    from pr_sim.io.lock import lock_dir
     from pr_sim.io.signals import hold_signals
 
-    sc, params, sim = prepare(args.scenario, ov)  # every input error before anything is written
-    prepare_dir(out, args.overwrite)  # an unwritable or occupied folder too, before the run
-    if args.no_bounds:
-        sc = dataclasses.replace(sc, bounds={})
-    warning = steady_warning(params)
-    if warning and not args.quiet:
-        print(f"pr-sim: warning: {warning}", file=sys.stderr)
-    bar = Progress(sc.name, progress_enabled(args), unit="s simulated")
-    with hold_signals(defer=False) as hold:  # a Ctrl-C after the loop waits until the files are written
-        try:
-            run = finish(sc, ov, params, sim, after_loop=hold.defer, progress=bar.update if bar.enabled else None)
-        finally:
-            bar.close()
-        write(run, out, overwrite=True, recording=not args.no_recording)
+    precheck(args.scenario, ov)  # bad values before any folder is made or user file imported
+    # The folder is this run's (locked) from before any user file is imported until its files are in place.
+    with lock_dir(out, args.overwrite), hold_signals(defer=False) as hold:
+        sc, params, sim = prepare(args.scenario, ov)  # every input error before anything is written
+        if args.no_bounds:
+            sc = dataclasses.replace(sc, bounds={})
+        warning = steady_warning(params)
+        if warning and not args.quiet:
+            print(f"pr-sim: warning: {warning}", file=sys.stderr)
+        long = is_long(sim)
+        if long:  # recorded, derived and written in chunks: memory that does not grow with its length
+            run = run_long(sc, ov, params, sim, out, after_loop=hold.defer)
+        else:
+            bar = Progress(sc.name, progress_enabled(args), unit="s simulated")
+            try:  # a Ctrl-C after the loop waits for the files
+                run = finish(sc, ov, params, sim, after_loop=hold.defer, progress=bar.update if bar.enabled else None)
+            finally:
+                bar.close()
+            write(run, out, overwrite=True, recording=not args.no_recording)
         print_summary(run, out)
-    return run
+    return run, long
 
 
 def print_summary(run: Run, out: Path) -> None:

@@ -127,16 +127,57 @@ def raised_cosine(t: np.ndarray, t0: float, t1: float, v0: float, v1: float) -> 
     """v0 before t0, v1 after t1, a raised-cosine (C1-smooth) ramp between."""
     if t1 <= t0:
         return np.where(t < t0, v0, v1)
-    s = np.clip((t - t0) / (t1 - t0), 0.0, 1.0)
-    return v0 + (v1 - v0) * 0.5 * (1.0 - np.cos(np.pi * s))
+    # The same numbers as the formula over the whole of t (bit for bit), evaluated only on the ramp:
+    # a 3600 s run does not spend 0.4 s on cosines of constants before its loop starts.
+    ends = np.float64(v0) + (np.float64(v1) - v0) * 0.5 * (1.0 - np.cos(np.pi * np.array([0.0, 1.0])))
+    out = np.where(t < t0, ends[0], ends[1])
+    i0, i1 = np.searchsorted(t, [t0, t1], side="left")
+    s = np.clip((t[i0:i1] - t0) / (t1 - t0), 0.0, 1.0)
+    out[i0:i1] = v0 + (v1 - v0) * 0.5 * (1.0 - np.cos(np.pi * s))
+    return out
 
 
-def references(p: dict[str, Any], n: int, dt: float = CONTROL_DT) -> np.ndarray:
-    """(n, 2) v_ref, omega_ref profiles."""
-    t = np.arange(n) * dt
+def references(p: dict[str, Any], n: int, dt: float = CONTROL_DT, first: int = 0) -> np.ndarray:
+    """(n, 2) v_ref, omega_ref profiles (of the steps ``first`` to ``first + n``)."""
+    t = np.arange(first, first + n) * dt
     v = raised_cosine(t, p["v_ramp_start"], p["v_ramp_end"], p["initial_speed"], p["v_ref"])
     w = raised_cosine(t, p["omega_ramp_start"], p["omega_ramp_end"], 0.0, p["omega_ref"])
     return np.stack([v, w], axis=1)
+
+
+LAZY_REFERENCES = 600_000
+"""Runs of more steps get a :class:`ReferenceProfile` (rows computed when asked for) instead of an array."""
+
+
+class ReferenceProfile:
+    """The (n, 2) references of a long run, computed for the rows sliced (the same numbers as the array).
+
+    A 3600 s run would otherwise build 3.6 million rows (58 MB, 0.3 s) before its loop starts.
+    Supports what the loop and the API use: ``len``, ``shape``, ``prof[a:b]``, ``prof[i]``, ``prof[i, j]``.
+    """
+
+    def __init__(self, p: dict[str, Any], n: int, dt: float = CONTROL_DT) -> None:
+        self.p, self.n, self.dt = p, n, dt
+        self.shape = (n, 2)
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, key: Any) -> Any:
+        col = None
+        if isinstance(key, tuple):
+            key, col = key
+        if isinstance(key, slice):
+            a, b, step = key.indices(self.n)
+            rows = references(self.p, max(0, b - a), self.dt, a)[::step] if step > 0 else np.asarray(self)[key]
+        else:
+            i = range(self.n)[key]
+            rows = references(self.p, 1, self.dt, i)[0]
+        return rows if col is None else rows[..., col]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        a = references(self.p, self.n, self.dt)
+        return a if dtype is None else a.astype(dtype)
 
 
 def sensor_params(p: dict[str, Any]) -> SensorParams:
@@ -166,6 +207,10 @@ def build_controller(p: Mapping[str, Any], robot: RobotInfo, nominal: mujoco.MjM
     ``blocks`` maps a slot to a Python object (an instance, class or factory)
     given through the API; otherwise each slot's parameter names the block.
     """
+    if p.get("isolate"):  # in a worker process that sees only measurements and references
+        from pr_sim.experiment.isolation import isolated
+
+        return isolated(p, blocks)
     from pr_sim.controllers import registry
 
     given = dict(blocks or {})
@@ -224,6 +269,9 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     spec.option.timestep = p["timestep"]
     plant.configure_tyres(spec, p)
     nominal = compile_spec(spec)
+    from pr_sim.sim.model import check_simulable
+
+    check_simulable(nominal)  # before any user file is imported (build_controller)
     h_nom = Handles.resolve(nominal)
     plant.finish_model(nominal, h_nom, p)
     facts = model_facts(nominal, h_nom)
@@ -274,9 +322,12 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     from pr_sim.sim.disturbances import scenario_events
 
     events += scenario_events(disturbances, m, h)
-    n = max(1, round(p["duration"] / CONTROL_DT))
+    from pr_sim.experiment.params import control_steps
+
+    n = max(1, control_steps(p["duration"], CONTROL_DT))
     cfg = LoopConfig(n_steps=n, control_dt=CONTROL_DT, pose_stride=p["pose_stride"], fall_angle=p["fall_angle"],
                      seed=p["seed"])
     path, world = build_world(p, person_spec, m, h, n)
-    return Simulation(p, m, d, h, robot, facts, controller, references(p, n), cfg, sensor_params(p), limits, events,
+    refs = references(p, n) if n <= LAZY_REFERENCES else ReferenceProfile(p, n)
+    return Simulation(p, m, d, h, robot, facts, controller, refs, cfg, sensor_params(p), limits, events,
                       world, path, (p, disturbances, blocks, person, terrain))

@@ -108,6 +108,24 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
         out["window_max_abs_roll"] = out["window_mean_abs_roll"] = math.nan
     out["roll_over_rigid"] = (out["max_abs_roll"] / math.asin(p["height"] / tread)
                               if p["terrain"] == "bump" else math.nan)
+    out.update(event_metrics(col, p, dt))
+    return out
+
+
+EVENT_COLUMNS = ("t", "a_y_true", "housing_contact", "support_margin", "follow_error", "person_speed",
+                 "person_distance", "path_offset", "track_age")
+"""The trace columns :func:`event_metrics` reads (a long run keeps only these for them, see
+:mod:`pr_sim.experiment.longrun`)."""
+
+
+def event_metrics(col: dict[str, np.ndarray], p: dict[str, Any], dt: float = 1e-3) -> dict[str, Any]:
+    """Scrapes, the support margin, the turn transient and following (columns of :data:`EVENT_COLUMNS`)."""
+    import numpy as np
+
+    from pr_sim.experiment.follow_metrics import compute_follow
+
+    t = col["t"]
+    out: dict[str, Any] = {}
     hc = col.get("housing_contact", np.zeros(len(t)))
     out["scrape_time"] = float(np.count_nonzero(hc > 0) * dt)
     rise = np.flatnonzero(np.diff(np.concatenate([[0.0], (hc > 0).astype(float)])) > 0)

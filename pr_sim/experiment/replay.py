@@ -21,9 +21,11 @@ from pr_sim.errors import InputError
 def load_record(d: Path) -> dict[str, Any]:
     """``d/metrics.json`` as a dict; :class:`InputError` if it is missing, unreadable or not a pr-sim run."""
     path = d / "metrics.json"
-    if not d.is_dir():
+    from pr_sim.paths import is_dir, probe
+
+    if not is_dir(d, "run folder"):
         raise InputError(f"run folder not found: {d}")
-    if not path.is_file():
+    if probe(path, "run folder") is None or not path.is_file():
         variants = sorted(str(v) for v in d.iterdir() if (v / "metrics.json").is_file())
         if variants:
             raise InputError(f"{d} is a --compare folder: replay one of its variants: {', '.join(variants)}")
@@ -57,6 +59,16 @@ def _absolute(key: str, value: str, cwd: Path | None) -> str:
     return value  # a built-in controller's name
 
 
+ADDED_LATER = ("isolate",)
+"""Parameters newer than some metrics.json files; their default repeats the old run."""
+
+
+def common_rows(old: dict[str, np.ndarray], new: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], int]:
+    """``new`` cut to the rows of ``old`` (an interrupted run is compared over the steps it has)."""
+    n = len(next(iter(old.values()))) if old else 0
+    return {k: np.asarray(v)[:n] for k, v in new.items()}, n
+
+
 def replay_inputs(rec: dict[str, Any], d: Path):
     """The :class:`Scenario` and the typed parameters that repeat the run recorded in ``rec``."""
     from pr_sim.sim.disturbances import validate
@@ -65,6 +77,10 @@ def replay_inputs(rec: dict[str, Any], d: Path):
 
     where = f"{d / 'metrics.json'}"
     cwd = Path(rec["cwd"]) if isinstance(rec.get("cwd"), str) else None
+    missing = [k for k in PARAMS if k not in rec["params"] and k not in ADDED_LATER]
+    if missing:
+        raise InputError(f"{where} lacks parameter(s) {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}: "
+                         "cannot repeat the run (a default would not be the value it ran with)")
     params: dict[str, Any] = {}
     for k, v in rec["params"].items():
         if v is None and k in PARAMS and PARAMS[k].type is float:

@@ -52,7 +52,7 @@ def validate(items: Sequence[dict[str, Any]], where: str) -> tuple[dict[str, Any
     out = []
     for i, it in enumerate(items):
         kind = it.get("kind")
-        if kind not in KINDS:
+        if not isinstance(kind, str) or kind not in KINDS:
             raise InputError(f"{where}: disturbance {i + 1} has unknown kind {kind!r}; accepted: {', '.join(KINDS)}")
         fields = KINDS[kind]
         for key in it:

@@ -29,7 +29,6 @@ interrupt (SIGINT/SIGTERM). Everything up to that step is kept.
 from __future__ import annotations
 
 import math
-import signal
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -37,15 +36,22 @@ import mujoco
 import numpy as np
 
 from pr_sim.sim.actuators import ActuatorLimits
-from pr_sim.errors import one_line
+from pr_sim.errors import describe, one_line
 from pr_sim.interface import Command, Controller, Measurements, Preview, References, RobotInfo, signals_of
 from pr_sim.sim.model import Handles
 from pr_sim.sim.sensors import MEAS_FIELDS, SensorParams, SensorSuite
-from pr_sim.sim.world import World
 from pr_sim.status import Status
+from pr_sim.sim.world import World
+from pr_sim.sim.watchdog import ControllerExit, ControllerHung, Watchdog
+
+_isfinite = math.isfinite
+"""Bound at import: a controller that replaces ``math.isfinite`` in its reset cannot switch off the checks."""
 
 CONTROL_DT = 1e-3
 """The control period [s]: the loop runs at 1 kHz."""
+
+REF_BLOCK = 4096
+"""Rows of the reference profile turned into Python floats at a time (not the whole run up front)."""
 
 FATAL_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                   mujoco.mjtWarning.mjWARN_BADQPOS)
@@ -138,6 +144,8 @@ class RunResult:
     body_quat: np.ndarray
     pose_stride: int
     turn_on_bias: np.ndarray = field(default_factory=lambda: np.zeros(8))
+    start: int = 0
+    """Index of row 0 in the whole run (> 0 for a later chunk of a run recorded in chunks)."""
     extras: dict[str, np.ndarray] = field(default_factory=dict)
     """What the world recorded (the range finder's scans, see :mod:`pr_sim.sim.world`)."""
     cg: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
@@ -149,29 +157,6 @@ class RunResult:
     @property
     def t_end(self) -> float:
         return float(self.t[self.n - 1]) if self.n else 0.0
-
-
-class _Interrupt:
-    """SIGINT/SIGTERM set a flag the loop checks; the run then ends cleanly as 'interrupted'."""
-
-    def __init__(self) -> None:
-        self.hit = False
-        self._old: dict[int, object] = {}
-
-    def __enter__(self) -> _Interrupt:
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[sig] = signal.signal(sig, self._handler)
-            except ValueError:  # not in the main thread
-                pass
-        return self
-
-    def _handler(self, signum: int, frame: object) -> None:
-        self.hit = True
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
 
 
 _STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -198,8 +183,16 @@ class ClosedLoop:
     def __init__(self, m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot: RobotInfo,
                  refs: np.ndarray, cfg: LoopConfig, sensor_params: SensorParams = SensorParams(),
                  limits: ActuatorLimits | None = None, events: Sequence[Event] = (),
-                 handles: Handles | None = None, world: World | None = None) -> None:
+                 handles: Handles | None = None, world: World | None = None,
+                 sink: Callable[[RunResult], None] | None = None, chunk_rows: int = 65_536) -> None:
         self.m, self.d, self.controller, self.robot, self.cfg = m, d, controller, robot, cfg
+        stride = max(1, cfg.pose_stride)
+        self.sink = sink
+        """Called with each full chunk of ``chunk_rows`` rows when given (a long run: memory that does not
+        grow with its length); :meth:`result` then returns the rows since the last chunk."""
+        self.cap = cfg.n_steps if sink is None else max(stride, -(-chunk_rows // stride) * stride)
+        self.base = 0
+        """Index in the run of the first row held in the buffers."""
         self.h = handles or Handles.resolve(m)
         n, dt = cfg.n_steps, cfg.control_dt
         self.n_sub = round(dt / m.opt.timestep)
@@ -208,12 +201,12 @@ class ClosedLoop:
         if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
             raise ValueError("the RK4 integrator cannot be split into mj_step1/mj_step2; use implicitfast")
         self.refs = refs
-        self._refs_l = refs.tolist()
         self.limits = limits or ActuatorLimits.from_model(m, self.h)
         self.sensors = SensorSuite(sensor_params, self.h.sadr, n, dt, cfg.seed)
         self.meas, self.ref, self.cmd = Measurements(), References(), Command()
-        # the whole reference timeline is known in advance: it is the preview (pr_sim.interface.Preview)
-        self.ref.preview = Preview(0.0, dt, refs[:, 0], refs[:, 1], len(refs), 1)
+        if isinstance(refs, np.ndarray):
+            # the whole reference timeline is known in advance: it is the preview (pr_sim.interface.Preview)
+            self.ref.preview = Preview(0.0, dt, refs[:, 0], refs[:, 1], len(refs), 1)
         self.events = sorted(events, key=lambda e: e.step)
         self.ctx = LoopContext(self.sensors, [], (self.h.act_wheel_left, self.h.act_wheel_right, self.h.act_roll),
                                (self.limits.wheel_gear, self.limits.wheel_gear, self.limits.roll_gear))
@@ -223,21 +216,24 @@ class ClosedLoop:
         self.done = False
         self._ev_i = 0
         self._body_geoms, self._housing_geoms = _body_geoms(m, self.h)
-        self.signal_names: tuple[str, ...] = ()
-        self._started = False
         self.world = world
         """The person and the range finder (None: nothing else moves), see :mod:`pr_sim.sim.world`."""
         self._w_next = 0 if world is not None else -1
         if world is not None and world.lidar is not None:
             self.meas.scan = world.lidar.scan
+        self.signal_names: tuple[str, ...] = ()
+        self._started = False
 
     def _allocate(self) -> None:
-        m, n = self.m, self.cfg.n_steps
+        m, n = self.m, self.cap
         stride = max(1, self.cfg.pose_stride)
-        self.T = np.round(np.arange(n) * self.cfg.control_dt, 9)
+        self.T = np.round(np.arange(n) * self.cfg.control_dt, 9) if self.sink is None else None
         self.Q, self.V, self.S = np.zeros((n, m.nq)), np.zeros((n, m.nv)), np.zeros((n, m.nsensordata))
         self.UM = np.zeros((n, len(MEAS_FIELDS) + 3))  # measurements, then applied torques (one row write)
-        self.P = np.full((n, len(self.signal_names)), np.nan)
+        # Every row is written when the controller has a probe; only otherwise must the rows start as NaN.
+        has_probe = getattr(self.controller, "probe", None) is not None
+        shape = (n, len(self.signal_names))
+        self.P = np.empty(shape) if has_probe else np.full(shape, np.nan)
         self.XP = np.zeros(((n + stride - 1) // stride, m.nbody, 3))
         self.XQ = np.zeros(((n + stride - 1) // stride, m.nbody, 4))
         self.CG = np.zeros((n, 6))  # upper body's cg position and acceleration (ground truth under payload)
@@ -253,7 +249,7 @@ class ClosedLoop:
         except BaseException as exc:  # a user's controller failing must not crash the run
             self.signal_names = ()
             self._allocate()
-            self._end(Status.CONTROLLER_ERROR, f"controller reset raised {type(exc).__name__}: {one_line(exc)}")
+            self._end(Status.CONTROLLER_ERROR, f"controller reset raised {describe(exc)}")
             return
         self._allocate()
         m, d = self.m, self.d
@@ -304,24 +300,26 @@ class ClosedLoop:
         acc_lin = acc6[3:]  # views made once: no per-step allocation
         cg_pos = d.xipos[upper]  # a view: the upper body's cg as MuJoCo updates it
         obj_acc, OBJ_BODY = mujoco.mj_objectAcceleration, int(mujoco.mjtObj.mjOBJ_BODY)
+        world_tick = self.world.tick if self.world is not None else None
+        w_next = self._w_next
         ev, ev_i = self.events, self._ev_i
         next_ev = ev[ev_i].step if ev_i < len(ev) else -1
         ctx = self.ctx
         act_faults = ctx.actuator_faults
         sample = sensors.sample
         step1, step2, mstep, fwd_skip = mujoco.mj_step1, mujoco.mj_step2, mujoco.mj_step, mujoco.mj_forwardSkip
-        isfinite = math.isfinite
+        isfinite = _isfinite
         update = self.controller.update
         probe = getattr(self.controller, "probe", None) if self.signal_names else None
-        refs_l = self._refs_l
-        world_tick = self.world.tick if self.world is not None else None
-        w_next = self._w_next
+        refs = self.refs
+        r0, r1, refs_l = k, k, []  # references as Python floats, REF_BLOCK rows at a time
+        row0, cap = self.base, self.cap
         k0 = k
         status, reason = Status.OK, ""
         _WARNINGS.clear()
         old_warning = mujoco.get_mju_user_warning()
         mujoco.set_mju_user_warning(_capture_warning)
-        with _Interrupt() as intr:
+        with Watchdog() as intr:  # a ControllerHung outside the controller call ends the block (intr.stopped)
             while k < k_stop:
                 t = k * dt
                 while k == next_ev:
@@ -337,15 +335,17 @@ class ClosedLoop:
                 if not isfinite(meas.acc_y + meas.gyro_x + meas.att_pitch):  # a sum is finite iff all are
                     status, reason = Status.DIVERGED, f"non-finite sensor reading at t = {t:.3f} s"
                     break
-                ref.v_ref, ref.omega_ref = refs_l[k]
+                if k >= r1:
+                    r0, r1 = k, k + REF_BLOCK
+                    refs_l = refs[r0:r1].tolist()
+                ref.v_ref, ref.omega_ref = refs_l[k - r0]
                 # 2. controller
                 try:
                     update(meas, ref, cmd)
                     tl, tr, tq = cmd.tau_left, cmd.tau_right, cmd.tau_roll
                     finite = isfinite(tl + tr + tq)
                 except BaseException as exc:  # a user's controller failing must not crash the run
-                    status, reason = Status.CONTROLLER_ERROR, (f"controller raised {type(exc).__name__}: "
-                                                               f"{one_line(exc)} at t = {t:.3f} s")
+                    status, reason = _controller_failure(exc, t)
                     break
                 if not finite:
                     status, reason = Status.CONTROLLER_ERROR, f"controller output is not finite at t = {t:.3f} s"
@@ -369,19 +369,24 @@ class ClosedLoop:
                 ctrl[a_wl] = tl * inv_gw
                 ctrl[a_wr] = tr * inv_gw
                 ctrl[a_roll] = tq * inv_gr
-                # record row k
-                Q[k] = qpos
-                V[k] = qvel
-                S[k] = sd
-                UM[k] = sensors.values + [tl, tr, tq]
+                # record row k (row j of the buffers: j = k unless the run is recorded in chunks)
+                j = k - row0
+                if j == cap:
+                    self.k, self._ev_i, self._w_next = k, ev_i, w_next
+                    self._spill()
+                    row0, j = k, 0
+                Q[j] = qpos
+                V[j] = qvel
+                S[j] = sd
+                UM[j] = sensors.values + [tl, tr, tq]
                 if probe is not None:
-                    P[k] = probe
+                    P[j] = probe
                 obj_acc(m, d, OBJ_BODY, upper, acc6, 0)
-                CG[k, :3] = cg_pos
-                CG[k, 3:] = acc_lin
+                CG[j, :3] = cg_pos
+                CG[j, 3:] = acc_lin
                 if k % stride == 0:
-                    XP[k // stride] = xpos
-                    XQ[k // stride] = xquat
+                    XP[j // stride] = xpos
+                    XQ[j // stride] = xquat
                 # 3. hold u_k over the period and integrate
                 step2(m, d)
                 for _ in range(n_sub - 1):
@@ -398,7 +403,7 @@ class ClosedLoop:
                 if k % 10 == 0 and d.ncon:
                     contact_geom = _touching(d, body_geoms)
                     if housing_geoms:
-                        SCR[(k - 1) // 10] = _touching(d, housing_geoms) is not None
+                        SCR[(k - 1 - row0) // 10] = _touching(d, housing_geoms) is not None
                     if contact_geom is not None:
                         status, reason = Status.FELL, f"'{contact_geom}' touched the ground at t = {t + dt:.3f} s"
                         break
@@ -408,6 +413,8 @@ class ClosedLoop:
             else:
                 if k >= n and any(w.number for w in d.warning):
                     status, reason = Status.DIVERGED, _warning_reason(d, n * dt)
+        if intr.stopped is not None:
+            status, reason = Status.INTERRUPTED, f"interrupted by signal at t = {k * dt:.3f} s ({intr.stopped})"
         mujoco.set_mju_user_warning(old_warning)
         self.k, self._ev_i, self._w_next = k, ev_i, w_next
         if status is not Status.OK:
@@ -416,17 +423,24 @@ class ClosedLoop:
             self.done = True
         return k - k0
 
+    def _spill(self) -> None:
+        """Hand the full buffers to the sink; they then hold the rows from ``self.k`` on."""
+        self.sink(self.result())
+        self.base = self.k
+
     def result(self) -> RunResult:
-        """The raw record of the steps run so far."""
+        """The raw record of the steps run so far (recorded in chunks: of the steps since the last chunk)."""
         if not self._started:
             self.start()
-        nrec, stride = self.k, max(1, self.cfg.pose_stride)
+        b, stride = self.base, max(1, self.cfg.pose_stride)
+        nrec = self.k - b
         npose = (nrec + stride - 1) // stride
         nm = len(MEAS_FIELDS)
-        return RunResult(self.status, self.reason, nrec, self.T[:nrec], self.Q[:nrec], self.V[:nrec],
+        t = self.T[:nrec] if self.T is not None else np.round(np.arange(b, b + nrec) * self.cfg.control_dt, 9)
+        return RunResult(self.status, self.reason, nrec, t, self.Q[:nrec], self.V[:nrec],
                          self.S[:nrec], self.UM[:nrec, nm:], self.UM[:nrec, :nm], self.P[:nrec],
-                         self.signal_names, self.refs[:nrec], self.XP[:npose], self.XQ[:npose], stride,
-                         turn_on_bias=self.sensors.turn_on_bias, cg=self.CG[:nrec],
+                         self.signal_names, self.refs[b:b + nrec], self.XP[:npose], self.XQ[:npose], stride,
+                         turn_on_bias=self.sensors.turn_on_bias, start=b, cg=self.CG[:nrec],
                          scrape=self.SCR[:(nrec + 9) // 10],
                          extras=self.world.record() if self.world is not None else {})
 
@@ -440,6 +454,15 @@ def simulate(m: mujoco.MjModel, d: mujoco.MjData, controller: Controller, robot:
     loop.start()
     loop.advance()
     return loop.result()
+
+
+def _controller_failure(exc: BaseException, t: float) -> tuple[Status, str]:
+    """The status and reason of a controller call that raised ``exc`` at ``t``."""
+    if isinstance(exc, ControllerHung):
+        return Status.INTERRUPTED, f"interrupted by signal at t = {t:.3f} s ({exc})"
+    if isinstance(exc, ControllerExit) or isinstance(exc.__cause__, ControllerExit):
+        return Status.CONTROLLER_ERROR, f"controller called os._exit at t = {t:.3f} s: {one_line(exc)}"
+    return Status.CONTROLLER_ERROR, f"controller raised {describe(exc)} at t = {t:.3f} s"
 
 
 def _warning_reason(d: mujoco.MjData, t: float) -> str:

@@ -130,7 +130,7 @@ def validate(items: Sequence[Any], where: str) -> tuple[dict[str, Any], ...]:
         if not isinstance(it, dict):
             raise InputError(f"{w} must be a table ([[terrain]])")
         kind = it.get("kind")
-        if kind not in KINDS:
+        if not isinstance(kind, str) or kind not in KINDS:
             raise InputError(f"{w} has unknown kind {kind!r}; accepted: {', '.join(KINDS)}")
         w = f"{w} ({kind})"
         fields = {**COMMON, **KINDS[kind]}

@@ -28,10 +28,10 @@ def _set(value: float) -> float | None:
 
 def lateral_accel_params(p: Any, k: float | None = None) -> LateralAccelParams:
     """:class:`LateralAccelParams` from the run's parameters (``k`` overrides the parameter ``k``)."""
-    kw: dict[str, Any] = dict(J=p["J_nominal"], omega_ob=p["omega_ob"], zeta_ob=p["zeta_ob"],
+    kw: dict[str, Any] = dict(J=p["J_nominal"], zeta_ob=p["zeta_ob"],
                               omega_a=p["omega_a"], omega_b=p["omega_b"], zeta_b=p["zeta_b"],
                               k=_set(p["k"]) if k is None else k, torque_limit=_set(p["roll_torque_limit"]))
-    for key in ("Kp", "Kd", "zeta_r"):
+    for key in ("Kp", "Kd", "zeta_r", "omega_ob"):
         if _set(p[key]) is not None:
             kw[key] = p[key]
     if _set(p["omega_r"]) is not None:

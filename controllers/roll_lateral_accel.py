@@ -48,7 +48,8 @@ estimate tau_dis_hat (eq. 16) [N m] and the feed-forward torque tau_ff (eq. 18) 
 
 @dataclass(frozen=True, slots=True)
 class LateralAccelParams:
-    """Parameters of C_roll (SI units); defaults are the paper's (section III-B-4).
+    """Parameters of C_roll (SI units); defaults are the paper's (section III-B-4) except the
+    designed ones (Kp, Kd, omega_r, zeta_r, omega_ob; see below and docs/roll-loop.md).
 
     ``None`` means "take the nominal value from :class:`RobotInfo`".
     """
@@ -57,8 +58,11 @@ class LateralAccelParams:
     """Unstable-zero compensation gain of eq. (12) [m]; None -> robot.imu_height."""
     J: float | None = None
     """Nominal roll inertia of eqs. (15)-(18) [kg m^2]; None -> robot.roll_inertia."""
-    omega_ob: float = TWO_PI * 2.0
-    """Disturbance-observer bandwidth of Q(s), eq. (16) [rad/s]."""
+    omega_ob: float = TWO_PI * 6.0
+    """Disturbance-observer bandwidth of Q(s), eq. (16) [rad/s]. Designed (not the paper's 2 Hz): with
+    the compliant tyres (175 kN/m) the paper's 2 Hz observer leaves no feasible (Kp, Kd, roll-off) on
+    the linearised MuJoCo loop; the 6 Hz observer, a quarter of the housing's roll-bounce mode on its
+    tyres (160 rad/s, 25 Hz), is the grid's best (pr_sim.design.roll_design, docs/roll-loop.md)."""
     zeta_ob: float = 0.95
     """Damping of Q(s), eq. (16)."""
     omega_a: float = TWO_PI * 10.0
@@ -67,14 +71,15 @@ class LateralAccelParams:
     """Natural frequency of each factor of C_b(s), eq. (20) [rad/s]."""
     zeta_b: float = 0.95
     """Damping of C_b(s), eq. (20)."""
-    # Kp, Kd, omega_r, zeta_r: produced by pr_sim.design.roll_design.design_gains() (objective
-    # "margin", run with `python -m pr_sim.design.roll_design`) on the linearised MuJoCo roll loop,
-    # straight drive and turn 1; see docs/roll-loop.md. The paper gives no numbers.
-    Kp: float = 4.75
+    # Kp, Kd, omega_r, zeta_r and omega_ob: produced by pr_sim.design.roll_design.design_gains()
+    # (objective "margin", `pr-sim design-roll`) on the linearised MuJoCo roll loop with the compliant
+    # tyres (175 kN/m, 1000 N s/m), straight drive and turn 1; see docs/roll-loop.md. The paper gives
+    # no numbers. (Rigid-tyre design, issue 11: Kp 4.75, Kd 3.0, 8 Hz, zeta 0.5, paper's 2 Hz observer.)
+    Kp: float = 2.378
     """Proportional gain of C_fb, eq. (17) [N m / (m/s^2)]."""
-    Kd: float = 3.0
+    Kd: float = 1.369
     """Derivative gain of C_fb, eq. (17) [N m s / (m/s^2)]."""
-    omega_r: float | None = TWO_PI * 8.0
+    omega_r: float | None = TWO_PI * 6.0
     """Corner of the extra second-order roll-off C_r(s) in C_fb [rad/s] (not in the paper:
     without it the differenced gyro's noise gives over 100 N m rms of torque); None = none."""
     zeta_r: float = 0.5

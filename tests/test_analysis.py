@@ -80,15 +80,7 @@ def test_uncompensated_k0_is_unstable_by_nyquist(name: str) -> None:
     assert not v["stable"]
 
 
-_TYRE_XFAIL = pytest.mark.xfail(strict=True, reason=(
-    "issue 12: with the compliant tyres (175 kN/m, 1000 N s/m) the linearised MuJoCo roll loop with the "
-    "designed gains has an upward gain margin of 0.6-2.3 dB at 24-25 rad/s and -18/-6 deg of phase margin at "
-    "a second crossover near 27-29 rad/s (the housing bouncing and rolling on its tyres moves the pivot); "
-    "C_roll has to be redesigned for compliant tyres (open)"))
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=_TYRE_XFAIL) if n.startswith("mujoco") else n
-                                  for n in CASE_NAMES])
+@pytest.mark.parametrize("name", CASE_NAMES)
 def test_compensated_loop_is_stable_with_margins(name: str) -> None:
     """Derived k (= IMU height) with the default gains: Z = 0 and GM >= 6 dB both ways, PM >= 35 deg."""
     case = _case(name)
@@ -252,13 +244,12 @@ def test_no_pd_gains_stabilise_k0(name: str) -> None:
             assert np.max(np.abs(np.linalg.eigvals(a))) > 1.0, (kp, kd)
 
 
-@_TYRE_XFAIL
 def test_design_reproduces_default_gains() -> None:
     """roll_design.design_gains on a slice of its own grid around the defaults picks the defaults."""
     from pr_sim.design import roll_design as rd
     full = rd.DesignSpec()
-    spec = replace(full, kp_grid=full.kp_grid[4:7], kd_grid=full.kd_grid[6:9],
-                   rolloff_hz=(7.0, 8.0, 10.0), rolloff_zeta=(0.5, 0.7))
+    spec = replace(full, kp_grid=full.kp_grid[1:4], kd_grid=full.kd_grid[3:6],
+                   rolloff_hz=(5.0, 6.0, 8.0), rolloff_zeta=(0.5, 0.7), observer_hz=(5.0, 6.0))
     cases = [_case("mujoco_straight"), _case("mujoco_turn")]
     best, _ = rd.design_gains(cases, spec)
     d = LateralAccelParams()
@@ -266,6 +257,7 @@ def test_design_reproduces_default_gains() -> None:
     assert best.params.Kd == pytest.approx(d.Kd, rel=2e-3)
     assert best.params.omega_r == pytest.approx(d.omega_r)
     assert best.params.zeta_r == d.zeta_r
+    assert best.params.omega_ob == pytest.approx(d.omega_ob)
     assert all(v["torque_noise_rms"] <= spec.noise_budget for v in best.loops.values())
 
 

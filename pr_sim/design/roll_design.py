@@ -73,12 +73,16 @@ class DesignSpec:
     """Per-sample noise of the accelerometer [m/s^2] and gyro [rad/s] (simulator defaults)."""
     kp_grid: tuple[float, ...] = tuple(float(x) for x in np.geomspace(1.5, 30.0, 14))
     """Candidate Kp [N m / (m/s^2)]."""
-    kd_grid: tuple[float, ...] = tuple(float(x) for x in np.geomspace(1.5, 6.0, 15))
+    kd_grid: tuple[float, ...] = tuple(float(x) for x in np.geomspace(0.8, 6.0, 16))
     """Candidate Kd [N m s / (m/s^2)]."""
-    rolloff_hz: tuple[float | None, ...] = (None, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0, 12.0, 16.0)
+    rolloff_hz: tuple[float | None, ...] = (None, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0)
     """Candidate corners of the second-order roll-off C_r [Hz]; None = the paper's C_fb."""
-    rolloff_zeta: tuple[float, ...] = (0.5, 0.7)
+    rolloff_zeta: tuple[float, ...] = (0.5, 0.7, 0.9)
     """Candidate damping ratios of C_r."""
+    observer_hz: tuple[float, ...] = (2.0, 3.0, 4.0, 5.0, 6.0)
+    """Candidate bandwidths of the disturbance observer's Q(s) [Hz] (the paper's is 2 Hz). Capped at
+    6 Hz, a quarter of the axle housing's roll-bounce mode on its tyres (160 rad/s, 25 Hz, zeta 0.53
+    in the linearised MuJoCo plant), above which the plant is no longer J s^2 for the observer."""
     n_freq: int = 2500
     """Frequency points for the margins."""
 
@@ -156,25 +160,27 @@ def _score(c: Candidate, spec: DesignSpec) -> tuple[float, float]:
 def design_gains(cases: list[an.PlantCase], spec: DesignSpec = DesignSpec(),
                  base: LateralAccelParams = LateralAccelParams(),
                  verbose: bool = False) -> tuple[Candidate, list[Candidate]]:
-    """Grid search of (roll-off, Kd, Kp); returns the best feasible candidate and all feasible ones.
+    """Grid search of (observer bandwidth, roll-off, Kd, Kp); returns the best feasible candidate and all feasible ones.
 
     Raises RuntimeError if no grid point meets the specification.
     """
     prepared = _prepare(cases, spec)
     feasible: list[Candidate] = []
-    for fr, zr in itertools.product(spec.rolloff_hz, spec.rolloff_zeta):
+    for fob, fr, zr in itertools.product(spec.observer_hz, spec.rolloff_hz, spec.rolloff_zeta):
         if fr is None and zr != spec.rolloff_zeta[0]:
             continue  # no roll-off: its damping is irrelevant
         omega_r = None if fr is None else 2.0 * math.pi * fr
+        point = replace(base, omega_r=omega_r, zeta_r=zr, omega_ob=2.0 * math.pi * fob)
         for kd in spec.kd_grid:
             for kp in (kp for kp in spec.kp_grid if kp >= spec.integral_zero * kd):
-                c = evaluate(replace(base, Kp=kp, Kd=kd, omega_r=omega_r, zeta_r=zr), prepared, spec)
+                c = evaluate(replace(point, Kp=kp, Kd=kd), prepared, spec)
                 if c.feasible:
                     feasible.append(c)
         if verbose:
-            print(f"roll-off {fr} Hz, zeta {zr}: {len(feasible)} feasible so far", file=sys.stderr)
+            print(f"observer {fob} Hz, roll-off {fr} Hz, zeta {zr}: {len(feasible)} feasible so far",
+                  file=sys.stderr)
     if not feasible:
-        raise RuntimeError("no (Kp, Kd, roll-off) on the grid meets the margins")
+        raise RuntimeError("no (Kp, Kd, roll-off, observer bandwidth) on the grid meets the margins")
     best = max(feasible, key=lambda c: _score(c, spec))
     return best, feasible
 
@@ -186,7 +192,7 @@ def report(best: Candidate, extra: list[an.PlantCase] | None = None,
     out: dict[str, Any] = {
         "Kp": p.Kp, "Kd": p.Kd,
         "rolloff_hz": None if p.omega_r is None else p.omega_r / (2 * math.pi),
-        "zeta_r": p.zeta_r, "design_loops": best.loops,
+        "zeta_r": p.zeta_r, "observer_hz": p.omega_ob / (2 * math.pi), "design_loops": best.loops,
     }
     if extra:
         out["other_loops"] = evaluate(p, extra, spec).loops

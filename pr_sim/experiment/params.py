@@ -93,7 +93,8 @@ PARAMS: dict[str, Param] = {
     "zeta_r": P(float, math.nan, "damping of that roll-off; nan = designed default", 0.0, 10.0, open_lo=True),
     "lift_guard_rate": P(float, math.nan, "wheel-lift guard threshold on the housing's roll rate [rad/s] (not in "
                          "the paper); nan = designed default 0.25, 0 = off", 0.0, 100.0),
-    "omega_ob": P(float, 2 * math.pi * 2.0, "disturbance-observer bandwidth [rad/s] (eq. 16)", 0.0, 1000.0, open_lo=True),
+    "omega_ob": P(float, math.nan, "disturbance-observer bandwidth [rad/s] (eq. 16; paper: 2 pi 2); nan = "
+                  "designed default 2 pi 6", 0.0, 1000.0, open_lo=True),
     "zeta_ob": P(float, 0.95, "disturbance-observer damping (eq. 16)", 0.0, 10.0, open_lo=True),
     "omega_a": P(float, 2 * math.pi * 10.0, "C_a low-pass [rad/s] (eq. 17)", 0.0, 3000.0, open_lo=True),
     "omega_b": P(float, 2 * math.pi * 2.0, "C_b bandwidth [rad/s] (eq. 20)", 0.0, 1000.0, open_lo=True),

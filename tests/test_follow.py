@@ -172,10 +172,7 @@ def test_follow_never_closer_than_half_a_metre(run_scenario, scenario: str) -> N
     assert run_scenario(scenario).metrics["min_person_distance"] >= 0.5
 
 
-@pytest.mark.parametrize("scenario", ["follow-street", "follow-u-turn",
-                                      pytest.param("follow-zigzag", marks=pytest.mark.xfail(
-                                          strict=True, reason="measured 0.49: C_WIP overshoots its speed "
-                                          "reference in the 34 deg corners"))])
+@pytest.mark.parametrize("scenario", FOLLOW)
 def test_follow_support_margin(run_scenario, scenario: str) -> None:
     assert run_scenario(scenario).metrics["min_support_margin"] >= 0.5
 

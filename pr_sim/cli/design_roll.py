@@ -1,4 +1,4 @@
-"""`pr-sim design-roll`: re-run the gain design of C_fb (Kp, Kd, roll-off) on the linearised MuJoCo plants."""
+"""`pr-sim design-roll`: re-run the design of C_roll (Kp, Kd, roll-off, observer bandwidth) on the linearised MuJoCo plants."""
 from __future__ import annotations
 
 import argparse
@@ -7,9 +7,10 @@ import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("design-roll", help="re-run the roll-gain design (grid search, 1-3 min) and print the "
+    p = sub.add_parser("design-roll", help="re-run the roll-gain design (grid search, 3-8 min) and print the "
                                            "chosen gains with their margins",
-                       description="Grid search of C_fb's Kp, Kd and roll-off on the linearised MuJoCo roll loop "
+                       description="Grid search of C_fb's Kp, Kd and roll-off and of the disturbance observer's bandwidth on the "
+                                   "linearised MuJoCo roll loop "
                                    "(straight drive and turn 1) for gain margins >= 6 dB up and down, phase "
                                    "margin >= 35 deg and crossover >= 6.28 rad/s (pr_sim.design.roll_design).")
     p.set_defaults(func=main)

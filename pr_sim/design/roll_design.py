@@ -1,4 +1,5 @@
-"""Reproducible design of C_fb's gains Kp, Kd and roll-off (paper, eq. 17).
+"""Reproducible design of C_fb's gains Kp, Kd and roll-off (paper, eq. 17) and of the
+disturbance observer's bandwidth (eq. 16).
 
 The paper says only that "Kp and Kd are selected to stabilize the feedback
 control system" and sets a bandwidth target of 1 Hz (6.28 rad/s). This
@@ -37,6 +38,11 @@ Objective (``DesignSpec.objective``):
   edge of the grid with hundreds of N m of torque noise; it is not the default.
 
 Ties go to the larger worst-case normalised margin.
+
+The observer's bandwidth is on the grid since the compliant tyres (issue 12): with the paper's
+2 Hz Q(s) no (Kp, Kd, roll-off) meets the margins, because the axle housing's roll-bounce mode on
+its tyres (25 Hz) reaches the loop through a_d; a faster observer (its J theta'' - tau path is
+collocated with the torque) lets C_fb run with half the gain. See docs/roll-loop.md.
 ``pr-sim design-roll`` re-runs it on the linearised MuJoCo plants and prints the result.
 """
 from __future__ import annotations

@@ -17,6 +17,7 @@ from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, LateralAcc
 from pr_sim.controllers.roll_none import NoRollTorque
 from pr_sim.controllers.roll_preview import PreviewParams, PreviewRollController
 from pr_sim.controllers.wip import WipController, WipParams
+from pr_sim.controllers.wip_feedforward import WipFeedforward
 from pr_sim.controllers.yaw_rate import YawParams, YawRateController
 from pr_sim.interface import BuildContext
 
@@ -74,7 +75,9 @@ def no_roll_torque(ctx: BuildContext) -> NoRollTorque:
 def fig4(ctx: BuildContext) -> Fig4Controller:
     """Fig. 4: R, C_WIP and C_omega (LQR on the nominal model), Q, and the scenario's roll_controller."""
     g, r = ctx.wheel_gains(), ctx.robot
-    wip = WipController(WipParams(g.k_pitch, g.k_wheel_rate, g.k_pitch_rate, g.k_int, r.wheel_radius, r.dt))
+    ff = WipFeedforward(*g.feedforward) if g.feedforward and ctx.params.get("wip_feedforward", True) else None
+    wip = WipController(WipParams(g.k_pitch, g.k_wheel_rate, g.k_pitch_rate, g.k_int, r.wheel_radius, r.dt,
+                                  feedforward=ff))
     yaw = YawRateController(YawParams(g.k_yaw_rate, g.k_yaw_int, r.wheel_radius, r.tread, r.dt))
     follower = ctx.build("follower") if ctx.params.get("follower", "none") != "none" else None
     return Fig4Controller(wip, yaw, ctx.build("roll_controller"), follower=follower)

@@ -33,6 +33,7 @@ class Fig4Controller:
         self.signals = tuple(s for b in self.blocks for s in signals_of(b))
         self.probe = [0.0] * len(self.signals)
         self._slices: tuple[tuple[object, int, int], ...] = ()
+        self._wip_preview = hasattr(wip, "preview")
         self._roll_preview = hasattr(roll, "preview")
         """C_roll takes a preview of the references (:class:`~pr_sim.interface.Preview`)."""
 
@@ -51,6 +52,8 @@ class Fig4Controller:
         if self.follower is not None:
             ref = self.follower.update(meas, ref)
         theta_ref = self.reference.update(meas, ref)
+        if self._wip_preview:
+            self.wip.preview = ref.preview
         tau_v = self.wip.update(meas, ref.v_ref)
         tau_w = self.yaw.update(meas, ref.omega_ref)
         out.tau_left, out.tau_right = self.mixer.update(meas, (tau_v, tau_w))

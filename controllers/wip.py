@@ -18,7 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pr_sim.interface import Measurements, RobotInfo
+from pr_sim.controllers.wip_feedforward import PitchPlan, WipFeedforward
+from pr_sim.interface import Measurements, Preview, RobotInfo
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,8 @@ class WipParams:
     """Complementary-filter crossover time constant [s]: gyro above, attitude output below."""
     int_limit: float = 0.5
     """Anti-windup clamp on the speed-error integral [m]."""
+    feedforward: WipFeedforward | None = None
+    """Reference feed-forward (the lean and torque of the speed trajectory, :mod:`.wip_feedforward`); None: off."""
 
 
 class WipController:
@@ -56,6 +59,9 @@ class WipController:
         self.p = p
         self._alpha = p.pitch_filter_tau / (p.pitch_filter_tau + p.dt)
         self.probe = [0.0, 0.0]
+        self._plan = PitchPlan(p.feedforward, p.wheel_radius, p.dt) if p.feedforward is not None else None
+        self.preview: Preview | None = None
+        """The references to come (set by the diagram; used by the feed-forward)."""
         self._clear()
 
     def reset(self, robot: RobotInfo) -> None:
@@ -71,6 +77,8 @@ class WipController:
         self._int = 0.0
         self._init = False
         self._roll, self._cos, self._sin = 0.0, 1.0, 0.0
+        if self._plan is not None:
+            self._plan.reset()
 
     def update(self, s: Measurements, v_ref: float) -> float:
         p = self.p
@@ -90,5 +98,11 @@ class WipController:
         pr[1] = self.pitch
         i = self._int + (self.v - v_ref) * p.dt
         self._int = max(-p.int_limit, min(p.int_limit, i))
-        return -(p.k_pitch * self.pitch + p.k_wheel_rate * (wheel_rate - v_ref / p.wheel_radius)
-                 + p.k_pitch_rate * pitch_rate + p.k_int * self._int)
+        plan = self._plan
+        if plan is None:
+            return -(p.k_pitch * self.pitch + p.k_wheel_rate * (wheel_rate - v_ref / p.wheel_radius)
+                     + p.k_pitch_rate * pitch_rate + p.k_int * self._int)
+        plan.update(s.t, v_ref, self.preview)
+        return plan.u_ff - (p.k_pitch * (self.pitch - plan.psi_ref)
+                            + p.k_wheel_rate * (wheel_rate - v_ref / p.wheel_radius)
+                            + p.k_pitch_rate * (pitch_rate - plan.psi_dot_ref) + p.k_int * self._int)

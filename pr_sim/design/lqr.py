@@ -71,6 +71,8 @@ class WheelGains:
     k_int: float
     k_yaw_rate: float
     k_yaw_int: float
+    feedforward: tuple[float, ...] = ()
+    """C_WIP's reference feed-forward model numbers, :func:`wip_feedforward` (empty: none)."""
 
 
 @dataclass(frozen=True)
@@ -243,4 +245,19 @@ def design_wheel_gains(m: mujoco.MjModel, dt: float, wip: WipWeights = WipWeight
     """Both designs, as used by the default controller."""
     kp, kw, kd, ki = design_wip(m, dt, wip)
     ky, kyi = design_yaw(m, dt, yaw)
-    return WheelGains(kp, kw, kd, ki, ky, kyi)
+    return WheelGains(kp, kw, kd, ki, ky, kyi, wip_feedforward(m))
+
+
+def wip_feedforward(m: mujoco.MjModel) -> tuple[float, float, float, float, float]:
+    """(m11, m12, d, lean_per_alpha, w) of C_WIP's reference feed-forward (:mod:`pr_sim.controllers.wip_feedforward`).
+
+    From the sagittal reduction: the sum of its two rows carries no torque,
+    (m11 + m12) phi'' + (m12 + m22) psi'' - k22 psi = 0, so the quasi-static
+    lean per wheel angular acceleration is (m11 + m12) / k22 and the
+    non-minimum-phase zero is w = sqrt(k22 / (m12 + m22)).
+    """
+    sag, _ = reduced_models(m)
+    M, D, K = sag.M, sag.D, sag.K
+    k22 = float(K[1, 1])
+    return (float(M[0, 0]), float(M[0, 1]), float(D[0, 0]), float((M[0, 0] + M[0, 1]) / k22),
+            float(np.sqrt(k22 / (M[0, 1] + M[1, 1]))))

@@ -283,7 +283,8 @@ def person_columns(path: PersonPath, t: np.ndarray, base_x: np.ndarray, base_y: 
     ``person_x``, ``person_y``, ``person_speed``: the hip centre and its speed;
     ``person_distance``: from the axle centre to the hip centre [m];
     ``follow_gap``: arc length along the person's own path from the robot's
-    projection on it to the person [m]; ``follow_error`` = follow_gap - distance;
+    projection on it to the person [m] (behind the path's start: along its
+    backward extension, so a robot 1 m behind a person standing at the start has a 1 m gap); ``follow_error`` = follow_gap - distance;
     ``path_offset``: the axle centre's distance from the person's path [m]
     (how far the robot cuts corners or strays; nan until the robot reaches the path's start).
     """
@@ -295,6 +296,7 @@ def person_columns(path: PersonPath, t: np.ndarray, base_x: np.ndarray, base_y: 
     off = np.zeros(len(idx))
     j = 0
     xs, ys, ss = path.x, path.y, path.s
+    c0, s0 = math.cos(float(path.heading[0])), math.sin(float(path.heading[0]))
     for q, i in enumerate(idx):
         hi = int(np.searchsorted(ss, ps[i], side="right"))  # only the path already walked
         lo = max(0, min(j, hi - 1) - 50)
@@ -303,6 +305,8 @@ def person_columns(path: PersonPath, t: np.ndarray, base_x: np.ndarray, base_y: 
         k = int(np.argmin(d2))
         j = lo + k
         sr[q], off[q] = ss[j], (math.sqrt(float(d2[k])) if j > 0 else math.nan)  # nan: not yet on the path
+        if j == 0:  # behind the path's start: on its backward extension (the robot starts behind the person)
+            sr[q] = min(0.0, (base_x[i] - xs[0]) * c0 + (base_y[i] - ys[0]) * s0)
     gap = ps - np.interp(t, t[idx], sr)
     return {"person_x": px, "person_y": py, "person_speed": pv,
             "person_distance": np.hypot(px - base_x, py - base_y),

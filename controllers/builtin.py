@@ -75,7 +75,7 @@ def no_roll_torque(ctx: BuildContext) -> NoRollTorque:
 def fig4(ctx: BuildContext) -> Fig4Controller:
     """Fig. 4: R, C_WIP and C_omega (LQR on the nominal model), Q, and the scenario's roll_controller."""
     g, r = ctx.wheel_gains(), ctx.robot
-    ff = WipFeedforward(*g.feedforward) if g.feedforward and ctx.params.get("wip_feedforward", True) else None
+    ff = WipFeedforward(*g.feedforward) if g.feedforward and ctx.params.get("wip_feedforward", False) else None
     wip = WipController(WipParams(g.k_pitch, g.k_wheel_rate, g.k_pitch_rate, g.k_int, r.wheel_radius, r.dt,
                                   feedforward=ff))
     yaw = YawRateController(YawParams(g.k_yaw_rate, g.k_yaw_int, r.wheel_radius, r.tread, r.dt))

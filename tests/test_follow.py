@@ -174,15 +174,18 @@ def test_follow_never_closer_than_half_a_metre(run_scenario, scenario: str) -> N
 
 @pytest.mark.parametrize("scenario", ["follow-street", "follow-u-turn",
                                       pytest.param("follow-zigzag", marks=pytest.mark.xfail(
-                                          strict=True, reason="measured 0.49: C_WIP overshoots its speed "
-                                          "reference in the 34 deg corners"))])
+                                          strict=True, reason="measured 0.33-0.42 (seeds 0-3): a_y swings "
+                                          "of 3.5-4.6 m/s^2 in the 34 deg corners on the compliant tyres"))])
 def test_follow_support_margin(run_scenario, scenario: str) -> None:
     assert run_scenario(scenario).metrics["min_support_margin"] >= 0.5
 
 
-@pytest.mark.xfail(strict=True, reason="measured 0.24-0.31 m rms: the start from standstill and the stops; "
-                   "C_WIP lags and overshoots a speed reference by 0.3-0.5 m/s (see docs/follow.md)")
-@pytest.mark.parametrize("scenario", FOLLOW)
+_RMS_XFAIL = pytest.mark.xfail(strict=True, reason="measured 0.22-0.25 m rms (seeds 0-3): the person's starts "
+                               "and stops; the track's speed lags the person (see docs/follow.md)")
+
+
+@pytest.mark.parametrize("scenario", [pytest.param("follow-street", marks=_RMS_XFAIL),
+                                      pytest.param("follow-u-turn", marks=_RMS_XFAIL), "follow-zigzag"])
 def test_follow_distance_error_rms(run_scenario, scenario: str) -> None:
     assert run_scenario(scenario).metrics["follow_error_rms"] <= 0.15
 
@@ -342,3 +345,14 @@ def test_recording_shows_person_scan_track_and_robot(run_scenario, tmp_path: Pat
     assert ok.sum() > 5
     assert np.max(np.hypot(*(pts[:, :2] - hip).T)) < 0.5
     assert np.all((pts[:, 2] > 0.1) & (pts[:, 2] < 0.6))
+
+
+def test_follow_gap_counts_the_start_behind_the_path() -> None:
+    """A robot 1 m behind a person standing at the path's start has a 1 m gap (error 0), not 0 m."""
+    from pr_sim.sim.person import build_path, person_columns, validate
+
+    path = build_path(validate({"start": [1.0, 0.0], "waypoints": [[5.0, 0.0]], "speed": 1.2}, "test"))
+    t = np.zeros(20)
+    c = person_columns(path, t, np.full(20, 0.0), np.zeros(20), 1.0)
+    assert np.allclose(c["follow_gap"], 1.0, atol=0.01)
+    assert np.allclose(c["follow_error"], 0.0, atol=0.01)

@@ -11,11 +11,11 @@ from pr_sim.experiment.scenario import available, load
 
 
 KNOWN_FAILING = {
-    # issue 15: the follow scenarios carry the issue's bounds; follow_error_rms <= 0.15 m (and the zigzag's
-    # support margin) are not met yet -- see tests/test_follow.py and docs/follow.md
-    "follow-street": "follow_error_rms 0.30 > 0.15",
-    "follow-u-turn": "follow_error_rms 0.31 > 0.15",
-    "follow-zigzag": "follow_error_rms 0.24 > 0.15, min_support_margin 0.49 < 0.5",
+    # issue 15: the follow scenarios carry the issue's bounds; follow_error_rms <= 0.15 m (street, u-turn) and the
+    # zigzag's support margin are not met yet -- see tests/test_follow.py and docs/follow.md
+    "follow-street": "follow_error_rms 0.24 > 0.15",
+    "follow-u-turn": "follow_error_rms 0.22 > 0.15",
+    "follow-zigzag": "min_support_margin 0.33 < 0.5",
 }
 
 

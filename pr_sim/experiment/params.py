@@ -71,7 +71,7 @@ PARAMS: dict[str, Param] = {
                          "(RollController protocol)"),
     "preview": P(bool, False, "ZMP preview control in C_roll's feed-forward (lateral-accel; see "
                   "controllers/roll_preview.py): lean before the turn from the references to come"),
-    "wip_feedforward": P(bool, True, "C_WIP's reference feed-forward: the lean and torque of the speed trajectory, "
+    "wip_feedforward": P(bool, False, "C_WIP's reference feed-forward: the lean and torque of the speed trajectory, "
                          "planned from the references to come (controllers/wip_feedforward.py)"),
     "preview_horizon": P(float, 1.0, "how far ahead the preview reaches [s]", 0.0, 10.0, open_lo=True),
     "follower": P(str, "none", "block that makes v_ref, omega_ref from the laser scan when a person leads: none, "

@@ -269,6 +269,14 @@ def test_preview_with_sensor_noise(run_scenario) -> None:
     assert on < off / 3
 
 
+@pytest.mark.xfail(strict=True, reason="measured 0.187 (seeds 1-3: 0.214 / 0.154 / 0.148): the paper's loop "
+                   "turns the gyro noise into 0.06-0.08 m/s^2 rms of 50 ms-mean a_y already in straight driving "
+                   "(docs/follow.md, noise floor)")
+def test_preview_turn_entry_peak_with_sensor_noise_meets_the_issue(run_scenario) -> None:
+    """The issue's bound: with the default sensor noise the 50 ms peak at turn entry is <= 0.15 m/s^2."""
+    assert run_scenario("flat-turn", preview=True).metrics["max_transient_a_y"] <= 0.15
+
+
 def test_paper_loop_is_unchanged_by_default() -> None:
     """lateral-accel without preview is the paper's block; preview is opt-in (or lateral-accel-preview)."""
     from pr_sim.controllers import registry

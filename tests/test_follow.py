@@ -177,9 +177,12 @@ def test_follow_support_margin(run_scenario, scenario: str) -> None:
     assert run_scenario(scenario).metrics["min_support_margin"] >= 0.5
 
 
-@pytest.mark.xfail(strict=True, reason="measured 0.24-0.31 m rms: the start from standstill and the stops; "
-                   "C_WIP lags and overshoots a speed reference by 0.3-0.5 m/s (see docs/follow.md)")
-@pytest.mark.parametrize("scenario", FOLLOW)
+_RMS_XFAIL = pytest.mark.xfail(strict=True, reason="measured 0.22-0.25 m rms (seeds 0-3): the person's starts "
+                               "and stops; the track's speed lags the person (see docs/follow.md)")
+
+
+@pytest.mark.parametrize("scenario", [pytest.param("follow-street", marks=_RMS_XFAIL),
+                                      pytest.param("follow-u-turn", marks=_RMS_XFAIL), "follow-zigzag"])
 def test_follow_distance_error_rms(run_scenario, scenario: str) -> None:
     assert run_scenario(scenario).metrics["follow_error_rms"] <= 0.15
 
@@ -263,6 +266,18 @@ def test_preview_with_sensor_noise(run_scenario) -> None:
     assert on < off / 3
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_preview_turn_entry_peak_with_sensor_noise_meets_the_issue(run_scenario, seed) -> None:
+    """The issue's bound: with the default sensor noise the 50 ms peak at turn entry is <= 0.15 m/s^2 (was ~0.5),
+    and the steady values do not change (measured with the compliant-tyre roll gains: 0.09-0.12 with preview,
+    0.48-0.50 without)."""
+    off = run_scenario("flat-turn", seed=seed).metrics
+    on = run_scenario("flat-turn", seed=seed, preview=True).metrics
+    assert on["max_transient_a_y"] <= 0.15 < off["max_transient_a_y"]
+    assert abs(on["steady_a_y_true"] - off["steady_a_y_true"]) <= 0.005
+    assert abs(on["steady_roll"] - off["steady_roll"]) <= 0.001
+
+
 def test_paper_loop_is_unchanged_by_default() -> None:
     """lateral-accel without preview is the paper's block; preview is opt-in (or lateral-accel-preview)."""
     from pr_sim.controllers import registry
@@ -339,3 +354,14 @@ def test_recording_shows_person_scan_track_and_robot(run_scenario, tmp_path: Pat
     assert ok.sum() > 5
     assert np.max(np.hypot(*(pts[:, :2] - hip).T)) < 0.5
     assert np.all((pts[:, 2] > 0.1) & (pts[:, 2] < 0.6))
+
+
+def test_follow_gap_counts_the_start_behind_the_path() -> None:
+    """A robot 1 m behind a person standing at the path's start has a 1 m gap (error 0), not 0 m."""
+    from pr_sim.sim.person import build_path, person_columns, validate
+
+    path = build_path(validate({"start": [1.0, 0.0], "waypoints": [[5.0, 0.0]], "speed": 1.2}, "test"))
+    t = np.zeros(20)
+    c = person_columns(path, t, np.full(20, 0.0), np.zeros(20), 1.0)
+    assert np.allclose(c["follow_gap"], 1.0, atol=0.01)
+    assert np.allclose(c["follow_error"], 0.0, atol=0.01)

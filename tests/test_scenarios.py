@@ -11,12 +11,10 @@ from pr_sim.experiment.scenario import available, load
 
 
 KNOWN_FAILING = {
-    # issue 15: the follow scenarios carry the issue's bounds; follow_error_rms <= 0.15 m is not met yet --
-    # see tests/test_follow.py and docs/follow.md (the zigzag's min_support_margin >= 0.5 holds since the
-    # roll loop's compliant-tyre redesign: 0.57-0.64 over seeds 0-2)
-    "follow-street": "follow_error_rms 0.30 > 0.15",
-    "follow-u-turn": "follow_error_rms 0.31 > 0.15",
-    "follow-zigzag": "follow_error_rms 0.24 > 0.15",
+    # issue 15: the follow scenarios carry the issue's bounds; follow_error_rms <= 0.15 m (street, u-turn) is not
+    # met yet -- see tests/test_follow.py and docs/follow.md
+    "follow-street": "follow_error_rms 0.24 > 0.15",
+    "follow-u-turn": "follow_error_rms 0.22 > 0.15",
 }
 
 

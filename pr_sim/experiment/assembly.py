@@ -196,28 +196,15 @@ def _set_tyre_radius(spec: mujoco.MjSpec, side: str, radius: float) -> None:
         g.size = size
 
 
-def _add_payload(m: mujoco.MjModel, body: int, mass: float, height: float) -> None:
-    """Add a point mass ``mass`` at ``height`` above the roll axis on the body's z axis; keep inertia consistent."""
-    M0, c0 = float(m.body_mass[body]), m.body_ipos[body].copy()
-    I0 = m.body_inertia[body].copy()  # about the old cg, principal axes = body axes (diagonal model)
-    M1 = M0 + mass
-    pp = np.array([0.0, 0.0, height])
-    c1 = (M0 * c0 + mass * pp) / M1
-    d0, d1 = c0 - c1, pp - c1
-    shift = lambda m_, r: m_ * np.array([r[1] ** 2 + r[2] ** 2, r[0] ** 2 + r[2] ** 2, r[0] ** 2 + r[1] ** 2])
-    m.body_mass[body] = M1
-    m.body_ipos[body] = c1
-    m.body_inertia[body] = I0 + shift(M0, d0) + shift(mass, d1)
-
-
 def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
           blocks: Mapping[str, Any] | None = None, person: Mapping[str, Any] | None = None,
-          terrain: tuple[dict[str, Any], ...] = ()) -> Simulation:
+          terrain: tuple[dict[str, Any], ...] = (), payload: tuple[Any, ...] = ()) -> Simulation:
     """Build the model, controller, references and events for resolved parameters ``p``.
 
     ``disturbances`` are the scenario's ``[[disturbances]]`` tables (see :mod:`pr_sim.sim.disturbances`),
     ``terrain`` its ``[[terrain]]`` tables (see :mod:`pr_sim.sim.terrain_library`), ``person`` its
-    ``[person]`` table; ``blocks`` are controller objects given through the Python API, by slot.
+    ``[person]`` table, ``payload`` its checked ``[[payload]]`` events (see :mod:`pr_sim.sim.payload`);
+    ``blocks`` are controller objects given through the Python API, by slot.
     """
     model_path = Path(p["model"]) if p["model"] else DEFAULT_SCENE
     spec = load_spec(model_path)
@@ -265,18 +252,14 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     d.qvel[h.vadr_wheel_right] = v0 / radii["right"]
     plant.place_robot(m, d, h, p, radii, facts.tread, locked)
     events: list[Event] = []
-    if p["payload_mass"] > 0:
-        def load(m_: mujoco.MjModel, d_: mujoco.MjData, ctx: object, body: int = h.upper) -> None:
-            _add_payload(m_, body, p["payload_mass"], p["payload_height"])
-            mujoco.mj_setConst(m_, d_)
-            plant.finish_model(m_, h, p)  # the tyres keep their N/m with the new inverse masses
-        events.append(Event(round(p["payload_time"] / CONTROL_DT), load, "payload"))
     from pr_sim.sim.disturbances import scenario_events
+    from pr_sim.sim.payload_events import payload_events
 
+    events += payload_events(payload, p, m, h)
     events += scenario_events(disturbances, m, h)
     n = max(1, round(p["duration"] / CONTROL_DT))
     cfg = LoopConfig(n_steps=n, control_dt=CONTROL_DT, pose_stride=p["pose_stride"], fall_angle=p["fall_angle"],
                      seed=p["seed"])
     path, world = build_world(p, person_spec, m, h, n)
     return Simulation(p, m, d, h, robot, facts, controller, references(p, n), cfg, sensor_params(p), limits, events,
-                      world, path, (p, disturbances, blocks, person, terrain))
+                      world, path, (p, disturbances, blocks, person, terrain, payload))

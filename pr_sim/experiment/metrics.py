@@ -16,6 +16,7 @@ if TYPE_CHECKING:  # numpy is imported when metrics are computed: a scenario's c
     import numpy as np
 from pr_sim.status import Status
 from pr_sim.experiment.follow_metrics import FOLLOW_METRICS, compute_follow
+from pr_sim.experiment.payload_metrics import PAYLOAD_METRICS
 
 METRICS: dict[str, str] = {
     "status": "how the run ended: " + ", ".join(s.value for s in Status if s is not Status.NOT_RUN),
@@ -46,6 +47,7 @@ METRICS: dict[str, str] = {
     "window_mean_abs_roll": "mean |roll| over the window [rad]",
     "roll_over_rigid": "max_abs_roll / asin(height / d): roll relative to a rigid axle on the bump",
     **FOLLOW_METRICS,
+    **PAYLOAD_METRICS,
     "scrape_time": "total time the axle housing touched the ground [s] (checked every 10 ms; a scrape, not a fall)",
     "scrape_count": "number of separate housing-ground contacts",
     "first_scrape_t": "time of the first housing-ground contact [s] (nan: none)",
@@ -63,10 +65,11 @@ def _mean(x: np.ndarray, sel: np.ndarray) -> float:
 
 
 def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: float, g: float,
-            roll_stop: float = math.inf, dt: float = 1e-3) -> dict[str, Any]:
+            roll_stop: float = math.inf, dt: float = 1e-3, load_times: tuple[float, ...] = ()) -> dict[str, Any]:
     """All metrics of :data:`METRICS` for one run (NaN where a window is empty).
 
-    ``g``: gravity of the model [m/s^2]; ``roll_stop``: the roll joint's mechanical limit [rad]; ``dt``: the trace's step [s].
+    ``g``: gravity of the model [m/s^2]; ``roll_stop``: the roll joint's mechanical limit [rad]; ``dt``: the trace's step [s];
+    ``load_times``: when baggage was loaded or unloaded [s].
     """
     import numpy as np
 
@@ -117,6 +120,9 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
     out["min_support_margin"] = (float(np.nanmin(sm)) if sm is not None and len(sm) and np.any(np.isfinite(sm))
                                  else math.nan)
     out.update(compute_follow(col, p, dt))
+    from pr_sim.experiment.payload_metrics import compute_payload
+
+    out.update(compute_payload(col, s, load_times, dt, complete) if len(t) else {})
     return out
 
 

@@ -5,7 +5,7 @@ import hashlib
 import os
 import platform
 import re
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -144,6 +144,7 @@ class Run:
             "params": self.params,
             "disturbances": list(self.scenario.disturbances),
             "terrain": list(self.scenario.terrain),
+            "payload": [asdict(e) for e in self.scenario.payload],
             "bounds": self.scenario.bounds,
             "checks": self.checks,
             "passed": self.passed,

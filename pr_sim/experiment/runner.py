@@ -52,7 +52,7 @@ def prepare(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None
     from pr_sim.experiment.assembly import build  # after the cheap checks: it imports scipy
     from pr_sim.sim.model import check_simulable
 
-    sim = build(params, sc.disturbances, blocks, sc.person, sc.terrain)
+    sim = build(params, sc.disturbances, blocks, sc.person, sc.terrain, sc.payload)
     for slot, obj in blocks.items():
         params[slot] = split_blocks({slot: obj})[0][slot]
     check_simulable(sim.model)
@@ -93,7 +93,9 @@ def derive(sim: Simulation, params: Mapping[str, Any], res: Any) -> tuple[dict[s
 
         cols.update(person_columns(sim.person_path, cols["t"], cols["base_x"], cols["base_y"],
                                    params["follow_distance"]))
-    metrics = compute(cols, dict(params), res.status, sim.facts.tread, sim.robot.g, sim.facts.roll_stop)
+    load_t = tuple(e.step * sim.config.control_dt for e in sim.events if e.label.startswith("payload"))
+    metrics = compute(cols, dict(params), res.status, sim.facts.tread, sim.robot.g, sim.facts.roll_stop,
+                      load_times=load_t)
     as_built = model_facts(sim.model, sim.handles)  # after the run: with any payload loaded
     metrics.update(upper_mass=as_built.upper_mass, cg_height=as_built.cg_height,
                    roll_inertia=as_built.roll_inertia_axis)

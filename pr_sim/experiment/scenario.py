@@ -46,7 +46,7 @@ from pr_sim.scenarios import DIRECTORY as SCENARIO_DIR
 BOUND_OPS = ("max", "min", "abs_max", "equals")
 
 
-TOP_LEVEL = ("description", "params", "disturbances", "bounds", "terrain", "recording", "person")
+TOP_LEVEL = ("description", "params", "disturbances", "bounds", "terrain", "recording", "person", "payload")
 """The tables and keys a scenario file may have."""
 
 
@@ -74,6 +74,8 @@ class Scenario:
     """The ``[person]`` table: a walking person the robot follows (see :mod:`pr_sim.sim.person`)."""
     terrain: Sequence[Mapping[str, Any]] = ()
     """The ``[[terrain]]`` tables: features along the path (see :mod:`pr_sim.sim.terrain_library`)."""
+    payload: Sequence[Any] = ()
+    """The ``[[payload]]`` tables: baggage loaded and unloaded during the run (see :mod:`pr_sim.sim.payload`)."""
 
     def __post_init__(self) -> None:
         where = f"scenario {self.name}"
@@ -110,6 +112,14 @@ class Scenario:
         from pr_sim.sim.terrain_library import validate as validate_terrain
 
         object.__setattr__(self, "terrain", validate_terrain([dict(t) for t in terrain], where))
+        from pr_sim.sim.payload import PayloadEvent, check_duration, validate as validate_payload
+
+        pl = self.payload
+        if not all(isinstance(e, PayloadEvent) for e in pl) or not isinstance(pl, tuple):
+            pl = validate_payload(pl, where)
+        if "duration" in params:
+            check_duration(pl, params["duration"], where)
+        object.__setattr__(self, "payload", pl)
 
     @classmethod
     def from_mapping(cls, raw: Mapping[str, Any], name: str, path: Path | None = None) -> Scenario:
@@ -122,7 +132,8 @@ class Scenario:
         if not isinstance(desc, str) or not desc.strip():
             raise InputError(f"{where}: needs a one-line 'description'")
         return cls(name, desc, raw.get("params", {}), raw.get("disturbances", []), raw.get("bounds", {}), path,
-                   raw.get("recording", {}), raw.get("person"), raw.get("terrain", []))
+                   raw.get("recording", {}), raw.get("person"), raw.get("terrain", []),
+                   raw.get("payload", []))
 
 
 def available(directory: Path = SCENARIO_DIR) -> list[str]:

@@ -1,0 +1,71 @@
+"""Metrics of the baggage envelope: the roll's steadiness and the transient of each load or unload.
+
+``roll - balance`` is the roll minus the true balance angle (trace ``roll_balance``) smoothed by a centred
+moving mean over :data:`BALANCE_SMOOTH_S` (the instantaneous balance angle carries the cg's own roll motion).
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # numpy only when metrics are computed
+    import numpy as np
+
+BALANCE_SMOOTH_S = 0.2
+"""Width of the centred moving mean applied to roll_balance before comparing the roll with it [s]."""
+RECOVERY_BAND = 0.01
+"""|roll - balance| within this after a load or unload counts as recovered [rad]."""
+TRANSIENT_WINDOW_S = 3.0
+"""How long after a load or unload its transient is looked at (cut at the next event) [s]."""
+
+PAYLOAD_METRICS: dict[str, str] = {
+    "steady_roll_std": "standard deviation of the roll over the steady window [rad] (a limit cycle shows here)",
+    "steady_max_balance_error": "max |roll - balance| over the steady window [rad] (balance smoothed over 0.2 s)",
+    "load_events": "number of payload load/unload events in the run",
+    "load_transient_max": "largest |roll - balance| within 3 s after any load or unload [rad] (nan: none)",
+    "load_recovery_time": "longest time after a load or unload until |roll - balance| stays within 0.01 rad [s] "
+                          "(inf: never within the 3 s looked at)",
+}
+
+
+def balance_error(col: dict[str, np.ndarray], dt: float) -> np.ndarray:
+    """roll - moving mean of roll_balance [rad]."""
+    import numpy as np
+
+    n = max(1, int(round(BALANCE_SMOOTH_S / dt)) | 1)
+    b = col["roll_balance"]
+    if len(b) < n:
+        return col["roll"] - b
+    pad = np.pad(b, (n // 2, n // 2), mode="edge")
+    c = np.cumsum(np.concatenate([[0.0], pad]))
+    return col["roll"] - (c[n:] - c[:-n]) / n
+
+
+def compute_payload(col: dict[str, np.ndarray], steady: np.ndarray, event_t: Sequence[float], dt: float,
+                    complete: bool) -> dict[str, Any]:
+    """The :data:`PAYLOAD_METRICS` of one run; ``steady`` selects the steady window, ``event_t`` the load times."""
+    import numpy as np
+
+    t = col["t"]
+    out: dict[str, Any] = {"load_events": len(event_t)}
+    err = balance_error(col, dt) if len(t) else np.zeros(0)
+    out["steady_roll_std"] = float(np.std(col["roll"][steady])) if steady.any() else math.nan
+    out["steady_max_balance_error"] = float(np.max(np.abs(err[steady]))) if steady.any() else math.nan
+    worst, slowest = (math.nan, math.nan) if not event_t else (0.0, 0.0)
+    ts = sorted(event_t)
+    for i, te in enumerate(ts):
+        end = min(te + TRANSIENT_WINDOW_S, ts[i + 1] if i + 1 < len(ts) else math.inf)
+        w = (t >= te - 1e-9) & (t < end - 1e-9)
+        if not complete or not w.any():
+            return {**out, "load_transient_max": math.nan, "load_recovery_time": math.inf}
+        e = np.abs(err[w])
+        worst = max(worst, float(e.max()))
+        out_band = np.flatnonzero(e > RECOVERY_BAND)
+        rec = 0.0 if not len(out_band) else float(t[w][out_band[-1]] - te + dt)
+        if len(out_band) and out_band[-1] == len(e) - 1:
+            rec = math.inf
+        slowest = max(slowest, rec)
+    out["load_transient_max"] = worst
+    out["load_recovery_time"] = slowest
+    return out

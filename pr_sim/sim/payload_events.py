@@ -1,0 +1,43 @@
+"""Loop events of the baggage: the ``[[payload]]`` events and the payload_mass/height/time shorthand."""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict
+from typing import Any
+
+import mujoco
+
+from pr_sim.errors import InputError
+from pr_sim.sim import plant
+from pr_sim.sim.loop import CONTROL_DT, Event
+from pr_sim.sim.model import Handles
+from pr_sim.sim.payload import Payload, PayloadEvent, check_duration, validate
+
+
+def shorthand(p: Mapping[str, Any]) -> tuple[PayloadEvent, ...]:
+    """payload_mass > 0: one load of a point mass (size 0, as before the ``[[payload]]`` tables) at payload_time."""
+    if p["payload_mass"] <= 0:
+        return ()
+    return (PayloadEvent(float(p["payload_time"]), "load", float(p["payload_mass"]), float(p["payload_height"]),
+                         0.0, (0.0, 0.0, 0.0)),)
+
+
+def payload_events(events: Sequence[PayloadEvent], p: Mapping[str, Any], m: mujoco.MjModel, h: Handles) -> list[Event]:
+    """Loop events that load and unload the carrier (the upper body); refuses an event past the run's end."""
+    evs = tuple(shorthand(p)) + tuple(events)
+    if not evs:
+        return []
+    if shorthand(p) and events:  # the shorthand's load counts when checking what an unload may take
+        evs = validate([asdict(e) for e in evs], "scenario")
+    check_duration(evs, float(p["duration"]))
+    if p["payload_mass"] > 0 and p["payload_time"] > p["duration"]:
+        raise InputError(f"payload_time {p['payload_time']} s is past the end of the run ({p['duration']} s)")
+    state = Payload(m, h.upper)
+    out: list[Event] = []
+    for e in evs:
+        def apply(m_: mujoco.MjModel, d_: mujoco.MjData, ctx: object, e: PayloadEvent = e) -> None:
+            state.apply(m_, e)
+            mujoco.mj_setConst(m_, d_)
+            plant.finish_model(m_, h, p)  # the tyres keep their N/m with the new inverse masses
+        out.append(Event(round(e.t / CONTROL_DT), apply, f"payload {e.action} {e.mass:g} kg"))
+    return out

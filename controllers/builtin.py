@@ -12,6 +12,7 @@ from typing import Any
 from pr_sim.controllers.fig4 import Fig4Controller
 from pr_sim.controllers.follower import FollowerBlock, FollowerParams
 from pr_sim.controllers.registry import register
+from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
 from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, LateralAccelRollController
 from pr_sim.controllers.roll_none import NoRollTorque
@@ -54,6 +55,11 @@ def lateral_accel_preview(ctx: BuildContext) -> PreviewRollController:
     return PreviewRollController(lateral_accel_params(p), PreviewParams(horizon=p.get("preview_horizon", 1.0)))
 
 
+def lateral_accel_adaptive(ctx: BuildContext) -> AdaptiveLateralAccelController:
+    """The paper's C_roll with Kp, Kd and J_nominal scaled by an online estimate of the upper body's J (baggage)."""
+    return AdaptiveLateralAccelController(lateral_accel_params(ctx.params))
+
+
 def lateral_accel_uncompensated(ctx: BuildContext) -> LateralAccelRollController:
     """The paper's C_roll with k = 0: no unstable-zero compensation (Fig. 7, red; unstable)."""
     return LateralAccelRollController(lateral_accel_params(ctx.params, k=0.0))
@@ -87,6 +93,7 @@ def leg_tracker(ctx: BuildContext) -> FollowerBlock:
 
 register("lateral-accel", lateral_accel)
 register("lateral-accel-preview", lateral_accel_preview)
+register("lateral-accel-adaptive", lateral_accel_adaptive)
 register("lateral-accel-uncompensated", lateral_accel_uncompensated)
 register("roll-angle", roll_angle)
 register("none", no_roll_torque)

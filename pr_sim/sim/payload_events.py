@@ -6,6 +6,7 @@ from dataclasses import asdict
 from typing import Any
 
 import mujoco
+import numpy as np
 
 from pr_sim.errors import InputError
 from pr_sim.sim import plant
@@ -20,6 +21,22 @@ def shorthand(p: Mapping[str, Any]) -> tuple[PayloadEvent, ...]:
         return ()
     return (PayloadEvent(float(p["payload_time"]), "load", float(p["payload_mass"]), float(p["payload_height"]),
                          0.0, (0.0, 0.0, 0.0)),)
+
+
+def set_const_keeping_state(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    """``mj_setConst`` after a mass edit, keeping the running state.
+
+    mj_setConst computes its constants at qpos0 *in d*: it leaves d.qpos = qpos0 (the robot teleported to
+    the origin, upright, mid-run). The full physics state is saved before and restored after.
+    """
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    buf = np.empty(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d, buf, spec)
+    warm = d.qacc_warmstart.copy()
+    mujoco.mj_setConst(m, d)
+    mujoco.mj_setState(m, d, buf, spec)
+    d.qacc_warmstart[:] = warm
+    mujoco.mj_forward(m, d)
 
 
 def payload_events(events: Sequence[PayloadEvent], p: Mapping[str, Any], m: mujoco.MjModel, h: Handles) -> list[Event]:
@@ -37,7 +54,7 @@ def payload_events(events: Sequence[PayloadEvent], p: Mapping[str, Any], m: mujo
     for e in evs:
         def apply(m_: mujoco.MjModel, d_: mujoco.MjData, ctx: object, e: PayloadEvent = e) -> None:
             state.apply(m_, e)
-            mujoco.mj_setConst(m_, d_)
+            set_const_keeping_state(m_, d_)
             plant.finish_model(m_, h, p)  # the tyres keep their N/m with the new inverse masses
         out.append(Event(round(e.t / CONTROL_DT), apply, f"payload {e.action} {e.mass:g} kg"))
     return out

@@ -225,6 +225,10 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
         if abs(r - facts.wheel_radius) > 1e-12:
             _set_tyre_radius(spec, side, r)
     plant.add_terrain(spec, p, terrain, facts.tread)
+    if p["bag"]:
+        from pr_sim.sim.bag import add_bag
+
+        add_bag(spec, p)
     person_spec = validate_person(person, "scenario")
     if person_spec is not None:
         add_person(spec)
@@ -251,6 +255,10 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     d.qvel[h.vadr_wheel_left] = v0 / radii["left"]
     d.qvel[h.vadr_wheel_right] = v0 / radii["right"]
     plant.place_robot(m, d, h, p, radii, facts.tread, locked)
+    if p["bag"]:
+        from pr_sim.sim.bag import place_bag
+
+        place_bag(m, d, h.upper)
     events: list[Event] = []
     from pr_sim.sim.disturbances import scenario_events
     from pr_sim.sim.payload_events import payload_events

@@ -114,6 +114,9 @@ PARAMS: dict[str, Param] = {
     "payload_mass": P(float, 0.0, "baggage added to the upper body at payload_time [kg]", 0.0, 50.0),
     "payload_height": P(float, 0.55, "height of the baggage above the roll axis [m]", 0.0, 1.5),
     "payload_time": P(float, 0.0, "when the baggage is loaded [s]", 0.0, 3600.0),
+    "bag": P(bool, False, "a free bag on the carrier's tray, held only by friction (pr_sim/sim/bag.py)"),
+    "bag_friction": P(float, 0.4, "friction coefficient between the free bag and the tray", 0.0, 5.0),
+    "bag_mass": P(float, 5.0, "mass of the free bag [kg]", 0.0, 50.0, open_lo=True),
     "initial_yaw": P(float, 0.0, "the robot's heading at t = 0, from world x toward world y [rad]",
                      -2 * math.pi, 2 * math.pi),
     # tyres and ground contact (pr_sim/sim/tyre.py)

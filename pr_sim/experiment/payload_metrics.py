@@ -24,6 +24,11 @@ PAYLOAD_METRICS: dict[str, str] = {
     "steady_max_balance_error": "max |roll - balance| over the steady window [rad] (balance smoothed over 0.2 s)",
     "load_events": "number of payload load/unload events in the run",
     "load_transient_max": "largest |roll - balance| within 3 s after any load or unload [rad] (nan: none)",
+    "bag_slip": "largest displacement of the free bag on the tray from where it started, in the tray's plane [m] "
+                "(nan: no bag)",
+    "bag_friction_use": "|mean lateral / mean normal specific force| of the free bag over the steady window: the "
+                        "friction coefficient the tray must provide to hold it (nan: no bag)",
+    "bag_lost": "true if the free bag left the tray (its centre off the tray's footprint or 0.1 m below its top)",
     "load_recovery_time": "longest time after a load or unload until |roll - balance| stays within 0.01 rad [s] "
                           "(inf: never within the 3 s looked at)",
 }
@@ -52,6 +57,7 @@ def compute_payload(col: dict[str, np.ndarray], steady: np.ndarray, event_t: Seq
     err = balance_error(col, dt) if len(t) else np.zeros(0)
     out["steady_roll_std"] = float(np.std(col["roll"][steady])) if steady.any() else math.nan
     out["steady_max_balance_error"] = float(np.max(np.abs(err[steady]))) if steady.any() else math.nan
+    out.update(_bag(col, steady))
     worst, slowest = (math.nan, math.nan) if not event_t else (0.0, 0.0)
     ts = sorted(event_t)
     for i, te in enumerate(ts):
@@ -69,3 +75,19 @@ def compute_payload(col: dict[str, np.ndarray], steady: np.ndarray, event_t: Seq
     out["load_transient_max"] = worst
     out["load_recovery_time"] = slowest
     return out
+
+
+def _bag(col: dict[str, np.ndarray], steady: np.ndarray) -> dict[str, Any]:
+    import numpy as np
+
+    from pr_sim.sim.bag import BAG_SIZE, TRAY_HALF, TRAY_TOP
+
+    if "bag_lat" not in col or not len(col["bag_lat"]):
+        return {"bag_slip": math.nan, "bag_lost": False, "bag_friction_use": math.nan}
+    fwd, lat, up = col["bag_fwd"], col["bag_lat"], col["bag_up"]
+    slip = float(np.max(np.hypot(fwd - fwd[0], lat - lat[0])))
+    lost = bool(np.any((np.abs(fwd) > TRAY_HALF[0]) | (np.abs(lat) > TRAY_HALF[1]) |
+                       (up < TRAY_TOP + BAG_SIZE[2] / 2 - 0.1)))
+    use = (abs(float(np.mean(col["bag_f_lat"][steady])) / float(np.mean(col["bag_f_up"][steady])))
+           if steady.any() else math.nan)
+    return {"bag_slip": slip, "bag_lost": lost, "bag_friction_use": use}

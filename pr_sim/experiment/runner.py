@@ -93,6 +93,10 @@ def derive(sim: Simulation, params: Mapping[str, Any], res: Any) -> tuple[dict[s
 
         cols.update(person_columns(sim.person_path, cols["t"], cols["base_x"], cols["base_y"],
                                    params["follow_distance"]))
+    if params.get("bag", False):
+        from pr_sim.sim.bag import bag_columns
+
+        cols.update(bag_columns(sim.model, res.qpos, cols, sim.facts.imu_height))
     load_t = tuple(e.step * sim.config.control_dt for e in sim.events if e.label.startswith("payload"))
     metrics = compute(cols, dict(params), res.status, sim.facts.tread, sim.robot.g, sim.facts.roll_stop,
                       load_times=load_t)

@@ -223,6 +223,8 @@ class ClosedLoop:
         self.done = False
         self._ev_i = 0
         self._body_geoms, self._housing_geoms = _body_geoms(m, self.h)
+        bag = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "bag")  # a free bag on the tray (pr_sim.sim.bag)
+        self._carried = frozenset([bag] if bag >= 0 else [])
         self.signal_names: tuple[str, ...] = ()
         self._started = False
         self.world = world
@@ -396,7 +398,7 @@ class ClosedLoop:
                     status, reason = Status.FELL, f"tilt beyond {cfg.fall_angle} rad at t = {t + dt:.3f} s"
                     break
                 if k % 10 == 0 and d.ncon:
-                    contact_geom = _touching(d, body_geoms)
+                    contact_geom = _touching(d, body_geoms, self._carried)
                     if housing_geoms:
                         SCR[(k - 1) // 10] = _touching(d, housing_geoms) is not None
                     if contact_geom is not None:
@@ -467,9 +469,12 @@ def _body_geoms(m: mujoco.MjModel, h: Handles) -> tuple[dict[int, str], dict[int
     return {g: n for g, n in geoms.items() if g not in housing}, housing
 
 
-def _touching(d: mujoco.MjData, body_geoms: dict[int, str]) -> str | None:
+def _touching(d: mujoco.MjData, body_geoms: dict[int, str], carried: frozenset[int] = frozenset()) -> str | None:
+    """Name of a robot geom in contact with anything but what it carries (``carried``: geom ids), or None."""
     for i in range(d.ncon):
         g1, g2 = d.contact.geom1[i], d.contact.geom2[i]
+        if carried and (g1 in carried or g2 in carried):
+            continue
         if g1 in body_geoms:
             return body_geoms[g1]
         if g2 in body_geoms:

@@ -22,7 +22,7 @@ TRANSIENT_WINDOW_S = 3.0
 PAYLOAD_METRICS: dict[str, str] = {
     "steady_roll_std": "standard deviation of the roll over the steady window [rad] (a limit cycle shows here)",
     "steady_max_balance_error": "max |roll - balance| over the steady window [rad] (balance smoothed over 0.2 s)",
-    "load_events": "number of payload load/unload events in the run",
+    "load_events": "number of payload load/unload events after t = 0 in the run (baggage at t = 0 is there from the start)",
     "load_transient_max": "largest |roll - balance| within 3 s after any load or unload [rad] (nan: none)",
     "bag_slip": "largest displacement of the free bag on the tray from where it started, in the tray's plane [m] "
                 "(nan: no bag)",
@@ -53,13 +53,13 @@ def compute_payload(col: dict[str, np.ndarray], steady: np.ndarray, event_t: Seq
     import numpy as np
 
     t = col["t"]
-    out: dict[str, Any] = {"load_events": len(event_t)}
+    out: dict[str, Any] = {"load_events": sum(1 for x in event_t if x > 0.0)}
     err = balance_error(col, dt) if len(t) else np.zeros(0)
     out["steady_roll_std"] = float(np.std(col["roll"][steady])) if steady.any() else math.nan
     out["steady_max_balance_error"] = float(np.max(np.abs(err[steady]))) if steady.any() else math.nan
     out.update(_bag(col, steady))
-    worst, slowest = (math.nan, math.nan) if not event_t else (0.0, 0.0)
-    ts = sorted(event_t)
+    ts = sorted(x for x in event_t if x > 0.0)  # baggage at t = 0 rests there from the start: no transient
+    worst, slowest = (math.nan, math.nan) if not ts else (0.0, 0.0)
     for i, te in enumerate(ts):
         end = min(te + TRANSIENT_WINDOW_S, ts[i + 1] if i + 1 < len(ts) else math.inf)
         w = (t >= te - 1e-9) & (t < end - 1e-9)

@@ -154,7 +154,8 @@ def heat_map(rows: Sequence[dict[str, Any]], path: Path) -> None:
     ctls = [c for c in CONTROLLERS if any(r["controller"] == c for r in rows)]
     masses = sorted({r["mass"] for r in rows})
     heights = sorted({r["height"] for r in rows})
-    fig, axes = plt.subplots(len(ctls), len(mvs), figsize=(2.6 * len(mvs), 2.6 * len(ctls) + 0.6), squeeze=False)
+    fig, axes = plt.subplots(len(ctls), len(mvs), figsize=(2.3 * len(mvs) + 1.5, 2.6 * len(ctls) + 0.4), squeeze=False,
+                             layout="constrained")
     norm = matplotlib.colors.LogNorm(vmin=1e-3, vmax=0.5)
     im = None
     for i, c in enumerate(ctls):

@@ -40,12 +40,19 @@ def test_bad_payload_events_are_refused_with_one_line(tmp_path, capsys, payload,
     assert not out.exists()
 
 
-def test_event_past_an_overridden_duration_is_refused_before_running() -> None:
+def test_event_past_the_scenarios_end_is_refused_when_built_in_python() -> None:
     from pr_sim.errors import InputError
 
-    sc = Scenario("bag", "x", params=dict(BASE), payload=[{"t": 2.0, "mass": 5.0}])
     with pytest.raises(InputError, match="past the end"):
-        execute(sc, {"duration": 1.0}, from_text=False)
+        Scenario("bag", "x", params=dict(BASE), payload=[{"t": 4.0, "mass": 5.0}])
+
+
+def test_a_shorter_duration_at_run_time_ends_the_run_before_later_events() -> None:
+    sc = Scenario("bag", "x", params=dict(BASE), payload=[{"t": 0.5, "mass": 5.0}, {"t": 2.0, "mass": 5.0}])
+    run = execute(sc, {"duration": 1.0}, from_text=False)
+    assert run.metrics["status"] == "ok"
+    assert run.metrics["load_events"] == 1
+    assert run.metrics["upper_mass"] == pytest.approx(23.0)
 
 
 def test_load_then_unload_restores_the_nominal_body() -> None:

@@ -12,7 +12,7 @@ from pr_sim.errors import InputError
 from pr_sim.sim import plant
 from pr_sim.sim.loop import CONTROL_DT, Event
 from pr_sim.sim.model import Handles
-from pr_sim.sim.payload import Payload, PayloadEvent, check_duration, validate
+from pr_sim.sim.payload import Payload, PayloadEvent, validate
 
 
 def shorthand(p: Mapping[str, Any]) -> tuple[PayloadEvent, ...]:
@@ -46,9 +46,11 @@ def payload_events(events: Sequence[PayloadEvent], p: Mapping[str, Any], m: mujo
         return []
     if shorthand(p) and events:  # the shorthand's load counts when checking what an unload may take
         evs = validate([asdict(e) for e in evs], "scenario")
-    check_duration(evs, float(p["duration"]))
     if p["payload_mass"] > 0 and p["payload_time"] > p["duration"]:
         raise InputError(f"payload_time {p['payload_time']} s is past the end of the run ({p['duration']} s)")
+    # The scenario's own events past its own end were refused by its loader; a shorter duration given at run
+    # time (--set duration, PR_SIM_MAX_DURATION) ends the run before the later events, which are not applied.
+    evs = tuple(e for e in evs if e.t <= float(p["duration"]) + 1e-12)
     state = Payload(m, h.upper)
     out: list[Event] = []
     for e in evs:

@@ -85,3 +85,14 @@ def test_box_inertia_about_the_roll_axis() -> None:
     J_axis = inertia[0] + M * (c[1] ** 2 + c[2] ** 2)
     J_expected = 0.32 + 18.0 * 0.40 ** 2 + 10.0 / 12.0 * (0.25 ** 2 + 0.25 ** 2) + 10.0 * 0.6 ** 2
     assert M == 28.0 and J_axis == pytest.approx(J_expected, rel=1e-12)
+
+
+def test_a_run_with_payload_events_replays_bit_for_bit(tmp_path, capsys) -> None:
+    from pr_sim.cli.main import main
+
+    f = _toml(tmp_path, '[[payload]]\nt = 0.5\nmass = 8.0\nheight = 0.6\n[[payload]]\nt = 1.5\naction = "unload"\n'
+                        'mass = 8.0', duration=2.0)
+    assert main(["run", str(f), "--out", str(tmp_path / "a"), "--no-recording"]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(tmp_path / "a"), "--out", str(tmp_path / "b"), "--no-recording"]) == 0
+    assert "identical bit for bit" in capsys.readouterr().out

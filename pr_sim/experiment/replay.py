@@ -89,7 +89,11 @@ def replay_inputs(rec: dict[str, Any], d: Path):
     terrain = rec.get("terrain", [])
     if not isinstance(terrain, list):
         raise InputError(f"{where}: 'terrain' is malformed")
-    sc = Scenario(name, str(rec.get("scenario_description") or ""), {}, dist, bounds, path, terrain=terrain)
+    payload = rec.get("payload", [])
+    if not isinstance(payload, list):
+        raise InputError(f"{where}: 'payload' is malformed")
+    sc = Scenario(name, str(rec.get("scenario_description") or ""), {}, dist, bounds, path, terrain=terrain,
+                  payload=[{k: v for k, v in e.items() if v is not None} for e in payload])
     return sc, params
 
 

@@ -130,6 +130,10 @@ class MetricsAccumulator:
         if self.events:
             ev = {k: np.concatenate([c[k] for c in self.events]) for k in self.events[0]}
             out.update(event_metrics(ev, dict(self.p), self.dt))
+            from pr_sim.experiment.payload_metrics import compute_payload
+
+            steady = (ev["t"] >= self.p["steady_start"] - 1e-9) & (status == Status.OK)
+            out.update(compute_payload(ev, steady, (), self.dt, status == Status.OK))
         else:
             out.update(event_metrics({"t": np.zeros(0), "a_y_true": np.zeros(0)}, dict(self.p), self.dt))
         return out

@@ -241,6 +241,27 @@ def _set_tyre_radius(spec: mujoco.MjSpec, side: str, radius: float) -> None:
         g.size = size
 
 
+def _initial_state(m: mujoco.MjModel, h: Handles, p: dict[str, Any], radii: dict[str, float], facts: ModelFacts,
+                   locked: bool) -> mujoco.MjData:
+    """The state at t = 0: the keyframe, worn tyres' height and tilt, the initial speed, the robot placed."""
+    d = mujoco.MjData(m)
+    if m.nkey:
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+    qa, va = h.qadr_root, h.vadr_root
+    r_mean = 0.5 * (radii["left"] + radii["right"])
+    d.qpos[qa + 2] += r_mean - facts.wheel_radius
+    if abs(radii["left"] - radii["right"]) > 1e-12:  # a smaller tyre tilts the axle
+        tilt = math.asin((radii["left"] - radii["right"]) / facts.tread)
+        d.qpos[qa + 3:qa + 7] = [math.cos(tilt / 2), math.sin(tilt / 2), 0.0, 0.0]
+        d.qpos[h.qadr_roll] = -tilt if not locked else 0.0
+    v0 = p["initial_speed"]
+    d.qvel[va] = v0
+    d.qvel[h.vadr_wheel_left] = v0 / radii["left"]
+    d.qvel[h.vadr_wheel_right] = v0 / radii["right"]
+    plant.place_robot(m, d, h, p, radii, facts.tread, locked)
+    return d
+
+
 def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
           blocks: Mapping[str, Any] | None = None, person: Mapping[str, Any] | None = None,
           terrain: tuple[dict[str, Any], ...] = (), payload: tuple[Any, ...] = ()) -> Simulation:
@@ -288,21 +309,7 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     plant.finish_model(m, h, p)
     limits = replace(ActuatorLimits.from_model(m, h), wheel_peak=p["wheel_torque_limit"],
                      roll_torque=0.0 if locked else p["roll_actuator_limit"])
-    d = mujoco.MjData(m)
-    if m.nkey:
-        mujoco.mj_resetDataKeyframe(m, d, 0)
-    qa, va = h.qadr_root, h.vadr_root
-    r_mean = 0.5 * (radii["left"] + radii["right"])
-    d.qpos[qa + 2] += r_mean - facts.wheel_radius
-    if abs(radii["left"] - radii["right"]) > 1e-12:  # a smaller tyre tilts the axle
-        tilt = math.asin((radii["left"] - radii["right"]) / facts.tread)
-        d.qpos[qa + 3:qa + 7] = [math.cos(tilt / 2), math.sin(tilt / 2), 0.0, 0.0]
-        d.qpos[h.qadr_roll] = -tilt if not locked else 0.0
-    v0 = p["initial_speed"]
-    d.qvel[va] = v0
-    d.qvel[h.vadr_wheel_left] = v0 / radii["left"]
-    d.qvel[h.vadr_wheel_right] = v0 / radii["right"]
-    plant.place_robot(m, d, h, p, radii, facts.tread, locked)
+    d = _initial_state(m, h, p, radii, facts, locked)
     if p["bag"]:
         from pr_sim.sim.bag import place_bag
 

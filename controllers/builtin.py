@@ -7,6 +7,7 @@ sheet (``ctx.robot``).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 from pr_sim.controllers.fig4 import Fig4Controller
@@ -48,6 +49,14 @@ def lateral_accel(ctx: BuildContext) -> LateralAccelRollController:
     return LateralAccelRollController(lateral_accel_params(ctx.params))
 
 
+def lateral_accel_robust(ctx: BuildContext) -> Any:
+    """The paper's loop with contact-loss handling and roll-stop recovery (issue 14; controllers/roll_robust.py)."""
+    from pr_sim.controllers.roll_robust import RobustLateralAccelController, RobustParams
+
+    base = replace(lateral_accel_params(ctx.params), lift_guard_rate=None)
+    return RobustLateralAccelController(RobustParams(base=base))
+
+
 def lateral_accel_preview(ctx: BuildContext) -> PreviewRollController:
     """The paper's C_roll with a ZMP (cart-table) preview feed-forward from the references to come."""
     p = ctx.params
@@ -87,6 +96,7 @@ def leg_tracker(ctx: BuildContext) -> FollowerBlock:
 
 register("lateral-accel", lateral_accel)
 register("lateral-accel-preview", lateral_accel_preview)
+register("lateral-accel-robust", lateral_accel_robust)
 register("lateral-accel-uncompensated", lateral_accel_uncompensated)
 register("roll-angle", roll_angle)
 register("none", no_roll_torque)

@@ -35,8 +35,9 @@ def test_wheel_top_level_is_only_pr_sim(wheel: Path) -> None:
     assert roots == {"pr_sim"}
     assert "pr_sim/models/scene.xml" in names and "pr_sim/models/robot.xml" in names
     assert "pr_sim/controllers/fig4.py" in names
-    assert {Path(n).name for n in names if n.startswith("pr_sim/scenarios/") and n.endswith(".toml")} == \
-        {p.name for p in (REPO / "scenarios").glob("*.toml")}
+    assert {Path(n).name for n in names if n.startswith("pr_sim/scenarios/") and n.endswith(".toml")
+            and n.count("/") == 2} == {p.name for p in (REPO / "scenarios").glob("*.toml")}
+    assert "pr_sim/scenarios/suites/courses.toml" in names  # the course suite of issue 14
 
 
 def test_installed_copy_finds_every_model_and_scenario(wheel: Path, tmp_path: Path) -> None:

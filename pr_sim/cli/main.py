@@ -12,8 +12,8 @@ import sys
 from pr_sim import __version__
 from pr_sim.errors import InputError, OutputError, one_line
 
-COMMANDS = ("run", "list", "check", "check-model", "analyze", "design-roll", "bench", "sweep", "reproduce", "replay",
-            "screenshot")
+COMMANDS = ("run", "list", "check", "courses", "check-model", "analyze", "design-roll", "bench", "sweep", "reproduce",
+            "replay", "screenshot")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -28,6 +28,9 @@ METRICS: dict[str, str] = {
     "min_fz_right": "smallest normal force on the right wheel over the whole run [N]",
     "lift_time": "total time with either wheel's normal force below 1 N [s] (a wheel off the ground)",
     "unstable": "true if the robot fell or the roll joint reached its mechanical stop (the roll diverged)",
+    "stop_time": "total time the roll joint rested on its mechanical stop (|roll joint| >= stop - 0.01 rad) [s]; "
+                 "over 0.5 s fails every scenario's implicit bound (a latch on the stop is not a good run)",
+    "stop_time_last": "longest stretch on the stop ending at the end of the run [s] (> 0: the run ended on the stop)",
     "max_drift": "largest horizontal distance of the axle centre from its start [m]",
     "steady_roll": "mean roll over the steady window [rad]",
     "steady_roll_ref": "mean roll reference (eq. 2) over the steady window [rad]",
@@ -56,6 +59,10 @@ METRICS: dict[str, str] = {
 }
 
 
+STOP_TIME_MAX = 0.5
+"""Longest total time a run may rest on the roll stop before its implicit bound fails it [s] (issue 14)."""
+
+
 def _mean(x: np.ndarray, sel: np.ndarray) -> float:
     import numpy as np
 
@@ -79,6 +86,10 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
     out["lift_time"] = float(np.count_nonzero(np.minimum(col["fz_left"], col["fz_right"]) < 1.0) * dt)
     at_stop = bool(np.max(np.abs(col["roll_joint"])) >= roll_stop - 0.01) if len(t) else False
     out["unstable"] = out["fell"] or at_stop
+    on_stop = np.abs(col["roll_joint"]) >= roll_stop - 0.01 if len(t) else np.zeros(0, bool)
+    out["stop_time"] = float(np.count_nonzero(on_stop) * dt)
+    off = np.flatnonzero(~on_stop)
+    out["stop_time_last"] = float((len(on_stop) - (off[-1] + 1 if len(off) else 0)) * dt)
     dx, dy = col["base_x"] - col["base_x"][:1], col["base_y"] - col["base_y"][:1]
     out["max_drift"] = float(np.max(np.hypot(dx, dy))) if len(t) else math.nan
     # The steady window only counts if the run reached its planned end.
@@ -121,10 +132,11 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
 
 
 def implicit_bounds(p: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """Bounds every scenario has: no MuJoCo warning or fault, and no fall unless one is expected."""
+    """Bounds every scenario has: no MuJoCo warning or fault, no fall unless one is expected, and no more than
+    :data:`STOP_TIME_MAX` resting on the roll stop (``status=ok`` alone does not mean the posture held)."""
     if p["expect_fall"]:
         return {"unstable": {"equals": True}}
-    return {"status": {"equals": Status.OK.value}}
+    return {"status": {"equals": Status.OK.value}, "stop_time": {"max": STOP_TIME_MAX}}
 
 
 def check(metrics: dict[str, Any], bounds: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:

@@ -1,0 +1,36 @@
+"""Run the course suite: every course for every controller, judged against the bar (table rows)."""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from pr_sim.experiment.courses import CONTROLLERS, Course, judge, summarize
+
+
+def run_course(course: Course, controllers: Sequence[str] = tuple(CONTROLLERS), seed: int = 0,
+               overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """One course for each controller: {"course", "ci", controller: row with "fails"} (the locked robot always runs)."""
+    from pr_sim.experiment.runner import execute
+
+    names = list(dict.fromkeys([*controllers, "locked"]))
+    rows: dict[str, Any] = {}
+    for name in names:
+        extra = (overrides or {}) if name != "locked" else {}
+        params = {**CONTROLLERS[name], **extra, "seed": seed}
+        run = execute(course.scenario, params, from_text=False)
+        rows[name] = summarize(course, run)
+    for name in names:
+        rows[name]["fails"] = judge(course, rows[name], rows["locked"]) if name != "locked" else []
+    return {"course": course.name, "family": course.family, "ci": course.ci, **rows}
+
+
+def run_suite(courses: Sequence[Course], controllers: Sequence[str] = tuple(CONTROLLERS), seed: int = 0,
+              progress: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+    """Every course in order; ``progress`` is called with each course's result."""
+    out = []
+    for c in courses:
+        res = run_course(c, controllers, seed)
+        out.append(res)
+        if progress:
+            progress(res)
+    return out

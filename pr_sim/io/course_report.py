@@ -1,0 +1,67 @@
+"""The course suite's outputs: a Markdown table and a PNG of max |roll| per course for each controller."""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from pr_sim.io.atomic import atomic_write
+
+LABELS = {"robust": "new loop (lateral-accel-robust)", "printed": "printed loop (lateral-accel, guard off)",
+          "guard": "lateral-accel with its 0.25 rad/s guard", "roll-angle": "roll-angle loop",
+          "locked": "locked robot (roll_lock, none)"}
+
+
+def _cell(row: dict[str, Any]) -> str:
+    mx = row["max_abs_roll"]
+    txt = "falls" if row["fell"] else (f"{mx:.3f}" if math.isfinite(mx) else "nan")
+    if row["fell"]:
+        txt = f"falls ({mx:.2f})"
+    return txt + (" ✗" if row.get("fails") else "")
+
+
+def table(results: Sequence[dict[str, Any]], controllers: Sequence[str]) -> str:
+    """Markdown: one row per course, max |roll| [rad] per controller; ✗ = fails the bar of issue 14."""
+    head = "| course | CI | " + " | ".join(controllers) + " |\n|---|---|" + "---|" * len(controllers) + "\n"
+    body = "".join(f"| {r['course']} | {'yes' if r['ci'] else ''} | "
+                   + " | ".join(_cell(r[c]) for c in controllers) + " |\n" for r in results)
+    return head + body
+
+
+def failures(results: Sequence[dict[str, Any]], controller: str) -> list[str]:
+    """``course: reason; reason`` for every course ``controller`` fails."""
+    return [f"{r['course']}: {'; '.join(r[controller]['fails'])}" for r in results if r[controller]["fails"]]
+
+
+def write_table(path: Path, results: Sequence[dict[str, Any]], controllers: Sequence[str]) -> None:
+    text = table(results, controllers)
+    atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
+
+
+def write_png(path: Path, results: Sequence[dict[str, Any]], controllers: Sequence[str]) -> None:
+    """Horizontal bars of max |roll| per course (log scale), one colour per controller; falls drawn at 1 rad."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    n, k = len(results), len(controllers)
+    fig, ax = plt.subplots(figsize=(10, 0.22 * n * max(1, k) / 2.5 + 1.5))
+    y = np.arange(n)
+    hgt = 0.8 / k
+    for j, c in enumerate(controllers):
+        vals = [1.0 if r[c]["fell"] else max(r[c]["max_abs_roll"], 1e-4) for r in results]
+        ax.barh(y + (j - (k - 1) / 2) * hgt, vals, height=hgt, label=LABELS.get(c, c))
+    ax.set_yticks(y, [r["course"] for r in results], fontsize=6)
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.axvline(0.45, color="k", lw=0.8, ls="--")
+    ax.text(0.45, -1, " roll stop", fontsize=7, va="bottom")
+    ax.set_xlabel("max |roll| of the upper body [rad] (a fall drawn at 1 rad)")
+    ax.legend(fontsize=7, loc="lower right")
+    ax.grid(axis="x", which="both", alpha=0.3)
+    fig.tight_layout()
+    atomic_write(path, lambda p: fig.savefig(p, dpi=110, format="png"))
+    plt.close(fig)

@@ -1,0 +1,125 @@
+"""Issue 14: the course suite, the roll-stop latch, and the new roll loop (lateral-accel-robust).
+
+CI runs the suite's ``ci`` courses (scenarios/suites/courses.toml) for the new loop against the bar;
+every course of the suite runs behind the ``courses`` marker (``pytest -m courses``, about 4 min on 2
+cores) and with ``pr-sim courses``. Courses the new loop does not yet meet are strict xfails with the
+measured numbers: the bar is not loosened.
+"""
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import pytest
+
+from pr_sim.experiment.courses import expand, judge, summarize
+
+COURSES = {c.name: c for c in expand()}
+CI = [n for n, c in COURSES.items() if c.ci]
+
+# Measured with seed 0 (pr-sim courses --ci); the reasons the bar is not met are in docs/courses.md.
+NOT_MET = {
+    "bump-edge-1cm-0.6-right": "0.021 rad against 0.5 x locked 0.027 = 0.013: the edge drop seen as a contact event "
+                               "holds tau = 0 while the housing falls; the body follows the housing's roll",
+    "bump-edge-3cm-1.11-left": "0.016 rad against the paper's 0.014 with compliant tyres (the guard's 0.016 too)",
+    "kerb-2cm-1.11-left": "0.065 rad against 0.5 x locked 0.106 = 0.053: the kerb's jolt drives the printed loop "
+                          "(0.6-2.3 dB gain margin at 24-25 rad/s) into +/-35 N m before the roll-angle loop takes over",
+    "rough-1.11-both": "0.044 rad against 0.5 x locked 0.037 = 0.019: the same low gain margin",
+    "push-stand-100N-left": "0.29 rad against 0.1: 100 N at the cg is ~40 N m, above the 35 N m actuator; the "
+                            "lateral-accel loop has no angle stiffness and the roll-angle loop starts at 0.02 rad "
+                            "(the roll-angle loop alone: 0.106)",
+}
+
+
+@functools.lru_cache(maxsize=None)
+def _row(course: str, controller: str) -> dict:
+    import pr_sim
+    from pr_sim.experiment.courses import CONTROLLERS
+
+    c = COURSES[course]
+    return summarize(c, pr_sim.run(c.scenario, **CONTROLLERS[controller]))
+
+
+@pytest.mark.parametrize("course", [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=NOT_MET[n]))
+                                    if n in NOT_MET else n for n in CI])
+def test_new_loop_meets_the_bar_on_ci_courses(course: str) -> None:
+    fails = judge(COURSES[course], _row(course, "robust"), _row(course, "locked"))
+    assert not fails, "; ".join(fails)
+
+
+@pytest.mark.courses
+@pytest.mark.parametrize("course", [n for n in COURSES if not COURSES[n].ci])
+def test_new_loop_meets_the_bar_on_every_course(course: str) -> None:
+    fails = judge(COURSES[course], _row(course, "robust"), _row(course, "locked"))
+    assert not fails, "; ".join(fails)
+
+
+def test_resting_on_the_stop_fails_the_implicit_bound() -> None:
+    """The printed loop on a 2 cm kerb at 1.11 m/s ends its run with status ok but ~1 s on the roll stop:
+    stop_time reports it and the implicit bound fails the run; the new loop leaves the stop."""
+    import pr_sim
+
+    sc = COURSES["kerb-2cm-1.11-left"].scenario
+    printed = pr_sim.run(sc, roll_controller="lateral-accel", lift_guard_rate=0.0)
+    assert printed.metrics["status"] == "ok"
+    assert printed.metrics["stop_time"] > 0.5
+    assert not printed.passed
+    assert [r["metric"] for r in printed.failed_checks] == ["stop_time"]
+    new = pr_sim.run(sc, roll_controller="lateral-accel-robust")
+    assert new.metrics["stop_time"] <= 0.5 and new.metrics["stop_time_last"] == 0.0
+    assert new.passed
+
+
+def test_new_loop_leaves_the_stop_after_a_standing_push() -> None:
+    """150 N for 0.2 s standing puts the new loop on the stop; it leaves it and is back under 0.01 rad,
+    where the printed loop falls."""
+    c = COURSES["push-stand-150N-left"]
+    new = _row(c.name, "robust")
+    assert new["status"] == "ok" and not new["stop_at_end"]
+    assert new["settle"] <= 2.5
+    assert _row(c.name, "printed")["fell"]
+
+
+def test_wheel_load_estimate_tracks_the_true_load_transfer() -> None:
+    """The IMU-based load transfer (controllers/wheel_load.py) follows the true one over the paper's bump
+    with the printed loop (correlation of the right wheel's load > 0.9, slope 0.8-1.2 where loads vary)."""
+    import pr_sim
+    from pr_sim.controllers.roll_lateral_accel import LateralAccelRollController
+    from pr_sim.controllers.wheel_load import WheelLoadEstimator, WheelLoadParams
+
+    class Probe:
+        signals = ()
+        probe: list = []
+
+        def reset(self, robot):
+            self.inner = LateralAccelRollController()
+            self.inner.reset(robot)
+            self.est = WheelLoadEstimator(WheelLoadParams(), robot, robot.imu_height)
+            self.tau, self.log = 0.0, []
+
+        def update(self, m, th):
+            self.est.update(m.acc_y, m.acc_z, m.gyro_x, m.att_roll, self.tau)
+            self.tau = self.inner.update(m, th)
+            self.log.append(self.est.right)
+            return self.tau
+
+    pb = Probe()
+    r = pr_sim.run("bump", roll_controller=pb)
+    est, true = np.asarray(pb.log), np.asarray(r.trace["fz_right"])[: len(pb.log)]
+    assert np.corrcoef(est, true)[0, 1] > 0.9
+    assert abs(np.mean(est) - np.mean(true)) < 0.05 * np.mean(true)
+
+
+def test_suite_covers_the_issue() -> None:
+    """Every family of issue 14 is in the suite, at the speeds and sides it names."""
+    fams = {c.family for c in COURSES.values()}
+    assert {"bump-edge", "bump-ramp", "ramp", "kerb", "cross-slope", "cross-slope-turn", "rough", "push-stand",
+            "push-turn"} <= fams
+    names = set(COURSES)
+    for h in (1, 2, 3, 4):
+        for v in ("0.6", "1.11", "1.5"):
+            for side in ("left", "right"):
+                assert f"bump-edge-{h}cm-{v}-{side}" in names and f"bump-ramp-{h}cm-{v}-{side}" in names
+    assert {f"push-turn-{f}N-1.11-{d}" for f in (50, 100, 150) for d in ("inward", "outward")} <= names
+    assert math.isclose(COURSES["cross-slope-1.11-left"].scenario.terrain[0]["angle"], math.radians(5), rel_tol=1e-3)

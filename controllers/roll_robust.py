@@ -71,6 +71,10 @@ class RobustParams:
     """|AHRS roll - theta_ref| beyond which the body is far from its posture (a push, a kerb) and the
     roll-angle loop takes over as on the stop [rad]: 4 x the 0.005 rad steady bar. Of 0.1, 0.05 and 0.02,
     0.02 failed the fewest CI courses (9 of 15 against 13 and 12; docs/courses.md)."""
+    offset_tau: float = 0.3
+    """Time constant of the low-pass on (AHRS roll - theta_ref) in LOOP mode [s]: the loop leans to the
+    true balance angle, which eq. (2)'s theta_ref (nominal model) misses by up to 0.05 rad in turn 1; the
+    posture error is measured from theta_ref + this offset (frozen outside LOOP)."""
     release_angle: float = 0.01
     """RECOVER ends when |AHRS roll - theta_ref| < this [rad] ..."""
     release_rate: float = 0.05
@@ -115,6 +119,9 @@ class RobustLateralAccelController:
         self._on_stop = p.roll_stop - p.stop_margin
         self._off_stop = p.roll_stop - 3.0 * p.stop_margin
         self.mode = LOOP
+        self.offset = 0.0
+        """Low-passed AHRS roll - theta_ref in LOOP mode [rad]."""
+        self._beta = robot.dt / (p.offset_tau + robot.dt)
         self._tau = 0.0
         self._hold_q = 0.0
         self._hold_until = -math.inf
@@ -139,7 +146,7 @@ class RobustLateralAccelController:
         q = meas.roll_joint_angle
         lost = self._contact_lost(meas)
         t = meas.t
-        err = meas.att_roll - theta_ref
+        err = meas.att_roll - theta_ref - self.offset
         if self.mode != RECOVER and (abs(q) >= self._on_stop or abs(err) > self.params.recover_angle):
             self.mode = RECOVER
             self.stop_entries += 1
@@ -153,7 +160,7 @@ class RobustLateralAccelController:
                 self.mode = LOOP
                 return self._out(self.inner._tau, LOOP)
             self.recover_steps += 1
-            tau = self.recovery.update(meas, theta_ref)
+            tau = self.recovery.update(meas, theta_ref + self.offset)
             self.inner._tau = tau
             return self._out(tau, RECOVER)
         if lost:
@@ -169,6 +176,7 @@ class RobustLateralAccelController:
                 return self._out(tau, HOLD)
             self.mode = LOOP
         tau = self.inner.update(meas, theta_ref)
+        self.offset += self._beta * err
         pr, ip = self.probe, self.inner.probe
         pr[0], pr[1], pr[2] = ip[0], ip[1], ip[2]
         return self._out(tau, LOOP)

@@ -65,6 +65,8 @@ class WheelLoadEstimator:
         self.total = 2.0 * self.static_share
         """Filtered F_left + F_right [N]."""
         self.left = self.right = self.static_share
+        self.f_cg_y = 0.0
+        """Last specific force at the upper body's cg along y' [m/s^2] (0 at the balance angle)."""
 
     def update(self, acc_y: float, acc_z: float, gyro_x: float, roll: float, tau_prev: float) -> float:
         """Advance one period; return the smaller of the two estimated loads [N]."""
@@ -73,6 +75,7 @@ class WheelLoadEstimator:
         self._gx_prev = gyro_x
         a_d = acc_y + self._k * thdd  # specific force at the roll axis along y' (eq. 12)
         fy = a_d - self._h * thdd  # ... at the cg
+        self.f_cg_y = fy
         c, s = math.cos(roll), math.sin(roll)
         f_lat = fy * c - acc_z * s
         f_axle = a_d * c - acc_z * s

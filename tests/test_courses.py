@@ -20,12 +20,12 @@ CI = [n for n, c in COURSES.items() if c.ci]
 
 # Measured with seed 0 (pr-sim courses --ci); the reasons the bar is not met are in docs/courses.md.
 NOT_MET = {
-    "bump-edge-1cm-0.6-right": "0.021 rad against 0.5 x locked 0.027 = 0.013: the edge drop seen as a contact event "
+    "bump-edge-1cm-0.6-right": "0.023 rad against 0.5 x locked 0.027 = 0.013: the edge drop seen as a contact event "
                                "holds tau = 0 while the housing falls; the body follows the housing's roll",
     "bump-edge-3cm-1.11-left": "0.016 rad against the paper's 0.014 with compliant tyres (the guard's 0.016 too)",
-    "kerb-2cm-1.11-left": "0.065 rad against 0.5 x locked 0.106 = 0.053: the kerb's jolt drives the printed loop "
+    "kerb-2cm-1.11-left": "0.071 rad against 0.5 x locked 0.106 = 0.053: the kerb's jolt drives the printed loop "
                           "(0.6-2.3 dB gain margin at 24-25 rad/s) into +/-35 N m before the roll-angle loop takes over",
-    "rough-1.11-both": "0.044 rad against 0.5 x locked 0.037 = 0.019: the same low gain margin",
+    "rough-1.11-both": "0.039 rad against 0.5 x locked 0.037 = 0.019: the same low gain margin",
     "push-stand-100N-left": "0.29 rad against 0.1: 100 N at the cg is ~40 N m, above the 35 N m actuator; the "
                             "lateral-accel loop has no angle stiffness and the roll-angle loop starts at 0.02 rad "
                             "(the roll-angle loop alone: 0.106)",
@@ -123,3 +123,26 @@ def test_suite_covers_the_issue() -> None:
                 assert f"bump-edge-{h}cm-{v}-{side}" in names and f"bump-ramp-{h}cm-{v}-{side}" in names
     assert {f"push-turn-{f}N-1.11-{d}" for f in (50, 100, 150) for d in ("inward", "outward")} <= names
     assert math.isclose(COURSES["cross-slope-1.11-left"].scenario.terrain[0]["angle"], math.radians(5), rel_tol=1e-3)
+
+
+@pytest.mark.parametrize("scenario", ["flat-turn", "flat-turn-2", "bump", "stand-still", "straight"])
+def test_new_loop_holds_the_packaged_scenarios(run_scenario, scenario: str) -> None:
+    """Where the paper's loop holds its bounds, the new loop does too (its modes do not cost the turn)."""
+    run = run_scenario(scenario, roll_controller="lateral-accel-robust")
+    assert run.passed, run.failed_checks
+
+
+@pytest.mark.parametrize("k_scale,j_scale", [
+    pytest.param(0.8, 1.0, marks=pytest.mark.xfail(strict=True, reason="k = 0.32 m: the linearised loop is unstable "
+                                                   "for k <= 0.9 x imu_height (pr_sim/experiment/tolerance.py)")),
+    (1.2, 1.0), (1.0, 0.5),
+    (1.0, 2.0), (1.2, 0.5), (1.2, 2.0),
+])
+def test_new_loop_tolerates_model_error_in_the_turn(run_scenario, k_scale: float, j_scale: float) -> None:
+    """Turn 1 with k and J_nominal off: within the scenario's bounds (steady roll error <= 0.005 rad)."""
+    from pr_sim.experiment.plants import mujoco_robot_info
+
+    r = mujoco_robot_info()
+    run = run_scenario("flat-turn", roll_controller="lateral-accel-robust", k=k_scale * r.imu_height,
+                       J_nominal=j_scale * r.roll_inertia)
+    assert run.passed, run.failed_checks

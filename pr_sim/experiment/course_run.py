@@ -5,6 +5,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from pr_sim.experiment.courses import CONTROLLERS, Course, judge, summarize
+from pr_sim.status import Status
 
 
 def run_course(course: Course, controllers: Sequence[str] = tuple(CONTROLLERS), seed: int = 0,
@@ -18,6 +19,8 @@ def run_course(course: Course, controllers: Sequence[str] = tuple(CONTROLLERS), 
         extra = (overrides or {}) if name != "locked" else {}
         params = {**CONTROLLERS[name], **extra, "seed": seed}
         run = execute(course.scenario, params, from_text=False)
+        if run.status == Status.INTERRUPTED:  # SIGINT/SIGTERM end the run cleanly; end the suite with it
+            raise KeyboardInterrupt(f"course {course.name} interrupted")
         rows[name] = summarize(course, run)
     for name in names:
         rows[name]["fails"] = judge(course, rows[name], rows["locked"]) if name != "locked" else []

@@ -40,28 +40,27 @@ def write_table(path: Path, results: Sequence[dict[str, Any]], controllers: Sequ
 
 
 def write_png(path: Path, results: Sequence[dict[str, Any]], controllers: Sequence[str]) -> None:
-    """Horizontal bars of max |roll| per course (log scale), one colour per controller; falls drawn at 1 rad."""
+    """Max |roll| per course (one row each, log scale), one marker per controller; a fall drawn at 1 rad."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    n, k = len(results), len(controllers)
-    fig, ax = plt.subplots(figsize=(10, 0.22 * n * max(1, k) / 2.5 + 1.5))
+    n = len(results)
+    fig, ax = plt.subplots(figsize=(9, 0.13 * n + 1.6))
     y = np.arange(n)
-    hgt = 0.8 / k
-    for j, c in enumerate(controllers):
+    for c, mk in zip(controllers, "o^sDvx"):
         vals = [1.0 if r[c]["fell"] else max(r[c]["max_abs_roll"], 1e-4) for r in results]
-        ax.barh(y + (j - (k - 1) / 2) * hgt, vals, height=hgt, label=LABELS.get(c, c))
-    ax.set_yticks(y, [r["course"] for r in results], fontsize=6)
-    ax.invert_yaxis()
+        ax.plot(vals, y, mk, ms=4, mfc="none" if c != "robust" else None, label=LABELS.get(c, c))
+    ax.set_yticks(y, [r["course"] for r in results], fontsize=5.5)
+    ax.set_ylim(n, -1)
     ax.set_xscale("log")
     ax.axvline(0.45, color="k", lw=0.8, ls="--")
     ax.text(0.45, -1, " roll stop", fontsize=7, va="bottom")
     ax.set_xlabel("max |roll| of the upper body [rad] (a fall drawn at 1 rad)")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, 1.0 + 1.2 / (0.13 * n + 1.6)), ncol=2)
     ax.grid(axis="x", which="both", alpha=0.3)
     fig.tight_layout()
-    atomic_write(path, lambda p: fig.savefig(p, dpi=110, format="png"))
+    atomic_write(path, lambda p: fig.savefig(p, dpi=90, format="png", bbox_inches="tight"))
     plt.close(fig)

@@ -153,3 +153,23 @@ def test_new_loop_tolerates_model_error_in_the_turn(run_scenario, k_scale: float
     run = run_scenario("flat-turn", roll_controller="lateral-accel-robust", k=k_scale * r.imu_height,
                        J_nominal=j_scale * r.roll_inertia)
     assert run.passed, run.failed_checks
+
+
+def test_courses_command_writes_table_and_picture(tmp_path: Path) -> None:
+    """`pr-sim courses --only ...` judges the course (exit 0: the new loop holds a 50 N standing push), and its
+    table, PNG and JSON agree with each other."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "c"
+    res = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", "courses", "--only", "push-stand-50N-left",
+                          "--controllers", "robust", "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    data = json.loads((out / "courses.json").read_text())["courses"]
+    assert [r["course"] for r in data] == ["push-stand-50N-left"]
+    row = data[0]
+    assert row["robust"]["fails"] == [] and row["robust"]["max_abs_roll"] < 0.1
+    assert row["locked"]["max_abs_roll"] < row["robust"]["max_abs_roll"]
+    table = (out / "courses.md").read_text()
+    assert f"| push-stand-50N-left |  | {row['robust']['max_abs_roll']:.3f} | {row['locked']['max_abs_roll']:.3f} |" in table
+    assert (out / "courses.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

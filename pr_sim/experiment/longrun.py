@@ -49,6 +49,7 @@ class MetricsAccumulator:
         self.max_roll = self.max_joint = self.max_drift = -math.inf
         self.min_l = self.min_r = math.inf
         self.lift = 0
+        self.on_stop, self.stop_trailing = 0, 0
         self.x0: tuple[float, float] | None = None
         self.sums = dict.fromkeys(_MEANS, 0.0)
         self.count = 0
@@ -70,6 +71,10 @@ class MetricsAccumulator:
         self.min_r = min(self.min_r, float(col["fz_right"].min()))
         self.lift += int(np.count_nonzero(np.minimum(col["fz_left"], col["fz_right"]) < 1.0))
         self.max_joint = max(self.max_joint, float(np.max(np.abs(col["roll_joint"]))))
+        on = np.abs(col["roll_joint"]) >= self.roll_stop - 0.01
+        self.on_stop += int(np.count_nonzero(on))
+        off = np.flatnonzero(~on)
+        self.stop_trailing = self.stop_trailing + len(on) if not len(off) else len(on) - (int(off[-1]) + 1)
         if self.x0 is None:
             self.x0 = (float(col["base_x"][0]), float(col["base_y"][0]))
         self.max_drift = max(self.max_drift, float(np.max(np.hypot(col["base_x"] - self.x0[0],
@@ -107,6 +112,8 @@ class MetricsAccumulator:
         out["min_fz"] = min(out["min_fz_left"], out["min_fz_right"])
         out["lift_time"] = float(self.lift * self.dt)
         out["unstable"] = out["fell"] or (some and self.max_joint >= self.roll_stop - 0.01)
+        out["stop_time"] = float(self.on_stop * self.dt)
+        out["stop_time_last"] = float(self.stop_trailing * self.dt)
         out["max_drift"] = self.max_drift if some else nan
         ok = status == Status.OK and self.count > 0
         mean = {k: (self.sums[k] / self.count if ok else nan) for k in _MEANS}

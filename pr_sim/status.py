@@ -19,3 +19,7 @@ class Status(StrEnum):
     """SIGINT or SIGTERM ended the run; everything up to that step is kept."""
     NOT_RUN = "not-run"
     """A run of a sweep or study that never started (the study was stopped first)."""
+    ERROR = "error"
+    """A run of a sweep or study that could not be built or raised outside its loop (its reason says why)."""
+    WORKER_DIED = "worker-died"
+    """The process running a run of a sweep or study died (killed, out of memory) before it returned."""

@@ -54,13 +54,22 @@ def test_bad_value_refused_before_anything_runs(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_existing_output_needs_overwrite(tmp_path, capsys):
+def test_same_sweep_resumes_another_needs_overwrite(tmp_path, capsys):
     out = tmp_path / "s"
     args = ["sweep", "stand-still", "--set", "duration=0.5", "--workers", "1", "--out", str(out)]
-    assert main(args) in (0, 1)
-    assert main(args) == 2
-    assert "--overwrite" in capsys.readouterr().err
-    assert main([*args, "--overwrite"]) in (0, 1)
+    assert main(args) == 0
+    first = (out / "duration=0.5" / "metrics.json").stat().st_mtime_ns
+    capsys.readouterr()
+    assert main(args) == 0  # the same sweep into the same folder: resumed, the finished run is not run again
+    assert "1 of 1 run(s) done and verified, skipped" in capsys.readouterr().err
+    assert (out / "duration=0.5" / "metrics.json").stat().st_mtime_ns == first
+    other = ["sweep", "stand-still", "--set", "duration=0.6", "--workers", "1", "--out", str(out)]
+    assert main(other) == 2  # another sweep: refused, nothing changed
+    err = capsys.readouterr().err
+    assert "--overwrite" in err and len(err.strip().splitlines()[-1]) > 0
+    assert not (out / "duration=0.6").exists()
+    assert main([*other, "--overwrite"]) == 0
+    assert (out / "duration=0.6" / "metrics.json").is_file()
 
 
 @pytest.mark.parametrize("sets, message", [

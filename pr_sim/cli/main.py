@@ -12,7 +12,7 @@ import sys
 from pr_sim import __version__
 from pr_sim.errors import InputError, OutputError, one_line
 
-COMMANDS = ("run", "list", "check", "check-model", "analyze", "design-roll", "bench", "sweep", "reproduce", "replay")
+COMMANDS = ("run", "list", "check", "check-model", "analyze", "design-roll", "bench", "sweep", "study", "reproduce", "replay")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,132 @@
+"""The runs of a study: their overrides and folder names, validated fast, and the study's fingerprint.
+
+Validation has two tiers, so 1000 combinations are checked in a second or
+two: every run's parameters are resolved and range-checked
+(:func:`pr_sim.experiment.params.resolve`, microseconds each), and one
+representative run per *structural key* is fully prepared (model built and
+compiled, controller designed: ~0.1 s each). The structural key is every
+parameter that is not a float, plus the timestep: what selects files,
+controllers, terrain and the model's structure. A run whose float values
+make its build fail is reported as that run's ``error`` and the rest go on.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from pr_sim.errors import InputError
+from pr_sim.experiment.params import PARAMS, resolve
+from pr_sim.experiment.scenario import Scenario
+from pr_sim.experiment.study.samplers import draw_table
+from pr_sim.experiment.study.spec import Study
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a study."""
+
+    index: int
+    name: str
+    """Its folder inside the study folder."""
+    values: dict[str, Any]
+    """The varied parameters' values (grid, then random)."""
+    overrides: dict[str, Any]
+    """Everything the run sets over the scenario: the study's fixed parameters and ``values``."""
+    seed: int = 0
+    """The run's resolved noise seed."""
+
+    @property
+    def label(self) -> str:
+        return ",".join(f"{k}={_text(v)}" for k, v in self.values.items())
+
+
+def _text(v: Any) -> str:
+    """A value as the command line takes it back exactly (floats as their shortest round-trip repr)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def folder_name(values: dict[str, Any]) -> str:
+    """``KEY=V,KEY2=W`` (a path separator inside a value becomes ``_``: the folder stays inside the study's)."""
+    def safe(v: Any) -> str:
+        s = _text(v)
+        for sep in {"/", "\\", os.sep, "\0"}:
+            s = s.replace(sep, "_")
+        return s
+
+    return ",".join(f"{k}={safe(v)}" for k, v in values.items())
+
+
+def combinations(grid: tuple[tuple[str, tuple[Any, ...]], ...] | list) -> list[dict[str, Any]]:
+    """The Cartesian product of the grid axes, the first axis varying slowest."""
+    keys = [k for k, _ in grid]
+    return [dict(zip(keys, vals)) for vals in itertools.product(*(v for _, v in grid))]
+
+
+def build(study: Study) -> list[RunSpec]:
+    """Every run of the study, in order: grid combinations (slowest) x samples."""
+    draws = draw_table(dict(study.random), study.study_seed, study.samples)
+    combos = combinations(study.grid) or [{}]
+    runs: list[RunSpec] = []
+    for combo in combos:
+        for d in draws:
+            values = {**combo, **d}
+            i = len(runs)
+            name = f"run-{i:05d}" if study.random else folder_name(values)
+            runs.append(RunSpec(i, name, values, {**study.fixed, **values}))
+    names = [r.name for r in runs]
+    if len(set(names)) != len(names):
+        dup = next(n for n in names if names.count(n) > 1)
+        raise InputError(f"two combinations map to the same folder '{dup}'")
+    return runs
+
+
+def structural_key(params: dict[str, Any]) -> tuple:
+    """What selects the model's structure, files and controllers (every non-float parameter but the seed)."""
+    return tuple((k, params[k]) for k, p in PARAMS.items() if (p.type is not float and k != "seed")
+                 or k == "timestep")
+
+
+def validate(sc: Scenario, runs: list[RunSpec], tick: Callable[[str, int, int], None] | None = None
+             ) -> list[RunSpec]:
+    """Resolve every run's parameters, prepare one run per structural key; the runs with their seeds.
+
+    Raises :class:`InputError` naming the run on the first bad value. ``tick(phase, done, total)`` is
+    called often (the caller rate-limits its output).
+    """
+    from pr_sim.experiment.runner import prepare
+
+    reps: dict[tuple, RunSpec] = {}
+    out: list[RunSpec] = []
+    for i, r in enumerate(runs):
+        try:
+            p = resolve(sc.params, r.overrides, from_text=True)
+        except InputError as exc:
+            raise InputError(f"{r.label or r.name}: {exc}") from None
+        reps.setdefault(structural_key(p), r)
+        out.append(RunSpec(r.index, r.name, r.values, r.overrides, int(p["seed"])))
+        if tick is not None and i % 64 == 0:
+            tick("resolving parameters", i + 1, len(runs))
+    for j, r in enumerate(reps.values()):
+        if tick is not None:
+            tick("building one run per distinct model/controller", j, len(reps))
+        try:
+            prepare(sc, r.overrides)
+        except InputError as exc:
+            raise InputError(f"{r.label or r.name}: {exc}") from None
+    return out
+
+
+def fingerprint(sc: Scenario, runs: list[RunSpec]) -> str:
+    """SHA-256 of what determines the study's results: the scenario's tables and every run's overrides."""
+    doc = {"scenario": {"name": sc.name, "params": dict(sc.params), "disturbances": list(sc.disturbances),
+                        "bounds": dict(sc.bounds)},
+           "runs": [[r.name, r.overrides] for r in runs]}
+    text = json.dumps(doc, sort_keys=True, default=repr, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()

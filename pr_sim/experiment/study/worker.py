@@ -1,0 +1,117 @@
+"""One run of a study, in whichever process runs it (a local pool worker or a Dask worker).
+
+:func:`run_task` never raises: it returns the run's status, metrics and
+checks, plus the bytes of ``trace.parquet`` and ``metrics.json`` (and of
+``recording.rrd`` on request), so the client writes every file and no shared
+filesystem is needed. :func:`serve` is the local pool's worker loop: it
+receives tasks over a pipe until told to stop or the pipe closes, so a
+worker imports the simulator once and runs many runs.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import signal
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from pr_sim.status import Status
+
+WARM_MODULES = ("pr_sim.experiment.runner", "pr_sim.experiment.assembly", "pr_sim.controllers.builtin",
+                "pr_sim.io.trace", "pr_sim.io.atomic", "pyarrow.parquet", "scipy.linalg")
+"""What a worker imports once, before its first run."""
+
+
+def warm() -> int:
+    """Import the simulator's modules (once per process); the process id."""
+    import importlib
+
+    for name in WARM_MODULES:
+        importlib.import_module(name)
+    return os.getpid()
+
+
+def result_row(index: int, status: str, reason: str = "") -> dict[str, Any]:
+    """A result with no run behind it (an error before the loop, a dead worker, a run never started)."""
+    return {"index": index, "status": str(status), "passed": False, "reason": reason, "metrics": {}, "checks": [],
+            "files": {}, "wall_s": math.nan, "pid": os.getpid()}
+
+
+def parquet_bytes(run: Any) -> bytes:
+    """``trace.parquet`` of a run, as the bytes :func:`pr_sim.experiment.outputs.write` puts in the file."""
+    import pyarrow as pa
+
+    from pr_sim.experiment.outputs import trace_metadata
+    from pr_sim.io.trace import parquet_writer
+
+    sink = pa.BufferOutputStream()
+    parquet_writer(run.trace, trace_metadata(run))(sink)
+    return sink.getvalue().to_pybytes()
+
+
+def _recording_bytes(run: Any) -> bytes:
+    from pr_sim.experiment.record import record_runs
+
+    with tempfile.TemporaryDirectory(prefix="pr-sim-study-") as d:
+        p = Path(d) / "recording.rrd"
+        record_runs([run], p)
+        return p.read_bytes()
+
+
+def run_task(task: dict[str, Any]) -> dict[str, Any]:
+    """Run one study run; its result (see the module's docstring)."""
+    t0 = time.perf_counter()
+    row = result_row(task["index"], "error")
+    try:
+        if task.get("cwd") and os.path.isdir(task["cwd"]):
+            os.chdir(task["cwd"])  # relative paths (a user's controller file) as the client sees them
+        from pr_sim.experiment.runner import finish, prepare
+        from pr_sim.io.atomic import json_text
+
+        sc, params, sim = prepare(task["scenario"], task["overrides"])
+        run = finish(sc, dict(task["overrides"]), params, sim)
+        trace = parquet_bytes(run)
+        run.extra["trace_sha256"] = hashlib.sha256(trace).hexdigest()
+        run.extra["study"] = {"index": task["index"], "name": task["name"], "fingerprint": task["fingerprint"]}
+        files = {"trace.parquet": trace}
+        if task.get("recording"):
+            files["recording.rrd"] = _recording_bytes(run)
+        files["metrics.json"] = json_text(run.to_record()).encode()
+        failed = [f"{r['metric']} {r['op']} {r['limit']}" for r in run.checks if not r["pass"]]
+        reason = run.result.reason or ("bound failed: " + "; ".join(failed) if failed else "")
+        row.update(status=str(run.metrics["status"]), passed=run.passed, reason=reason, metrics=run.metrics,
+                   checks=run.checks, files=files)
+    except KeyboardInterrupt:
+        row.update(status=Status.INTERRUPTED.value, reason="interrupted before its loop")
+    except Exception as exc:  # the run's own failure: reported as its row, the other runs go on
+        from pr_sim.errors import one_line
+
+        row.update(status=Status.ERROR.value, reason=one_line(f"{type(exc).__name__}: {exc}"))
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def serve(conn: Any) -> None:
+    """A local pool worker: ``conn.recv()`` a task, ``conn.send()`` its result, until ``None`` or EOF.
+
+    SIGINT and SIGTERM are ignored outside the closed loop (which ends its run as ``interrupted``
+    on either): the parent decides when the study stops, and kills a worker with SIGKILL.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    warm()
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        res = run_task(task)
+        try:
+            conn.send(res)
+        except (BrokenPipeError, OSError):
+            return

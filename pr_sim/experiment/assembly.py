@@ -142,7 +142,8 @@ def sensor_params(p: dict[str, Any]) -> SensorParams:
     d = p["imu_delay_steps"]
     return replace(
         base,
-        accel=replace(base.accel, noise=p["accel_noise"], bias_sigma=p["accel_bias_sigma"], delay_steps=d,
+        accel=replace(base.accel, noise=p["accel_noise"], bias=p["accel_bias"], bias_sigma=p["accel_bias_sigma"],
+                      delay_steps=d,
                       bandwidth=p["imu_bandwidth"]),
         gyro=replace(base.gyro, noise=p["gyro_noise"], bias_sigma=p["gyro_bias_sigma"], delay_steps=d,
                      bandwidth=p["imu_bandwidth"]),

@@ -66,6 +66,19 @@ def single_threaded_blas() -> Iterator[None]:
             os.environ.pop(v, None)
 
 
+def reap_helpers() -> None:
+    """Stop multiprocessing's fork server and resource tracker, if running (they restart on demand).
+
+    Both would exit with this process anyway; stopping them here means no helper outlives a study that a
+    longer-lived process (a notebook, a test session) ran. There is no public API for it.
+    """
+    from multiprocessing import forkserver, resource_tracker
+
+    for helper in (forkserver._forkserver, resource_tracker._resource_tracker):  # noqa: SLF001
+        with contextlib.suppress(Exception):
+            helper._stop()  # noqa: SLF001
+
+
 # ---------------------------------------------------------------------------------------------
 # The local pool
 
@@ -201,11 +214,7 @@ class LocalPool:
             with contextlib.suppress(OSError):
                 w.conn.close()
         pool.clear()
-        if self.ctx.get_start_method() == "forkserver":
-            with contextlib.suppress(Exception):
-                from multiprocessing import forkserver
-
-                forkserver._forkserver._stop()  # noqa: SLF001 -- no public way; it would exit with us anyway
+        reap_helpers()
         self._started = False
 
 
@@ -277,6 +286,7 @@ class DaskEngine:
         finally:
             if cluster is not None:
                 cluster.close()
+                reap_helpers()
 
     def run(self, tasks: list[dict[str, Any]], on_result: OnResult, stop: Stop) -> None:
         distributed = _dask()

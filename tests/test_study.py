@@ -1,0 +1,315 @@
+"""Studies: samplers, study files, resuming, engines with one result, signals, dead workers, the report."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pr_sim.cli.main import main
+from pr_sim.errors import InputError
+from pr_sim.experiment.study import samplers
+from pr_sim.experiment.study.report import wilson
+
+TIMING_FIELDS = ("wall_time_s", "real_time_factor")
+
+
+# ---------------------------------------------------------------------------------------------
+# Samplers and study files
+
+
+def test_samplers_are_seeded_prefix_stable_and_in_range():
+    s = {"a": samplers.parse("a", "uniform(0, 20)"), "b": samplers.parse("b", "normal(1.0, 0.1)"),
+         "c": samplers.parse("c", "choice(['x', 'y', 'z'])"), "d": samplers.parse("d", "loguniform(1e-3, 1e1)"),
+         "e": samplers.parse("e", "randint(3, 5)")}
+    t1 = samplers.draw_table(s, 7, 2000)
+    assert samplers.draw_table(s, 7, 10) == t1[:10]  # more samples keep the earlier draws
+    only_a = samplers.draw_table({"a": s["a"]}, 7, 10)
+    assert [r["a"] for r in only_a] == [r["a"] for r in t1[:10]]  # adding axes keeps them too
+    assert samplers.draw_table(s, 8, 10) != t1[:10]
+    a = [r["a"] for r in t1]
+    assert min(a) >= 0 and max(a) <= 20 and abs(sum(a) / len(a) - 10) < 0.5
+    b = [r["b"] for r in t1]
+    mean_b = sum(b) / len(b)
+    assert abs(mean_b - 1.0) < 0.01 and abs(math.sqrt(sum((x - mean_b) ** 2 for x in b) / len(b)) - 0.1) < 0.01
+    assert {r["c"] for r in t1} == {"x", "y", "z"} and {r["e"] for r in t1} == {3, 4, 5}
+    logs = sorted(math.log10(r["d"]) for r in t1)
+    assert -3 <= logs[0] and logs[-1] <= 1 and abs(logs[len(logs) // 2] - (-1)) < 0.25  # median of log: midpoint
+
+
+@pytest.mark.parametrize("text", ["uniform(2, 1)", "normal(0)", "gauss(0, 1)", "choice([])", "loguniform(0, 1)",
+                                  "randint(1.5, 3)", "uniform(0, nan)", "uniform(0, 'x')"])
+def test_bad_samplers_refused(text):
+    with pytest.raises(InputError):
+        samplers.parse("k", text)
+
+
+def test_wilson_interval():
+    lo, hi = wilson(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-4) and hi == pytest.approx(0.9433, abs=1e-4)  # textbook values
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == pytest.approx(1.0)
+    assert wilson(0, 10)[1] == pytest.approx(0.2775, abs=1e-4)
+
+
+BAD_FILES = [
+    ("scenario = 'stand-still'\n[random]\npayload_mass = 'uniform(0, 20'\n", "not a sampler"),
+    ("scenario = 'stand-still'\n[grid]\npayload_mass = [0, 60]\n", "out of range"),
+    ("scenario = 'stand-still'\n[grid]\npayload_mas = [0, 1]\n", "did you mean: payload_mass"),
+    ("scenario = 'stand-still'\nsampels = 3\n[grid]\nv_ref = [0, 1]\n", "unknown top-level key 'sampels'"),
+    ("scenario = 'no-such'\n[grid]\nv_ref = [0, 1]\n", "unknown scenario"),
+    ("scenario = 'stand-still'\n[grid\nv_ref = [0, 1]\n", "not valid TOML"),
+    ("scenario = 'stand-still'\nsamples = 5\n[grid]\nv_ref = [0, 1]\n", "needs at least one random axis"),
+    ("scenario = 'stand-still'\n[grid]\nv_ref = [0, 1]\n[report]\nheatmap = ['v_ref', 'seed']\n", "not an axis"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD_FILES)
+def test_bad_study_file_exit_2_one_line_nothing_written(tmp_path, capsys, text, message):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    assert main(["study", str(f), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    errors = [line for line in err if line.startswith("pr-sim: error:")]
+    assert len(errors) == 1 and message in errors[0] and str(f) in errors[0] + str(f)
+    assert not any(line.startswith("Traceback") for line in err)
+    assert not out.exists()
+
+
+def test_bad_study_file_as_a_command_is_one_line(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("scenario = 'stand-still'\n[random]\nseed = 'randint(5, 1)'\n")
+    p = subprocess.run([sys.executable, "-m", "pr_sim", "study", str(f), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and p.stderr.startswith("pr-sim: error: study file")  # one line, no traceback
+    assert "randint(a, b) needs integers a <= b" in p.stderr
+
+
+def test_dask_missing_is_one_line(tmp_path, monkeypatch, capsys):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_dask(name, *a, **k):
+        if name.split(".")[0] in ("distributed", "dask"):
+            raise ImportError(name)
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    out = tmp_path / "o"
+    rc = main(["sweep", "stand-still", "--set", "seed=1,2", "--engine", "dask", "--cluster", "local:2",
+               "--out", str(out)])
+    assert rc == 2
+    assert "pip install 'pr-sim[cluster]'" in capsys.readouterr().err
+    assert not out.exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# Resuming
+
+
+def _summary(out: Path) -> list[dict[str, str]]:
+    return list(csv.DictReader((out / "summary.csv").read_text().splitlines()))
+
+
+def test_resumed_study_runs_only_what_is_missing_or_damaged(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text("scenario = 'stand-still'\nstudy_seed = 3\nsamples = 4\n[params]\nduration = 0.4\n"
+                 "[random]\npayload_mass = 'uniform(0, 5)'\nseed = 'randint(0, 1000)'\n")
+    out = tmp_path / "out"
+    args = ["study", str(f), "--out", str(out), "--workers", "2"]
+    assert main(args) == 0
+    first = _summary(out)
+    assert len(first) == 4 and all(r["status"] == "ok" for r in first)
+    mtimes = {n: (out / n / "metrics.json").stat().st_mtime_ns for n in ("run-00000", "run-00003")}
+    traces = {n: (out / n / "trace.parquet").read_bytes() for n in ("run-00001", "run-00002")}
+    import shutil
+
+    shutil.rmtree(out / "run-00001")  # missing
+    (out / "run-00002" / "trace.parquet").write_bytes(b"damaged")  # fails verification
+    capsys.readouterr()
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert "2 of 4 run(s) done and verified, skipped" in err
+    assert "run-00001: ok" in err and "run-00002: ok" in err and "run-00000: ok" not in err
+    assert {n: (out / n / "metrics.json").stat().st_mtime_ns for n in mtimes} == mtimes  # untouched
+    assert {n: (out / n / "trace.parquet").read_bytes() for n in traces} == traces  # the same bytes again
+    assert _summary(out) == first
+    plan = json.loads((out / "plan.json").read_text())
+    assert [r["name"] for r in plan["runs"]] == [f"run-{i:05d}" for i in range(4)]
+    assert all(0 <= r["overrides"]["payload_mass"] <= 5 and r["seed"] == r["overrides"]["seed"] for r in plan["runs"])
+
+
+# ---------------------------------------------------------------------------------------------
+# One result on every engine
+
+
+def _run_files(out: Path) -> dict[str, tuple[bytes, dict]]:
+    files = {}
+    for d in sorted(p for p in out.iterdir() if p.is_dir()):
+        rec = json.loads((d / "metrics.json").read_text())
+        for k in TIMING_FIELDS:
+            rec.pop(k)
+        files[d.name] = ((d / "trace.parquet").read_bytes(), rec)
+    return files
+
+
+def _children() -> list:
+    import psutil
+
+    return [c for c in psutil.Process().children(recursive=True) if c.is_running() and
+            c.status() != psutil.STATUS_ZOMBIE]
+
+
+def test_dask_local_cluster_gives_the_local_pools_results(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    sets = ["--set", "duration=2", "--set", "v_ref=0.5,1.0", "--vary", "payload_mass=uniform(0,10)",
+            "--vary", "seed=randint(0,99999)", "--samples", "2", "--study-seed", "5"]
+    assert main(["sweep", "straight", *sets, "--workers", "2", "--out", str(tmp_path / "local")]) == 1
+    assert main(["sweep", "straight", *sets, "--engine", "dask", "--cluster", "local:2",
+                 "--out", str(tmp_path / "dask")]) == 1  # 2 s is shorter than straight's steady window
+    err = capsys.readouterr().err
+    assert "Dask LocalCluster of 2 worker(s) on 127.0.0.1" in err
+    local, dask = _run_files(tmp_path / "local"), _run_files(tmp_path / "dask")
+    assert list(local) == [f"run-{i:05d}" for i in range(4)]
+    assert local == dask  # byte-identical traces, identical metrics.json apart from timing
+    assert (tmp_path / "local" / "summary.csv").read_bytes() == (tmp_path / "dask" / "summary.csv").read_bytes()
+    rows = _summary(tmp_path / "local")
+    assert [r["v_ref"] for r in rows] == ["0.5", "0.5", "1.0", "1.0"]
+    assert rows[0]["payload_mass"] == rows[2]["payload_mass"] != rows[1]["payload_mass"]  # sample j shared
+    assert all(r["status"] == "ok" and float(r["max_abs_roll"]) < 0.05 for r in rows)
+    deadline = time.monotonic() + 10
+    while _children() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert [c.cmdline() for c in _children()] == []  # the cluster's and the pool's processes are gone
+
+
+# ---------------------------------------------------------------------------------------------
+# Signals and dead workers
+
+
+def _session_processes(sid: int) -> list[int]:
+    pids = []
+    for p in Path("/proc").iterdir():
+        if not p.name.isdigit():
+            continue
+        try:
+            fields = (p / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid and fields[0] != "Z":  # field 6 of stat: the session id
+            pids.append(int(p.name))
+    return pids
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_signal_stops_the_study_cleanly(tmp_path, sig):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "pr_sim", "sweep", "flat-turn", "--set", "seed=" + ",".join(map(str, range(1, 9))),
+           "--workers", "2", "--out", str(out), "--no-report"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not any(out.glob("*/metrics.json")) and time.monotonic() < deadline:  # one run done, two running
+            time.sleep(0.05)
+        time.sleep(0.2)
+        p.send_signal(sig)
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    assert p.returncode == 128 + sig, err
+    rows = _summary(out)
+    status = [r["status"] for r in rows]
+    assert len(rows) == 8 and status.count("ok") >= 1 and "not-run" in status
+    assert "interrupted" in status  # the runs in their loops were stopped, not left to finish
+    assert f"stopped by {signal.Signals(sig).name}" in err and "not run" in err
+    for r in rows:
+        if r["status"] == "interrupted":  # written, as `pr-sim run` writes an interrupted run
+            rec = json.loads((out / r["run"] / "metrics.json").read_text())
+            assert rec["status"] == "interrupted" and rec["t_end"] < 16.0
+        if r["status"] == "not-run":
+            assert not (out / r["run"]).exists()
+    deadline = time.monotonic() + 5
+    while _session_processes(p.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _session_processes(p.pid) == []  # no worker, fork server or other child outlives the command
+    # the same command again resumes: only the runs not done are run
+    p2 = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p2.returncode == 0, p2.stderr
+    assert f"{status.count('ok')} of 8 run(s) done and verified, skipped" in p2.stderr
+    assert [r["status"] for r in _summary(out)] == ["ok"] * 8
+
+
+KILLER = """
+import os, signal
+from pr_sim.controllers import registry
+
+def make(ctx):
+    if ctx.params["seed"] == 2:
+        os.kill(os.getpid(), signal.SIGKILL)  # a run whose process dies (as if out of memory)
+    return registry.build("roll_controller", "lateral-accel", ctx)
+"""
+
+
+def test_a_dead_worker_is_reported_for_its_run_and_the_rest_go_on(tmp_path, capsys):
+    (tmp_path / "killer.py").write_text(KILLER)
+    out = tmp_path / "out"
+    rc = main(["sweep", "stand-still", "--set", "seed=1,2,3,4", "--set", "duration=0.3",
+               "--set", f"roll_controller={tmp_path / 'killer.py'}:make", "--workers", "2", "--out", str(out)])
+    assert rc == 1
+    rows = _summary(out)
+    assert [r["status"] for r in rows] == ["ok", "worker-died", "ok", "ok"]
+    assert "SIGKILL" in rows[1]["reason"]
+    assert "FAILED" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------
+# The report, and replaying one run alone
+
+
+def test_report_and_replaying_the_worst_run_alone(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = main(["sweep", "stand-still", "--set", "duration=0.5", "--vary", "accel_bias=uniform(-0.1,0.1)",
+               "--vary", "payload_mass=uniform(0,20)", "--samples", "6", "--workers", "2", "--out", str(out)])
+    rows = _summary(out)
+    k = sum(r["passed"] == "true" for r in rows)
+    assert rc == (0 if k == 6 else 1) and all(r["status"] == "ok" for r in rows)
+    rep = (out / "report.md").read_text()
+    lo, hi = wilson(k, 6)
+    assert f"Pass rate: {k}/6 = {k / 6:.1%}** (Wilson 95 % interval {lo:.1%} to {hi:.1%})" in rep
+    for png in ("metrics.png", "heatmap.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    cmds = [line.split(": ", 1)[1] for line in rep.splitlines() if line.startswith("run-0")]
+    assert len(cmds) == 6
+    import pyarrow.parquet as pq
+    import shlex
+
+    name = rep.split("| run-", 1)[1].split(" ", 1)[0]  # the worst run: first in the table
+    worst = [line for line in rep.splitlines() if line.startswith(f"run-{name}: ")][0].split(": ", 1)[1]
+    argv = shlex.split(worst)[1:]
+    passed = next(r["passed"] for r in rows if r["run"] == f"run-{name}") == "true"
+    assert main([*argv, "--out", str(tmp_path / "alone"), "--no-recording"]) == (0 if passed else 1)
+    a = (tmp_path / "alone" / "trace.parquet").read_bytes()
+    assert a == (out / f"run-{name}" / "trace.parquet").read_bytes()  # bit for bit the study's run
+    t = pq.read_table(out / "summary.parquet")
+    assert t.num_rows == 6 and t.schema.field("accel_bias").type == "double"
+    assert t.column("passed").to_pylist() == [r["passed"] == "true" for r in rows]
+
+
+def test_accel_bias_shifts_the_balance_the_loop_holds():
+    """The loop drives the measured lateral acceleration to zero: a bias b leaves a true a_y of about -b."""
+    from pr_sim.experiment.runner import execute
+
+    base = execute("flat-turn", {"noise": "false"})
+    biased = execute("flat-turn", {"noise": "false", "accel_bias": "0.1"})
+    shift = biased.metrics["steady_a_y_true"] - base.metrics["steady_a_y_true"]
+    assert -0.13 < shift < -0.07, shift

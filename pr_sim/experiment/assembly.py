@@ -136,7 +136,7 @@ def sensor_params(p: dict[str, Any]) -> SensorParams:
     base = SensorParams()
     if not p["noise"]:
         clean = ChannelParams()
-        return SensorParams(accel=clean, gyro=clean, attitude=clean,
+        return SensorParams(accel=replace(clean, bias=p["accel_bias"]), gyro=clean, attitude=clean,
                             wheel_encoder=EncoderParams(counts_per_rev=2**40),
                             roll_encoder=EncoderParams(counts_per_rev=2**40))
     d = p["imu_delay_steps"]

@@ -111,7 +111,7 @@ PARAMS: dict[str, Param] = {
                      open_lo=True),
     # sensors
     "accel_noise": P(float, 0.01, "accelerometer noise per sample, 1 sigma [m/s^2]", 0.0, 10.0),
-    "accel_bias": P(float, 0.0, "accelerometer fixed bias, added to every axis [m/s^2]", -10.0, 10.0),
+    "accel_bias": P(float, 0.0, "accelerometer fixed bias, added to every axis [m/s^2] (kept with noise = false)", -10.0, 10.0),
     "accel_bias_sigma": P(float, 0.005, "accelerometer turn-on bias, 1 sigma [m/s^2]", 0.0, 10.0),
     "gyro_noise": P(float, 0.0017, "gyro noise per sample, 1 sigma [rad/s]", 0.0, 10.0),
     "gyro_bias_sigma": P(float, 2e-4, "gyro turn-on bias, 1 sigma [rad/s]", 0.0, 10.0),

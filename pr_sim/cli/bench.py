@@ -18,6 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--profile", action="store_true",
                    help="also show where the closed loop's time goes (sensors, each controller block, "
                         "bookkeeping, physics)")
+    p.add_argument("--engines", type=int, default=None, metavar="N",
+                   help="instead: time an N-run study (e.g. 32) on the local pool (1, 2 workers) and Dask")
     p.add_argument("--json", type=Path, default=None, metavar="FILE", help="write every figure to FILE")
     p.set_defaults(func=main)
 
@@ -33,6 +35,8 @@ def main(args: argparse.Namespace) -> int:
             raise InputError(f"--json: folder {parent} does not exist")
         if args.json.is_dir():
             raise InputError(f"--json: {args.json} is a folder")
+    if args.engines is not None:
+        return _engines(args)
     from pr_sim.bench.report import format_report
     from pr_sim.bench.run import run_bench
 
@@ -44,4 +48,27 @@ def main(args: argparse.Namespace) -> int:
 
         write_json(args.json, res)
         print(f"\n-> {args.json}")
+    return 0
+
+
+def _engines(args: argparse.Namespace) -> int:
+    from pr_sim.errors import InputError
+
+    if args.engines < 2:
+        raise InputError(f"--engines needs N >= 2 runs, got {args.engines}")
+    from pr_sim.bench.engines import bench_engines, format_engines
+
+    try:
+        import distributed  # noqa: F401
+        dask = True
+    except ImportError:
+        dask = False
+        print("bench: Dask is not installed (pip install 'pr-sim[cluster]'): local pool only", file=sys.stderr)
+    res = bench_engines(args.scenario, args.engines, log=lambda s: print(f"bench: {s}", file=sys.stderr,
+                                                                        flush=True), dask=dask)
+    print(format_engines(res))
+    if args.json is not None:
+        from pr_sim.io.atomic import write_json
+
+        write_json(args.json, res)
     return 0

@@ -154,7 +154,7 @@ def sensor_params(p: dict[str, Any]) -> SensorParams:
 
 
 def build_controller(p: Mapping[str, Any], robot: RobotInfo, nominal: mujoco.MjModel,
-                     blocks: Mapping[str, Any] | None = None) -> Controller:
+                     blocks: Mapping[str, Any] | None = None, gains: list[WheelGains] | None = None) -> Controller:
     """The controller for slot ``controller`` (Fig. 4 with the chosen C_roll by default), from the registry.
 
     ``blocks`` maps a slot to a Python object (an instance, class or factory)
@@ -163,7 +163,7 @@ def build_controller(p: Mapping[str, Any], robot: RobotInfo, nominal: mujoco.MjM
     from pr_sim.controllers import registry
 
     given = dict(blocks or {})
-    gains: list[WheelGains] = []
+    gains = [] if gains is None else gains  # holds the designed gains once wheel_gains() ran
 
     def wheel_gains() -> WheelGains:
         if not gains:
@@ -204,6 +204,29 @@ def _add_payload(m: mujoco.MjModel, body: int, mass: float, height: float) -> No
     m.body_inertia[body] = I0 + shift(M0, d0) + shift(mass, d1)
 
 
+CACHE_NOMINAL = False
+"""Keep the nominal model, its facts and wheel gains between builds (study workers set it: one design per
+worker, not per run). Off by default: a long-lived process would not see a model file edited meanwhile."""
+_NOMINAL: dict[tuple, tuple] = {}
+
+
+def _nominal(spec: mujoco.MjSpec, path: Path, timestep: float) -> tuple:
+    """(nominal model, handles, facts, robot info, wheel-gains holder), from the cache when it is on."""
+    key = None
+    if CACHE_NOMINAL:
+        st = path.stat()
+        key = (str(path.resolve()), st.st_mtime_ns, st.st_size, timestep)
+        if key in _NOMINAL:
+            return _NOMINAL[key]
+    nominal = compile_spec(spec)
+    h = Handles.resolve(nominal)
+    out = (nominal, h, model_facts(nominal, h), robot_info(nominal, CONTROL_DT, h), [])
+    if key is not None:
+        _NOMINAL.clear()
+        _NOMINAL[key] = out
+    return out
+
+
 def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
           blocks: Mapping[str, Any] | None = None) -> Simulation:
     """Build the model, controller, references and events for resolved parameters ``p``.
@@ -214,11 +237,8 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     model_path = Path(p["model"]) if p["model"] else DEFAULT_SCENE
     spec = load_spec(model_path)
     spec.option.timestep = p["timestep"]
-    nominal = compile_spec(spec)
-    h_nom = Handles.resolve(nominal)
-    facts = model_facts(nominal, h_nom)
-    robot = robot_info(nominal, CONTROL_DT, h_nom)
-    controller = build_controller(p, robot, nominal, blocks)
+    nominal, h_nom, facts, robot, gains = _nominal(spec, model_path, p["timestep"])
+    controller = build_controller(p, robot, nominal, blocks, gains)
     locked = bool(p["roll_lock"])
 
     # The plant: the nominal model plus what the scenario changes.

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from pr_sim.errors import InputError
-from pr_sim.experiment.study.worker import WARM_MODULES, result_row, run_task, serve, warm
+from pr_sim.experiment.study.worker import WARM_MODULES, result_row, run_task, serve, warm_dask
 from pr_sim.status import Status
 
 BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -131,6 +131,14 @@ class LocalPool:
                     forkserver.ensure_running()
             finally:
                 signal.signal(signal.SIGINT, old)
+
+    def ready(self) -> None:
+        pass
+
+    def close(self) -> None:
+        """Stop the fork server (the workers are closed by :meth:`run`)."""
+        reap_helpers()
+        self._started = False
 
     def _spawn(self) -> _Worker:
         parent, child = self.ctx.Pipe(duplex=True)
@@ -259,53 +267,78 @@ class DaskEngine:
         return f"Dask LocalCluster of {self.local_workers} worker(s) on 127.0.0.1"
 
     def start(self) -> None:
-        pass
+        """Connect (or start the LocalCluster) and warm the workers in a thread, while the client validates."""
+        import threading
 
-    @contextlib.contextmanager
-    def _client(self) -> Iterator[Any]:
-        distributed = _dask()
+        self._client: Any = None
+        self._cluster: Any = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._connect, name="pr-sim-dask-connect", daemon=True)
+        self._thread.start()
+
+    def _connect(self) -> None:
         import logging
 
-        cluster = None
+        import dask
+
+        distributed = _dask()
         try:
             if self.local_workers is not None:
-                with single_threaded_blas():
-                    cluster = distributed.LocalCluster(n_workers=self.local_workers, threads_per_worker=1,
-                                                       processes=True, host="127.0.0.1", dashboard_address=None,
-                                                       silence_logs=logging.ERROR)
-                client = distributed.Client(cluster)
+                with dask.config.set({"distributed.worker.profile.enabled": False}):
+                    self._cluster = distributed.LocalCluster(
+                        n_workers=self.local_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                        dashboard_address=None, silence_logs=logging.ERROR,
+                        env={v: "1" for v in BLAS_THREAD_VARS if v not in os.environ})
+                self._client = distributed.Client(self._cluster)
             else:
                 try:
-                    client = distributed.Client(self.scheduler, timeout="10s")
+                    self._client = distributed.Client(self.scheduler, timeout="10s")
                 except (OSError, TimeoutError) as exc:
                     raise InputError(f"cannot reach the Dask scheduler at {self.scheduler}: {exc}") from None
-            try:
-                yield client
-            finally:
-                client.close()
-        finally:
-            if cluster is not None:
-                cluster.close()
-                reap_helpers()
+            self.workers = len(self._client.scheduler_info().get("workers", {})) or self.workers
+            self._client.run(warm_dask)  # every worker imports the simulator once, before its first run
+        except BaseException as exc:  # handed to the main thread by ready()
+            self._error = exc
+
+    def ready(self) -> None:
+        """Wait for the connection; raise what it raised (an unreachable scheduler: InputError)."""
+        if getattr(self, "_thread", None) is None:
+            self.start()
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+
+    def close(self) -> None:
+        """Close the client, and the LocalCluster with its workers."""
+        if getattr(self, "_thread", None) is None:
+            return
+        self._thread.join()
+        with contextlib.suppress(Exception):
+            if self._client is not None:
+                self._client.close()
+        with contextlib.suppress(Exception):
+            if self._cluster is not None:
+                self._cluster.close()
+        self._client = self._cluster = self._thread = None
+        reap_helpers()
 
     def run(self, tasks: list[dict[str, Any]], on_result: OnResult, stop: Stop) -> None:
         distributed = _dask()
-        with self._client() as client:
-            self.workers = len(client.scheduler_info().get("workers", {})) or self.workers
-            client.run(warm)  # every worker imports the simulator once, before its first run
-            futures = {client.submit(run_task, t, key=f"pr-sim-run-{t['fingerprint'][:12]}-{t['index']}",
-                                     pure=False): t for t in tasks}
-            pending = set(futures)
-            while pending and not stop:
-                try:
-                    done, pending = distributed.wait(list(pending), timeout=0.3, return_when="FIRST_COMPLETED")
-                except (TimeoutError, distributed.TimeoutError):
-                    continue
-                pending = set(pending)
-                for fut in done:
-                    on_result(self._row(fut, futures[fut]))
-            if pending:
-                client.cancel(list(pending), force=True)
+        self.ready()
+        client = self._client
+        futures = {client.submit(run_task, t, key=f"pr-sim-run-{t['fingerprint'][:12]}-{t['index']}",
+                                 pure=False): t for t in tasks}
+        pending = set(futures)
+        while pending and not stop:
+            try:
+                done, pending = distributed.wait(list(pending), timeout=0.3, return_when="FIRST_COMPLETED")
+            except (TimeoutError, distributed.TimeoutError):
+                continue
+            pending = set(pending)
+            for fut in done:
+                on_result(self._row(fut, futures[fut]))
+        if pending:
+            client.cancel(list(pending), force=True)
 
     @staticmethod
     def _row(fut: Any, task: dict[str, Any]) -> dict[str, Any]:

@@ -124,18 +124,15 @@ def run_study(study: Study, out: str | Path, *, engine: LocalPool | DaskEngine |
     bar.note(f"{study.n_runs} run(s) of {study.scenario} on the {engine.describe()}; validating")
     out = Path(out).absolute()
     stop = Stop()
-    with _signals(stop) as sigs:
-        try:
-            engine.start()
-            sc, runs, fp, resume = _prepare(study, out, overwrite, bar)
-            validate_s = time.perf_counter() - t0
-            rows: list[dict[str, Any] | None] = [store.verified(out, r, fp) if resume else None for r in runs]
-            doc = {"fingerprint": fp, "version": __version__, "study": study.to_json(), "runs": len(runs)}
-            store.write_plan(out, doc, runs)
-        except BaseException:
-            if isinstance(engine, LocalPool):
-                engine._close([])
-            raise
+    with _signals(stop) as sigs, contextlib.ExitStack() as stack:
+        stack.callback(engine.close)
+        engine.start()
+        sc, runs, fp, resume = _prepare(study, out, overwrite, bar)
+        validate_s = time.perf_counter() - t0
+        rows: list[dict[str, Any] | None] = [store.verified(out, r, fp) if resume else None for r in runs]
+        engine.ready()  # an unreachable scheduler is refused before anything is written
+        doc = {"fingerprint": fp, "version": __version__, "study": study.to_json(), "runs": len(runs)}
+        store.write_plan(out, doc, runs)
         sigs.running = True
         skipped = sum(r is not None for r in rows)
         if resume:

@@ -31,7 +31,22 @@ def warm() -> int:
 
     for name in WARM_MODULES:
         importlib.import_module(name)
+    importlib.import_module("pr_sim.experiment.assembly").CACHE_NOMINAL = True  # one design per worker
     return os.getpid()
+
+
+def warm_dask(dask_worker: Any = None) -> int:
+    """:func:`warm` on a Dask worker, whose statistical profiler is stopped first.
+
+    The profiler samples every thread's stack each 10 ms, taking the GIL: it made the closed loop (pure
+    Python) about 2x slower. ``client.run`` passes the worker as ``dask_worker``.
+    """
+    if dask_worker is not None:
+        for name in ("profile", "profile-cycle"):
+            pc = getattr(dask_worker, "periodic_callbacks", {}).get(name)
+            if pc is not None:
+                pc.stop()
+    return warm()
 
 
 def result_row(index: int, status: str, reason: str = "") -> dict[str, Any]:

@@ -178,10 +178,21 @@ def test_dask_local_cluster_gives_the_local_pools_results(tmp_path, capsys):
                  "--out", str(tmp_path / "dask")]) == 1  # 2 s is shorter than straight's steady window
     err = capsys.readouterr().err
     assert "Dask LocalCluster of 2 worker(s) on 127.0.0.1" in err
+    import distributed
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                                  silence_logs=40) as cluster:  # an existing cluster, as `dask scheduler` gives
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        assert main(["sweep", "straight", *sets, "--engine", "dask", "--scheduler", cluster.scheduler_address,
+                     "--out", str(tmp_path / "remote")]) == 1
+    from pr_sim.experiment.study.engines import reap_helpers
+
+    reap_helpers()  # the resource tracker this test's own cluster started
     local, dask = _run_files(tmp_path / "local"), _run_files(tmp_path / "dask")
     assert list(local) == [f"run-{i:05d}" for i in range(4)]
-    assert local == dask  # byte-identical traces, identical metrics.json apart from timing
-    assert (tmp_path / "local" / "summary.csv").read_bytes() == (tmp_path / "dask" / "summary.csv").read_bytes()
+    assert local == dask == _run_files(tmp_path / "remote")  # byte-identical traces, same metrics but timing
+    summary = (tmp_path / "local" / "summary.csv").read_bytes()
+    assert summary == (tmp_path / "dask" / "summary.csv").read_bytes() == (tmp_path / "remote" / "summary.csv").read_bytes()
     rows = _summary(tmp_path / "local")
     assert [r["v_ref"] for r in rows] == ["0.5", "0.5", "1.0", "1.0"]
     assert rows[0]["payload_mass"] == rows[2]["payload_mass"] != rows[1]["payload_mass"]  # sample j shared

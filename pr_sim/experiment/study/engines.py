@@ -72,8 +72,10 @@ def reap_helpers() -> None:
     Both would exit with this process anyway; stopping them here means no helper outlives a study that a
     longer-lived process (a notebook, a test session) ran. There is no public API for it.
     """
-    from multiprocessing import forkserver, resource_tracker
+    from multiprocessing import active_children, forkserver, resource_tracker
 
+    if active_children():  # another user's processes (an in-process Dask cluster) still need them
+        return
     for helper in (forkserver._forkserver, resource_tracker._resource_tracker):  # noqa: SLF001
         with contextlib.suppress(Exception):
             helper._stop()  # noqa: SLF001
@@ -319,8 +321,9 @@ class DaskEngine:
         with contextlib.suppress(Exception):
             if self._cluster is not None:
                 self._cluster.close()
+        if self._cluster is not None:
+            reap_helpers()
         self._client = self._cluster = self._thread = None
-        reap_helpers()
 
     def run(self, tasks: list[dict[str, Any]], on_result: OnResult, stop: Stop) -> None:
         distributed = _dask()

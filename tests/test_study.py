@@ -324,3 +324,28 @@ def test_accel_bias_shifts_the_balance_the_loop_holds():
     biased = execute("flat-turn", {"noise": "false", "accel_bias": "0.1"})
     shift = biased.metrics["steady_a_y_true"] - base.metrics["steady_a_y_true"]
     assert -0.13 < shift < -0.07, shift
+
+
+def test_report_of_text_grid_and_choice_axes_without_running(tmp_path):
+    """The report's heat map bins grid values (given as text) numerically and choice values as categories."""
+    from pr_sim.experiment.scenario import load
+    from pr_sim.experiment.study import plan
+    from pr_sim.experiment.study.report import score, write_report
+    from pr_sim.experiment.study.spec import Study, parse_grid, parse_vary
+
+    study = Study("flat-turn", {}, tuple(parse_grid(["v_ref=10e-1,0.9,1.1"])),
+                  tuple(parse_vary(["roll_controller=choice(['lateral-accel','roll-angle'])"])), samples=4)
+    runs = plan.build(study)
+    rows = []
+    for r in runs:
+        ok = r.values["roll_controller"] == "lateral-accel"
+        v = 0.01 if ok else 0.2
+        rows.append({"index": r.index, "status": "ok", "passed": ok, "reason": "", "metrics": {"steady_a_y_true": v},
+                     "checks": [{"metric": "steady_a_y_true", "op": "abs_max", "limit": 0.05, "value": v, "pass": ok}]})
+    write_report(tmp_path, study, load("flat-turn"), runs, rows)
+    rep = (tmp_path / "report.md").read_text()
+    k = sum(r["passed"] for r in rows)
+    assert f"Pass rate: {k}/12" in rep and (tmp_path / "heatmap.png").stat().st_size > 1000
+    assert score(rows[0]) == pytest.approx(0.2 if rows[0]["passed"] else 4.0)
+    worst = [line for line in rep.splitlines() if line.startswith("| v_ref=") or line.startswith("| run-")]
+    assert worst and "roll-angle" in worst[0]  # the failing runs come first

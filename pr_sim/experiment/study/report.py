@@ -87,13 +87,17 @@ def _heatmap(path: Path, study: Study, runs: Sequence[RunSpec], rows: Sequence[d
     fin = [(run, r) for run, r in zip(runs, rows) if r["status"] not in FINISHED_EXCLUDE]
     if not fin:
         return None
-    grid_keys = {k for k, _ in study.grid}
+    from pr_sim.experiment.params import coerce
+
+    categorical = {k for k, _ in study.grid} | {k for k, smp in study.random
+                                              if smp.kind == "choice" or (smp.kind == "randint" and
+                                                                          smp.args[1] - smp.args[0] < HEATMAP_BINS)}
     what = study.heatmap_of
     cells = []
     for k in axes:
-        vals = np.array([float(run.values[k]) if k not in grid_keys else run.values[k] for run, _ in fin],
-                        dtype=object if k in grid_keys else float)
-        cells.append(_axis_bins(vals, k in grid_keys))
+        typed = [coerce(k, run.values[k], from_text=True) for run, _ in fin]
+        cat = k in categorical or not all(isinstance(v, (int, float)) for v in typed)
+        cells.append(_axis_bins(np.array(typed, dtype=object if cat else float), cat))
     (ix, xl), (iy, yl) = cells
     z = np.array([float(r["passed"]) if what == "passed" else float(r["metrics"].get(what) or math.nan)
                   for _, r in fin])

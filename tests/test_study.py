@@ -349,3 +349,27 @@ def test_report_of_text_grid_and_choice_axes_without_running(tmp_path):
     assert score(rows[0]) == pytest.approx(0.2 if rows[0]["passed"] else 4.0)
     worst = [line for line in rep.splitlines() if line.startswith("| v_ref=") or line.startswith("| run-")]
     assert worst and "roll-angle" in worst[0]  # the failing runs come first
+
+
+def test_validation_resolves_every_run_and_builds_one_per_structure(monkeypatch):
+    """1000 combinations: every value range-checked, but only one model build per distinct structure."""
+    from pr_sim.experiment import runner
+    from pr_sim.experiment.scenario import load
+    from pr_sim.experiment.study import plan
+    from pr_sim.experiment.study.spec import Study, parse_grid
+
+    built = []
+    real = runner.prepare
+    monkeypatch.setattr(runner, "prepare", lambda sc, ov, *a: built.append(dict(ov)) or real(sc, ov, *a))
+    grid = parse_grid(["v_ref=" + ",".join(f"{0.1 * i:.1f}" for i in range(1, 26)),
+                       "payload_mass=" + ",".join(str(i) for i in range(20)),
+                       "roll_controller=lateral-accel,roll-angle"])
+    sc = load("flat-turn")
+    ticks = []
+    runs = plan.validate(sc, plan.build(Study("flat-turn", {}, tuple(grid))), lambda *a: ticks.append(a))
+    assert len(runs) == 1000 and len(built) == 2
+    assert {b["roll_controller"] for b in built} == {"lateral-accel", "roll-angle"}
+    assert ticks[0] == ("resolving parameters", 1, 1000) and len(ticks) >= 16  # progress all along
+    bad = parse_grid(["v_ref=0.5,1.0,3.5", "payload_mass=0,1"])
+    with pytest.raises(InputError, match=r"v_ref=3.5,payload_mass=0: parameter 'v_ref' = 3.5 is out of range"):
+        plan.validate(sc, plan.build(Study("flat-turn", {}, tuple(bad))))

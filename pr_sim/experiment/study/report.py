@@ -5,7 +5,7 @@ runs with the command that replays each.
 *Worst*: a run's score is its largest bound utilisation, ``|value| / limit``
 for ``abs_max``, ``value / limit`` for ``max``, ``1 + (limit - value) / max(|limit|, 1)``
 for ``min`` (above 1: the bound failed); a run that did not end ``ok`` or
-whose metric is not finite scores infinity.
+whose metric is not finite scores infinity; among those, the one that ended earliest comes first.
 """
 from __future__ import annotations
 
@@ -69,6 +69,11 @@ def _finished(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return [r for r in rows if r["status"] not in FINISHED_EXCLUDE]
 
 
+def _number(v: Any) -> float:
+    """A metric as a float (True/False as 1/0; missing or text: NaN)."""
+    return float(v) if isinstance(v, (bool, int, float)) else math.nan
+
+
 def _axis_bins(values: np.ndarray, categorical: bool) -> tuple[np.ndarray, list[str]]:
     """Bin index per value and the bins' labels."""
     if categorical:
@@ -99,8 +104,7 @@ def _heatmap(path: Path, study: Study, runs: Sequence[RunSpec], rows: Sequence[d
         cat = k in categorical or not all(isinstance(v, (int, float)) for v in typed)
         cells.append(_axis_bins(np.array(typed, dtype=object if cat else float), cat))
     (ix, xl), (iy, yl) = cells
-    z = np.array([float(r["passed"]) if what == "passed" else float(r["metrics"].get(what) or math.nan)
-                  for _, r in fin])
+    z = np.array([float(r["passed"]) if what == "passed" else _number(r["metrics"].get(what)) for _, r in fin])
     total = np.zeros((len(yl), len(xl)))
     count = np.zeros_like(total)
     for i, j, v in zip(iy, ix, z):
@@ -207,9 +211,18 @@ def write_report(out: Path, study: Study, sc: Any, runs: Sequence[RunSpec], rows
     atomic_write(out / "report.md", lambda p: p.write_text(text, encoding="utf-8"))
 
 
+def _rank(item: tuple[RunSpec, dict[str, Any]]) -> tuple:
+    """Worst first: highest score; among runs that did not end ok, the earliest end, then the largest roll."""
+    run, r = item
+    m = r.get("metrics") or {}
+    t_end = m.get("t_end") if isinstance(m.get("t_end"), (int, float)) else math.inf
+    roll = m.get("max_abs_roll") if isinstance(m.get("max_abs_roll"), (int, float)) else 0.0
+    return (-score(r), t_end if r["status"] != Status.OK else 0.0, -(roll if math.isfinite(roll) else 0.0), run.index)
+
+
 def _worst(study: Study, runs: Sequence[RunSpec], rows: Sequence[dict[str, Any]]) -> list[str]:
     fin = [(run, r) for run, r in zip(runs, rows) if r["status"] not in FINISHED_EXCLUDE]
-    fin.sort(key=lambda x: (-score(x[1]), x[0].index))
+    fin.sort(key=_rank)
     lines = [f"## Worst {min(study.worst, len(fin))} run(s)", "",
              "Score: the largest bound utilisation (> 1: a bound failed; inf: the run did not end ok).", "",
              "| run | " + " | ".join(study.axes) + " | status | score | failed bounds |",
@@ -218,6 +231,8 @@ def _worst(study: Study, runs: Sequence[RunSpec], rows: Sequence[dict[str, Any]]
     for run, r in fin[:study.worst]:
         failed = "; ".join(f"{c['metric']}={_fmt(c['value'])} ({c['op']} {c['limit']})"
                            for c in r.get("checks", []) if not c["pass"])
+        if r["status"] != Status.OK:  # its metrics are NaN: say how it ended
+            failed = f"{r['status']}: {r.get('reason', '')}"
         lines.append(f"| {run.name} | " + " | ".join(_fmt(run.values[k]) for k in study.axes) +
                      f" | {r['status']} | {score(r):.3g} | {failed or r.get('reason', '')} |")
         cmds.append(f"{run.name}: {replay_command(study, run)}")

@@ -100,3 +100,18 @@ def test_patch_functions_finds_every_binding():
         assert fake.step is mujoco.mj_step and mujoco.mj_step.__name__ == "mj_step"
     finally:
         del sys.modules[fake.__name__]
+
+
+def test_bench_engines_reports_one_result_and_the_ratios(capsys):
+    """`pr-sim bench --engines N`: every engine's summary identical, the speed-up and Dask ratio printed."""
+    import pytest as _pytest
+
+    _pytest.importorskip("distributed")
+    from pr_sim.bench.engines import bench_engines, format_engines
+
+    res = bench_engines("stand-still", 4, log=lambda s: None)
+    assert res["same_summary"] is True
+    assert set(res["rows"]) == {"local, 1 worker", "local, 2 workers", "dask LocalCluster, 2 workers"}
+    assert all(r["wall_s"] > r["run_wall_s"] > 0 for r in res["rows"].values())
+    text = format_engines(res)
+    assert "speed-up from 1 to 2 workers" in text and "Dask LocalCluster / local pool" in text

@@ -139,6 +139,7 @@ def run_study(study: Study, out: str | Path, *, engine: LocalPool | DaskEngine |
             bar.note(f"resuming in {out}: {skipped} of {len(runs)} run(s) done and verified, skipped")
         tasks = [{"index": r.index, "name": r.name, "scenario": sc, "overrides": r.overrides, "fingerprint": fp,
                   "recording": recording, "cwd": os.getcwd()} for r, row in zip(runs, rows) if row is None]
+        bar.note(f"validated in {validate_s:.1f} s; running {len(tasks)} run(s) on the {engine.describe()}")
         bar.start_runs(len(runs), skipped)
 
         def on_result(row: dict[str, Any]) -> None:

@@ -244,9 +244,11 @@ def test_signal_stops_the_study_cleanly(tmp_path, sig):
     assert "interrupted" in status  # the runs in their loops were stopped, not left to finish
     assert f"stopped by {signal.Signals(sig).name}" in err and "not run" in err
     for r in rows:
-        if r["status"] == "interrupted":  # written, as `pr-sim run` writes an interrupted run
+        if r["status"] == "interrupted" and (out / r["run"]).exists():  # stopped in its loop: written
             rec = json.loads((out / r["run"] / "metrics.json").read_text())
             assert rec["status"] == "interrupted" and rec["t_end"] < 16.0
+        elif r["status"] == "interrupted":  # stopped while being built: nothing to write
+            assert r["reason"] == "interrupted before its loop"
         if r["status"] == "not-run":
             assert not (out / r["run"]).exists()
     deadline = time.monotonic() + 5

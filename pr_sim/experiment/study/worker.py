@@ -87,6 +87,8 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         from pr_sim.io.atomic import json_text
 
         sc, params, sim = prepare(task["scenario"], task["overrides"])
+        if _SIGNALLED:  # the study is stopping: do not start the loop
+            raise KeyboardInterrupt
         run = finish(sc, dict(task["overrides"]), params, sim)
         trace = parquet_bytes(run)
         run.extra["trace_sha256"] = hashlib.sha256(trace).hexdigest()
@@ -109,13 +111,24 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+_SIGNALLED = False
+"""In a local pool worker: SIGINT arrived outside the closed loop during the current task."""
+
+
+def _note_signal(signum: int, frame: object) -> None:
+    global _SIGNALLED
+    _SIGNALLED = True
+
+
 def serve(conn: Any) -> None:
     """A local pool worker: ``conn.recv()`` a task, ``conn.send()`` its result, until ``None`` or EOF.
 
-    SIGINT and SIGTERM are ignored outside the closed loop (which ends its run as ``interrupted``
-    on either): the parent decides when the study stops, and kills a worker with SIGKILL.
+    Inside the closed loop SIGINT and SIGTERM end the run as ``interrupted`` (the loop's own handler).
+    Outside it SIGINT is noted (a run being built then does not start its loop) and SIGTERM ignored:
+    the parent decides when the study stops, and kills a worker with SIGKILL.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    global _SIGNALLED
+    signal.signal(signal.SIGINT, _note_signal)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     warm()
     while True:
@@ -125,6 +138,7 @@ def serve(conn: Any) -> None:
             return
         if task is None:
             return
+        _SIGNALLED = False
         res = run_task(task)
         try:
             conn.send(res)

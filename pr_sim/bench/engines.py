@@ -22,6 +22,7 @@ def bench_engines(scenario: str = "flat-turn", runs: int = 32, log: Callable[[st
                   dask: bool = True) -> dict[str, Any]:
     """Time the rows of :data:`ROWS`; a dict of figures (seconds, ratios)."""
     import io
+    import json
 
     from pr_sim.experiment.study.engines import DaskEngine, LocalPool
     from pr_sim.experiment.study.execute import run_study
@@ -40,8 +41,9 @@ def bench_engines(scenario: str = "flat-turn", runs: int = 32, log: Callable[[st
             res = run_study(study, Path(tmp) / name.replace(" ", "_").replace(",", ""), engine=make(),
                             progress=io.StringIO(), report=False)
             wall = time.perf_counter() - t0
+            loops = sorted(json.loads(f.read_text())["wall_time_s"] for f in res.out.glob("*/metrics.json"))
             out["rows"][name] = {"wall_s": wall, "run_wall_s": res.run_wall_s, "validate_s": res.validate_s,
-                                 "s_per_run": res.run_wall_s / runs}
+                                 "s_per_run": res.run_wall_s / runs, "loop_s_median": loops[len(loops) // 2]}
             summaries[name] = (res.out / "summary.csv").read_bytes()
             log(f"{name}: {wall:.2f} s")
     r = out["rows"]
@@ -54,11 +56,15 @@ def bench_engines(scenario: str = "flat-turn", runs: int = 32, log: Callable[[st
 
 def format_engines(res: dict[str, Any]) -> str:
     lines = [f"Study engines: {res['runs']} runs of {res['scenario']} (whole study: validation, start-up, runs, "
-             "summary)", "", "| engine | wall [s] | running [s] | s per run |", "|---|---|---|---|"]
+             "summary)", "", "| engine | wall [s] | running [s] | s per run | loop per run, median [s] |",
+             "|---|---|---|---|---|"]
     for name, row in res["rows"].items():
-        lines.append(f"| {name} | {row['wall_s']:.2f} | {row['run_wall_s']:.2f} | {row['s_per_run']:.3f} |")
+        lines.append(f"| {name} | {row['wall_s']:.2f} | {row['run_wall_s']:.2f} | {row['s_per_run']:.3f} | "
+                     f"{row['loop_s_median']:.3f} |")
     lines += ["", f"local pool speed-up from 1 to 2 workers: {res['speedup_1_to_2']:.2f}x (target >= 1.8x)"]
     if "dask_over_local" in res:
         lines.append(f"Dask LocalCluster / local pool, 2 workers: {res['dask_over_local']:.3f}x (target <= 1.15x)")
     lines.append("summary.csv identical on every engine: " + ("yes" if res["same_summary"] else "NO"))
+    lines.append("(The closed loop's own time per run should not grow with the workers; if it does, other "
+                 "processes were using the CPUs and the ratios understate the engines.)")
     return "\n".join(lines)

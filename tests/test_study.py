@@ -221,11 +221,16 @@ def _session_processes(sid: int) -> list[int]:
     return pids
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
-def test_signal_stops_the_study_cleanly(tmp_path, sig):
+@pytest.mark.parametrize("sig, command", [(signal.SIGTERM, "study"), (signal.SIGINT, "sweep")])
+def test_signal_stops_the_study_cleanly(tmp_path, sig, command):
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "pr_sim", "sweep", "flat-turn", "--set", "seed=" + ",".join(map(str, range(1, 9))),
-           "--workers", "2", "--out", str(out), "--no-report"]
+    seeds = list(range(1, 9))
+    if command == "study":
+        (tmp_path / "s.toml").write_text(f"scenario = 'flat-turn'\n[grid]\nseed = {seeds}\n")
+        cmd = [sys.executable, "-m", "pr_sim", "study", str(tmp_path / "s.toml")]
+    else:
+        cmd = [sys.executable, "-m", "pr_sim", "sweep", "flat-turn", "--set", "seed=" + ",".join(map(str, seeds))]
+    cmd += ["--workers", "2", "--out", str(out), "--no-report"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         deadline = time.monotonic() + 120

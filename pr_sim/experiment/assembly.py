@@ -184,13 +184,14 @@ def sensor_params(p: dict[str, Any]) -> SensorParams:
     base = SensorParams()
     if not p["noise"]:
         clean = ChannelParams()
-        return SensorParams(accel=clean, gyro=clean, attitude=clean,
+        return SensorParams(accel=replace(clean, bias=p["accel_bias"]), gyro=clean, attitude=clean,
                             wheel_encoder=EncoderParams(counts_per_rev=2**40),
                             roll_encoder=EncoderParams(counts_per_rev=2**40))
     d = p["imu_delay_steps"]
     return replace(
         base,
-        accel=replace(base.accel, noise=p["accel_noise"], bias_sigma=p["accel_bias_sigma"], delay_steps=d,
+        accel=replace(base.accel, noise=p["accel_noise"], bias=p["accel_bias"], bias_sigma=p["accel_bias_sigma"],
+                      delay_steps=d,
                       bandwidth=p["imu_bandwidth"]),
         gyro=replace(base.gyro, noise=p["gyro_noise"], bias_sigma=p["gyro_bias_sigma"], delay_steps=d,
                      bandwidth=p["imu_bandwidth"]),
@@ -201,7 +202,7 @@ def sensor_params(p: dict[str, Any]) -> SensorParams:
 
 
 def build_controller(p: Mapping[str, Any], robot: RobotInfo, nominal: mujoco.MjModel,
-                     blocks: Mapping[str, Any] | None = None) -> Controller:
+                     blocks: Mapping[str, Any] | None = None, gains: list[WheelGains] | None = None) -> Controller:
     """The controller for slot ``controller`` (Fig. 4 with the chosen C_roll by default), from the registry.
 
     ``blocks`` maps a slot to a Python object (an instance, class or factory)
@@ -214,7 +215,7 @@ def build_controller(p: Mapping[str, Any], robot: RobotInfo, nominal: mujoco.MjM
     from pr_sim.controllers import registry
 
     given = dict(blocks or {})
-    gains: list[WheelGains] = []
+    gains = [] if gains is None else gains  # holds the designed gains once wheel_gains() ran
 
     def wheel_gains() -> WheelGains:
         if not gains:

@@ -426,7 +426,6 @@ def test_row06_mode_000_folder_is_refused(capsys, tmp_path, files):
 
 
 # ---------------------------------------------------------------------------------------------- row 7 / 19
-SWEEP_XFAIL = pytest.mark.xfail(strict=False, reason="sweep signals: studies issue")
 
 
 def _sweep_then_signal(tmp_path: Path, files: dict[str, Path], sig: int) -> tuple[subprocess.Popen, str, str]:
@@ -462,7 +461,6 @@ def _sweep_then_signal(tmp_path: Path, files: dict[str, Path], sig: int) -> tupl
     return p, err, left
 
 
-@SWEEP_XFAIL
 def test_row07_sweep_sigterm_writes_summary_and_leaves_no_worker(tmp_path, files):
     p, err, left = _sweep_then_signal(tmp_path, files, signal.SIGTERM)
     assert left == "", "sweep workers outlived the command"
@@ -475,7 +473,6 @@ def test_row07_sweep_sigterm_writes_summary_and_leaves_no_worker(tmp_path, files
             assert (d / "metrics.json").is_file(), d  # no empty run folder
 
 
-@SWEEP_XFAIL
 def test_row19_sweep_sigint_to_the_parent_interrupts_running_runs(tmp_path, files):
     p, err, left = _sweep_then_signal(tmp_path, files, signal.SIGINT)
     assert left == "", "sweep workers outlived the command"

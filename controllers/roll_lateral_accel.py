@@ -307,37 +307,52 @@ class LateralAccelRollController:
             if abs(w) > self._guard_rate:
                 self._guard_until = t + self._p.lift_guard_hold
             if t <= self._guard_until:
-                # A wheel is off the ground (or landing): a_d reads the falling axle's acceleration
-                # and a torque would only spin the unsupported housing. Command nothing, freeze
-                # the state, keep the gyro sample so theta'' does not jump on resumption.
-                self._buf[self._cur][0] = gx
-                self.guard_steps += 1
-                self._tau = 0.0
-                return 0.0
-        cur = self._cur
-        z = self._buf[cur]
+                return self._hold(gx)
+        z = self._buf[self._cur]
         z[n] = ay
         z[n + 1] = gx
         z[n + 2] = theta_ref
         z[n + 3] = self._tau
-        nxt = 1 - cur
-        out = self._buf[nxt]
-        np.dot(self._M, z, out=out)
-        tau = out.item(n)
-        if not math.isfinite(tau):
-            # overflow: keep the old state unless it is itself corrupt, then restart from zero
-            self.rejected += 1
-            if not np.isfinite(z[:n]).all():
-                z[:n] = 0.0
+        tau = self._step()
+        if tau is None:
             return self._tau
-        lim = self._lim
-        tau = lim if tau > lim else (-lim if tau < -lim else tau)
-        self._cur = nxt
-        self._tau = tau
+        out = self._buf[self._cur]
         pr = self.probe
         pr[0] = out.item(n + 1)
         pr[1] = out.item(n + 2)
         pr[2] = out.item(n + 3)
+        return tau
+
+    def _hold(self, gx: float) -> float:
+        """The wheel-lift guard holds: a wheel is off the ground (or landing), a_d reads the falling axle's
+        acceleration and a torque would only spin the unsupported housing. Command nothing, freeze the
+        state, keep the gyro sample so theta'' does not jump on resumption."""
+        self._buf[self._cur][0] = gx
+        self.guard_steps += 1
+        self._tau = 0.0
+        return 0.0
+
+    def _step(self) -> float | None:
+        """One step of the discrete state space on the inputs written into the current buffer.
+
+        Returns the saturated command (the buffers swap: the current one then holds the outputs), or
+        None if the result is not finite: the old state is kept, or restarted from zero if it is itself
+        corrupt (an overflow).
+        """
+        n, cur = self._n, self._cur
+        z = self._buf[cur]
+        out = self._buf[1 - cur]
+        np.dot(self._M, z, out=out)
+        tau = out.item(n)
+        if not math.isfinite(tau):
+            self.rejected += 1
+            if not np.isfinite(z[:n]).all():
+                z[:n] = 0.0
+            return None
+        lim = self._lim
+        tau = lim if tau > lim else (-lim if tau < -lim else tau)
+        self._cur = 1 - cur
+        self._tau = tau
         return tau
 
     @property

@@ -270,31 +270,18 @@ class PreviewRollController(LateralAccelRollController):
             if abs(w) > self._guard_rate:
                 self._guard_until = t + self._p.lift_guard_hold
             if t <= self._guard_until:
-                self._buf[self._cur][0] = gx
-                self.guard_steps += 1
-                self._tau = 0.0
-                return 0.0
-        cur = self._cur
-        z = self._buf[cur]
+                return self._hold(gx)
+        z = self._buf[self._cur]
         z[n] = ay
         z[n + 1] = gx
         z[n + 2] = theta_bal
         z[n + 3] = self._tau
         z[n + 4] = theta_d
         z[n + 5] = tau_ff
-        nxt = 1 - cur
-        out = self._buf[nxt]
-        np.dot(self._M, z, out=out)
-        tau = out.item(n)
-        if not math.isfinite(tau):
-            self.rejected += 1
-            if not np.isfinite(z[:n]).all():
-                z[:n] = 0.0
+        tau = self._step()
+        if tau is None:
             return self._tau
-        lim = self._lim
-        tau = lim if tau > lim else (-lim if tau < -lim else tau)
-        self._cur = nxt
-        self._tau = tau
+        out = self._buf[self._cur]
         pr = self.probe
         pr[0] = out.item(n + 1)
         pr[1] = out.item(n + 2)

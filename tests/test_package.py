@@ -38,6 +38,10 @@ def test_wheel_top_level_is_only_pr_sim(wheel: Path) -> None:
     assert {Path(n).name for n in names if n.startswith("pr_sim/scenarios/") and n.endswith(".toml")
             and n.count("/") == 2} == {p.name for p in (REPO / "scenarios").glob("*.toml")}
     assert "pr_sim/scenarios/suites/courses.toml" in names  # the course suite of issue 14
+    # Every subpackage of the checkout is in the wheel (a package missing from pyproject's list
+    # works in an editable install and fails in a real one).
+    for init in sorted((REPO / "pr_sim").rglob("__init__.py")):
+        assert init.relative_to(REPO).as_posix() in names, f"{init.parent.name} missing from the wheel"
 
 
 def test_installed_copy_finds_every_model_and_scenario(wheel: Path, tmp_path: Path) -> None:

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pr_sim.controllers.speed_plan import SpeedPlan, SpeedPlanParams
 from pr_sim.interface import Measurements, Preview, References, RobotInfo
 
 SIGNALS = ("track_x", "track_y", "track_age", "gap_est", "follow_v_ref", "follow_omega_ref",
@@ -56,7 +57,30 @@ class FollowerParams:
     v_max: float = 1.9
     """Largest speed reference [m/s]."""
     accel: float = 1.5
-    """Rate limit of v_ref [m/s^2]."""
+    """Largest acceleration of v_ref [m/s^2]."""
+    gap_tau: float = 0.0
+    """The gap estimate is a complementary filter: the person's speed minus the robot's integrated, pulled toward
+    the along-path gap with this time constant [s] (the path's ends move in steps as footprints are added: up to
+    0.19 m at start-up); 0: the along-path gap as it is."""
+    speed_plan: bool = False
+    """v_ref is the speed of a reference model driven by the speed demand (:mod:`.speed_plan`), and the preview
+    carries its future; False: the demand rate-limited to ``accel`` (the first design), preview at constant speed."""
+    predict_accel: float = 0.0
+    """The speed plan's preview extrapolates the demand at this fraction of the person's acceleration estimate (the
+    person goes on accelerating or braking as they are now; 0: the demand is held)."""
+    accel_circle: float = 0.0
+    """If > 0: the plan's acceleration limit is sqrt(accel_circle^2 - (v^2 kappa)^2) with kappa the path's largest
+    curvature ahead (at least ``accel_min``): it does not speed up or brake hard in a tight turn [m/s^2]."""
+    accel_min: float = 0.3
+    omega_from_plan: bool = False
+    """omega_ref = min(odometry speed, planned speed) x the curvature terms (the robot's speed can overshoot the plan
+    in a tight turn; the yaw rate then does not follow it)."""
+    k_v: float = 2.5
+    tau_a: float = 0.15
+    jerk: float = 8.0
+    """The reference model's speed gain [1/s], acceleration lag [s] and jerk limit [m/s^3]."""
+    commit: float = 0.0
+    """The speed plan is fixed this far ahead: a new demand takes effect that much later [s]."""
     k_gap: float = 0.5
     """Gap feedback [1/s]."""
     k_speed: float = 0.0
@@ -119,6 +143,7 @@ class FollowerBlock:
         n = max(2, round(self.p.preview_horizon / self.p.preview_dt) + 1)
         self.preview = Preview(dt=self.p.preview_dt, v_ref=np.zeros(n), omega_ref=np.zeros(n), n=n, version=0)
         self.ref.preview = self.preview
+        self._plan: SpeedPlan | None = None
 
     # ---------------------------------------------------------------- state
     def reset(self, robot: RobotInfo) -> None:
@@ -144,6 +169,7 @@ class FollowerBlock:
         self._proj = 0
         self.v_ref = self.omega_ref = 0.0
         self.gap = 0.0
+        self._gap_f: float | None = None
         self.e_lat = 0.0
         self.preview.version = 0
         self.preview.v_ref[:] = 0.0
@@ -151,6 +177,10 @@ class FollowerBlock:
         self.probe = [0.0] * len(SIGNALS)
         self.ref.v_ref = self.ref.omega_ref = 0.0
         self._out_alpha = robot.dt / (self.p.output_tau + robot.dt)
+        p = self.p
+        self._plan = SpeedPlan(SpeedPlanParams(k_v=p.k_v, tau_a=p.tau_a, accel=p.accel, jerk=p.jerk, v_max=p.v_max,
+                                               commit=p.commit),
+                               robot.dt) if p.speed_plan else None
 
     # ------------------------------------------------------------ odometry
     def _odometry(self, s: Measurements) -> None:
@@ -350,6 +380,11 @@ class FollowerBlock:
             s_p = s[-1] + math.hypot(tx - px_[-1], ty - py_[-1])
             gap = s_p - s_r
             v_person = math.hypot(self.kf_x[2], self.kf_x[3])
+            if p.gap_tau > 0.0:
+                if self._gap_f is None:
+                    self._gap_f = gap
+                self._gap_f += dtu * (v_person - self.v_odo_f) + (dtu / (p.gap_tau + dtu)) * (gap - self._gap_f)
+                gap = self._gap_f
             # the person's acceleration (the track's speed differenced, low-passed): C_WIP lags its
             # reference by a few tenths of a second, so the speed to come is commanded that much early
             a_raw = (v_person - self._vp_prev) / dtu
@@ -367,9 +402,22 @@ class FollowerBlock:
             e_psi = _wrap(self.psi - hd[j])
             kj = float(np.interp(s_r + 0.05, s, kap))
             v_use = max(self.v_odo_f, 0.0)
+            if self._plan is not None and p.omega_from_plan:
+                v_use = min(v_use, self._plan.v)
             w_cmd = v_use * (kj - p.k_lat * e_y - p.k_head * e_psi)
             self.gap, self.e_lat = gap, e_y
+            if self._plan is not None:
+                if p.accel_circle > 0.0:  # longitudinal and lateral acceleration share one budget
+                    a_lat = self.v_odo_f ** 2 * k_max
+                    self._plan.accel = max(p.accel_min, min(p.accel, math.sqrt(max(0.0, p.accel_circle ** 2 - a_lat ** 2))))
+                rate = p.predict_accel * self._a_person if v_cmd > 0.0 else 0.0
+                self._plan.set_demand(max(0.0, min(p.v_max, v_cmd)), rate)
             self._fill_preview(t, s, kap, s_r, v_use)
+        if self._plan is not None:
+            if not (self.tracking and self._nc >= 2 and age <= p.lost_after):
+                self._plan.set_demand(0.0)
+            self.omega_ref = max(-3.0, min(3.0, w_cmd))
+            return
         dv = max(-p.accel * dtu, min(p.accel * dtu, v_cmd - self._v_plan))
         self._v_plan += dv
         # C_WIP lags and overshoots a speed ramp: feed back the measured speed's error around it
@@ -379,9 +427,14 @@ class FollowerBlock:
     def _fill_preview(self, t: float, s: np.ndarray, kap: np.ndarray, s_r: float, v: float) -> None:
         pv = self.preview
         steps = np.arange(pv.n) * pv.dt
-        kap_ahead = np.interp(s_r + v * steps, s, kap)
-        pv.v_ref[:] = v
-        np.multiply(kap_ahead, v, out=pv.omega_ref)
+        if self._plan is not None:
+            self._plan.predict(pv.v_ref, pv.dt)
+            ahead = s_r + np.concatenate([[0.0], np.cumsum(0.5 * (pv.v_ref[1:] + pv.v_ref[:-1]) * pv.dt)])
+        else:
+            pv.v_ref[:] = v
+            ahead = s_r + v * steps
+        kap_ahead = np.interp(ahead, s, kap)
+        np.multiply(kap_ahead, pv.v_ref, out=pv.omega_ref)
         pv.t0 = t
         pv.version += 1
 
@@ -389,6 +442,8 @@ class FollowerBlock:
     def update(self, s: Measurements, u: References) -> References:
         """References for Fig. 4 (``u``, the scenario's own, is ignored: the person leads)."""
         self._odometry(s)
+        if self._plan is not None:
+            self.v_ref = self._plan.step()
         sc = s.scan
         if sc is not None and sc.seq != self._seq:
             self._seq = sc.seq
@@ -399,7 +454,10 @@ class FollowerBlock:
         # a_ref, and C_fb (biproper) into the roll torque
         ref = self.ref
         al = self._out_alpha
-        ref.v_ref += al * (self.v_ref - ref.v_ref)
+        if self._plan is not None:
+            ref.v_ref = self.v_ref  # smooth already (bounded jerk), and what the preview says it is
+        else:
+            ref.v_ref += al * (self.v_ref - ref.v_ref)
         ref.omega_ref += al * (self.omega_ref - ref.omega_ref)
         pr = self.probe
         pr[0], pr[1] = float(self.kf_x[0]), float(self.kf_x[1])

@@ -365,3 +365,25 @@ def test_follow_gap_counts_the_start_behind_the_path() -> None:
     c = person_columns(path, t, np.full(20, 0.0), np.zeros(20), 1.0)
     assert np.allclose(c["follow_gap"], 1.0, atol=0.01)
     assert np.allclose(c["follow_error"], 0.0, atol=0.01)
+
+
+_KERB = "".join(f'[[terrain]]\nkind = "step"\nside = "both"\nstart = {x}\nheight = {h}\nwidth = 0.10\n\n'
+                for x, h in ((6.0, 0.02), (7.5, -0.02)))
+
+
+@pytest.mark.xfail(strict=True, reason="measured (seed 0): the robot reaches the kerb at 1.6 m/s, catching up after "
+                   "the shop-window stop, pitched 0.14 rad: the axle housing's front edge (4 cm clearance, 15 cm ahead "
+                   "of the axle) is then below 2 cm and strikes the kerb face at 9.25 s; it falls. With the kerb under "
+                   "the wheel lanes only, the tyres hop it (1276 N, both wheels airborne 150 ms) and it falls in 2 of "
+                   "4 seeds; one-sided (left), 3 of 4. The follower cannot see the kerb (group 0) to slow for it")
+def test_follow_street_crosses_the_2cm_kerb(tmp_path: Path) -> None:
+    """The issue's follow-street crosses a 2 cm kerb (up at x = 6 m, down at 7.5 m, before the corner) and keeps every
+    bound: no fall, not on the stop, support margin >= 0.5, never closer than 0.5 m, never lost > 1 s."""
+    import pr_sim
+
+    text = (ROOT / "scenarios" / "follow-street.toml").read_text()
+    f = tmp_path / "follow-street-kerb.toml"
+    f.write_text(text.replace("[bounds]", _KERB + "[bounds]", 1))
+    m = pr_sim.run(str(f)).metrics
+    assert m["status"] == "ok" and not m["unstable"]
+    assert m["min_support_margin"] >= 0.5 and m["min_person_distance"] >= 0.5 and m["person_lost_time"] <= 1.0

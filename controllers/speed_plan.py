@@ -1,0 +1,116 @@
+"""The follower's speed plan: a smooth reference model between the follower's speed demand and C_WIP.
+
+C_WIP lags a new acceleration by about 2 / w = 0.48 s (w = 4.19 rad/s, the
+pendulum's right-half-plane zero; docs/wip-feedforward.md): a causal speed
+loop cannot start to accelerate before it has leaned forward, and it can
+only lean forward by first rolling back. Its reference feed-forward
+(:mod:`pr_sim.controllers.wip_feedforward`) removes that lag for a
+reference whose future it is given, but a demand replanned every 10 ms from
+a noisy gap, through a bang-bang rate limiter, has no future worth the name:
+its planned lean chattered and saturated the wheel torque.
+
+So the follower does not hand its demand to C_WIP. It drives a reference
+model with it, a second-order system with bounded acceleration and jerk,
+
+    a_dem = clip(k_v (v_dem - v), +-accel),     a' = clip((a_dem - a) / tau_a, +-jerk),     v' = a,
+
+integrated at the control rate, and gives C_WIP the model's speed v as
+v_ref, together with the model's own future for the demand held
+(:meth:`SpeedPlan.predict`). That future is a smooth function of the
+model's state (v, a) and of the demand, so each replan moves it a little,
+and it is what the model will actually do if the demand does not change:
+C_WIP's feed-forward then plans its lean from it, and the robot's speed
+follows the plan with little lag (measured in docs/follow.md).
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SpeedPlanParams:
+    """The reference model's settings (SI units)."""
+
+    k_v: float = 2.5
+    """Acceleration demanded per m/s of speed error [1/s]."""
+    tau_a: float = 0.15
+    """The acceleration follows its demand with this time constant [s]."""
+    accel: float = 1.5
+    """Largest |acceleration| [m/s^2]."""
+    jerk: float = 8.0
+    """Largest |jerk| [m/s^3]."""
+    v_max: float = 1.9
+    """Largest speed [m/s] (the plan never reverses: v >= 0)."""
+    commit: float = 0.0
+    """A demand takes effect this long after it is given [s] (the plan is fixed that far ahead)."""
+    rate_horizon: float = 1.0
+    """A demand's announced rate of change is extrapolated this far, then held [s]."""
+
+
+class SpeedPlan:
+    """(v, a) of the reference model; :meth:`step` once per control period, :meth:`predict` for the preview.
+
+    A demand given by :meth:`set_demand` takes effect ``commit`` seconds later: the plan over the next ``commit``
+    seconds is then fixed, and the preview of it is exact (what C_WIP's feed-forward needs to lean in time)."""
+
+    def __init__(self, p: SpeedPlanParams, dt: float) -> None:
+        self.p = p
+        self.dt = dt
+        self.accel = p.accel
+        """The present acceleration limit [m/s^2] (the follower lowers it in a turn)."""
+        self.reset()
+
+    def reset(self) -> None:
+        self.v = self.a = 0.0
+        self._t = 0.0
+        self._active = (0.0, 0.0, 0.0)  # (time it took effect [s], demand [m/s], rate [m/s^2])
+        self._queue: deque[tuple[float, float, float]] = deque()
+
+    def set_demand(self, demand: float, rate: float = 0.0) -> None:
+        """A new speed demand [m/s], expected to change at ``rate`` [m/s^2]; in effect from ``commit`` s on."""
+        self._queue.append((self._t + self.p.commit - 1e-9, demand, rate))
+
+    def _demand(self, e: tuple[float, float, float], t: float) -> float:
+        p = self.p
+        return max(0.0, min(p.v_max, e[1] + e[2] * min(t - e[0], p.rate_horizon)))
+
+    def _advance(self, v: float, a: float, demand: float, h: float) -> tuple[float, float]:
+        p = self.p
+        a_dem = max(-self.accel, min(self.accel, p.k_v * (demand - v)))
+        da = max(-p.jerk * h, min(p.jerk * h, (a_dem - a) * h / max(p.tau_a, h)))
+        a += da
+        v += a * h
+        if v <= 0.0 and a < 0.0:
+            v, a = 0.0, 0.0
+        elif v >= p.v_max and a > 0.0:
+            v, a = p.v_max, 0.0
+        return v, a
+
+    def step(self) -> float:
+        """Advance one control period; returns v [m/s]."""
+        q = self._queue
+        while q and q[0][0] <= self._t:
+            self._active = q.popleft()
+        self.v, self.a = self._advance(self.v, self.a, self._demand(self._active, self._t), self.dt)
+        self._t += self.dt
+        return self.v
+
+    def predict(self, out: np.ndarray, dt_p: float, substeps: int = 4) -> None:
+        """``out[i]`` = the model's speed at i * dt_p from now: the committed demands, then the last one as announced."""
+        v, a = self.v, self.a
+        h = dt_p / substeps
+        t = self._t
+        active, pending = self._active, list(self._queue)
+        k = 0
+        out[0] = v
+        for i in range(1, len(out)):
+            for _ in range(substeps):
+                while k < len(pending) and pending[k][0] <= t:
+                    active = pending[k]
+                    k += 1
+                v, a = self._advance(v, a, self._demand(active, t), h)
+                t += h
+            out[i] = v

@@ -11,8 +11,9 @@ from dataclasses import replace
 from typing import Any
 
 from pr_sim.controllers.fig4 import Fig4Controller
-from pr_sim.controllers.follower import FollowerBlock, FollowerParams
+from pr_sim.controllers.follower import FollowerBlock, FollowerParams, planned_params
 from pr_sim.controllers.registry import register
+from pr_sim.errors import InputError
 from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
 from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, LateralAccelRollController
@@ -103,6 +104,14 @@ def leg_tracker(ctx: BuildContext) -> FollowerBlock:
     return FollowerBlock(FollowerParams(distance=ctx.params.get("follow_distance", 1.0)))
 
 
+def leg_tracker_plan(ctx: BuildContext) -> FollowerBlock:
+    """leg-tracker with its speed plan for C_WIP's feed-forward (controllers/speed_plan.py); needs wip_feedforward."""
+    if not ctx.params.get("wip_feedforward", False):
+        raise InputError("follower 'leg-tracker-plan' needs wip_feedforward = true (its speed plan is previewed for "
+                         "C_WIP's feed-forward; without it the robot lags the plan)")
+    return FollowerBlock(planned_params(ctx.params.get("follow_distance", 1.0)))
+
+
 register("lateral-accel", lateral_accel)
 register("lateral-accel-preview", lateral_accel_preview)
 register("lateral-accel-adaptive", lateral_accel_adaptive)
@@ -112,3 +121,4 @@ register("roll-angle", roll_angle)
 register("none", no_roll_torque)
 register("fig4", fig4, slot="controller")
 register("leg-tracker", leg_tracker, slot="follower")
+register("leg-tracker-plan", leg_tracker_plan, slot="follower")

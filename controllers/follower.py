@@ -68,10 +68,6 @@ class FollowerParams:
     predict_accel: float = 0.0
     """The speed plan's preview extrapolates the demand at this fraction of the person's acceleration estimate (the
     person goes on accelerating or braking as they are now; 0: the demand is held)."""
-    accel_circle: float = 0.0
-    """If > 0: the plan's acceleration limit is sqrt(accel_circle^2 - (v^2 kappa)^2) with kappa the path's largest
-    curvature ahead (at least ``accel_min``): it does not speed up or brake hard in a tight turn [m/s^2]."""
-    accel_min: float = 0.3
     omega_from_plan: bool = False
     """omega_ref = min(odometry speed, planned speed) x the curvature terms (the robot's speed can overshoot the plan
     in a tight turn; the yaw rate then does not follow it)."""
@@ -129,6 +125,18 @@ class FollowerParams:
     preview_dt: float = 0.02
     preview_horizon: float = 1.5
     """Spacing and length of the preview given to C_roll [s]."""
+
+
+PLANNED = {"speed_plan": True, "gap_tau": 0.3, "commit": 0.1, "k_v": 4.0, "tau_a": 0.1, "jerk": 5.0,
+           "predict_accel": 1.0, "accel_tau": 0.3, "sigma_pair": 0.03, "omega_from_plan": True}
+"""The settings of ``leg-tracker-plan`` (with ``wip_feedforward = true``; measured in docs/follow.md): the speed plan
+committed 0.1 s ahead and previewed for C_WIP's feed-forward, the person's acceleration extrapolated in the preview,
+the gap filtered, a tighter leg-pair noise (the pair's midpoint is the hip to about 1 cm), omega_ref from the plan."""
+
+
+def planned_params(distance: float = 1.0) -> FollowerParams:
+    """:data:`PLANNED` as follower settings."""
+    return FollowerParams(distance=distance, **PLANNED)
 
 
 class FollowerBlock:
@@ -380,16 +388,12 @@ class FollowerBlock:
             s_p = s[-1] + math.hypot(tx - px_[-1], ty - py_[-1])
             gap = s_p - s_r
             v_person = math.hypot(self.kf_x[2], self.kf_x[3])
-            if p.gap_tau > 0.0:
-                if self._gap_f is None:
-                    self._gap_f = gap
-                self._gap_f += dtu * (v_person - self.v_odo_f) + (dtu / (p.gap_tau + dtu)) * (gap - self._gap_f)
-                gap = self._gap_f
             # the person's acceleration (the track's speed differenced, low-passed): C_WIP lags its
             # reference by a few tenths of a second, so the speed to come is commanded that much early
             a_raw = (v_person - self._vp_prev) / dtu
             self._vp_prev = v_person
             self._a_person += (dtu / (p.accel_tau + dtu)) * (a_raw - self._a_person)
+            gap = self._filter_gap(gap, v_person, dtu)
             v_lead = v_person + p.lead * self._a_person
             v_cmd = max(0.0, min(p.v_max, v_lead + p.k_gap * (gap - p.distance)))
             dist = math.hypot(tx - self.x, ty - self.y)
@@ -407,9 +411,6 @@ class FollowerBlock:
             w_cmd = v_use * (kj - p.k_lat * e_y - p.k_head * e_psi)
             self.gap, self.e_lat = gap, e_y
             if self._plan is not None:
-                if p.accel_circle > 0.0:  # longitudinal and lateral acceleration share one budget
-                    a_lat = self.v_odo_f ** 2 * k_max
-                    self._plan.accel = max(p.accel_min, min(p.accel, math.sqrt(max(0.0, p.accel_circle ** 2 - a_lat ** 2))))
                 rate = p.predict_accel * self._a_person if v_cmd > 0.0 else 0.0
                 self._plan.set_demand(max(0.0, min(p.v_max, v_cmd)), rate)
             self._fill_preview(t, s, kap, s_r, v_use)
@@ -423,6 +424,16 @@ class FollowerBlock:
         # C_WIP lags and overshoots a speed ramp: feed back the measured speed's error around it
         self.v_ref = max(0.0, min(p.v_max, self._v_plan + p.k_speed * (self._v_plan - self.v_odo_f)))
         self.omega_ref = max(-3.0, min(3.0, w_cmd))
+
+    def _filter_gap(self, gap: float, v_person: float, dtu: float) -> float:
+        """The complementary filter of ``gap_tau`` (the along-path gap as it is if 0)."""
+        tau = self.p.gap_tau
+        if tau <= 0.0:
+            return gap
+        if self._gap_f is None:
+            self._gap_f = gap
+        self._gap_f += dtu * (v_person - self.v_odo_f) + (dtu / (tau + dtu)) * (gap - self._gap_f)
+        return self._gap_f
 
     def _fill_preview(self, t: float, s: np.ndarray, kap: np.ndarray, s_r: float, v: float) -> None:
         pv = self.preview

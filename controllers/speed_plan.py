@@ -1,26 +1,34 @@
-"""The follower's speed plan: a smooth reference model between the follower's speed demand and C_WIP.
+"""The follower's speed plan: a reference model between the follower's speed demand and C_WIP.
 
 C_WIP lags a new acceleration by about 2 / w = 0.48 s (w = 4.19 rad/s, the
 pendulum's right-half-plane zero; docs/wip-feedforward.md): a causal speed
 loop cannot start to accelerate before it has leaned forward, and it can
 only lean forward by first rolling back. Its reference feed-forward
 (:mod:`pr_sim.controllers.wip_feedforward`) removes that lag for a
-reference whose future it is given, but a demand replanned every 10 ms from
-a noisy gap, through a bang-bang rate limiter, has no future worth the name:
-its planned lean chattered and saturated the wheel torque.
+reference whose future it is given. A demand replanned every 10 ms from a
+noisy gap has no such future: handed to C_WIP through a rate limiter, its
+planned lean chattered and saturated the wheel torque.
 
-So the follower does not hand its demand to C_WIP. It drives a reference
-model with it, a second-order system with bounded acceleration and jerk,
+So the follower drives a reference model with its demand, a second-order
+system with bounded acceleration and jerk,
 
-    a_dem = clip(k_v (v_dem - v), +-accel),     a' = clip((a_dem - a) / tau_a, +-jerk),     v' = a,
+    a_dem = clip(k_v (v_dem(t) - v), +-accel),   a' = clip((a_dem - a) / tau_a, +-jerk),   v' = a,
 
 integrated at the control rate, and gives C_WIP the model's speed v as
-v_ref, together with the model's own future for the demand held
-(:meth:`SpeedPlan.predict`). That future is a smooth function of the
-model's state (v, a) and of the demand, so each replan moves it a little,
-and it is what the model will actually do if the demand does not change:
+v_ref, together with the model's own future (:meth:`SpeedPlan.predict`)
+as the preview. Two things make that future what the plan then does:
+
+* **commitment**: a demand takes effect ``commit`` seconds after it is
+  given, so the next ``commit`` seconds of the plan are fixed when they are
+  previewed (without it each replan moved the planned lean in steps: the
+  wheel torque saturated 0.1 s per run and the robot ran 0.4 m/s ahead of
+  its plan at start-up);
+* **the demand's rate**: a demand comes with the rate at which it is
+  expected to change (the person's acceleration), extrapolated for
+  ``rate_horizon`` seconds.
+
 C_WIP's feed-forward then plans its lean from it, and the robot's speed
-follows the plan with little lag (measured in docs/follow.md).
+follows the plan (measured in docs/follow.md).
 """
 from __future__ import annotations
 
@@ -59,8 +67,6 @@ class SpeedPlan:
     def __init__(self, p: SpeedPlanParams, dt: float) -> None:
         self.p = p
         self.dt = dt
-        self.accel = p.accel
-        """The present acceleration limit [m/s^2] (the follower lowers it in a turn)."""
         self.reset()
 
     def reset(self) -> None:
@@ -79,7 +85,7 @@ class SpeedPlan:
 
     def _advance(self, v: float, a: float, demand: float, h: float) -> tuple[float, float]:
         p = self.p
-        a_dem = max(-self.accel, min(self.accel, p.k_v * (demand - v)))
+        a_dem = max(-p.accel, min(p.accel, p.k_v * (demand - v)))
         da = max(-p.jerk * h, min(p.jerk * h, (a_dem - a) * h / max(p.tau_a, h)))
         a += da
         v += a * h
@@ -99,7 +105,8 @@ class SpeedPlan:
         return self.v
 
     def predict(self, out: np.ndarray, dt_p: float, substeps: int = 4) -> None:
-        """``out[i]`` = the model's speed at i * dt_p from now: the committed demands, then the last one as announced."""
+        """``out[i]`` = the model's speed at i * dt_p from now [m/s]: the committed demands, then the last one as
+        announced."""
         v, a = self.v, self.a
         h = dt_p / substeps
         t = self._t

@@ -134,13 +134,16 @@ def test_scan_measurement_is_delayed_and_rate_limited() -> None:
 
 
 def test_follower_sees_no_ground_truth() -> None:
-    """The follower block imports only the interface; the person's pose is nowhere in its inputs."""
+    """The follower block (and its speed plan) imports only the interface; the person's pose is nowhere in its
+    inputs."""
     import ast
 
-    src = (ROOT / "controllers" / "follower.py").read_text()
-    mods = {n.module for n in ast.walk(ast.parse(src)) if isinstance(n, ast.ImportFrom)}
-    mods |= {a.name for n in ast.walk(ast.parse(src)) if isinstance(n, ast.Import) for a in n.names}
-    assert mods <= {"__future__", "math", "dataclasses", "numpy", "pr_sim.interface"}, mods
+    allowed = {"__future__", "math", "dataclasses", "collections", "numpy", "pr_sim.interface"}
+    for name, extra in (("follower.py", {"pr_sim.controllers.speed_plan"}), ("speed_plan.py", set())):
+        src = (ROOT / "controllers" / name).read_text()
+        mods = {n.module for n in ast.walk(ast.parse(src)) if isinstance(n, ast.ImportFrom)}
+        mods |= {a.name for n in ast.walk(ast.parse(src)) if isinstance(n, ast.Import) for a in n.names}
+        assert mods <= allowed | extra, (name, mods)
     from dataclasses import fields
 
     from pr_sim.interface import Measurements, Scan
@@ -177,14 +180,42 @@ def test_follow_support_margin(run_scenario, scenario: str) -> None:
     assert run_scenario(scenario).metrics["min_support_margin"] >= 0.5
 
 
-_RMS_XFAIL = pytest.mark.xfail(strict=True, reason="measured 0.22-0.25 m rms (seeds 0-3): the person's starts "
-                               "and stops; the track's speed lags the person (see docs/follow.md)")
+_RMS_XFAIL = pytest.mark.xfail(strict=True, reason="measured with leg-tracker-plan (seeds 0-3): follow-street "
+                               "0.172-0.175 m, follow-u-turn 0.183-0.188 m rms (leg-tracker: 0.237-0.248, 0.220-0.229); "
+                               "the person's starts and stops: the track lags an accelerating person by 0.2 m/s and "
+                               "0.05-0.1 m, and the robot stops too close (see docs/follow.md)")
 
 
 @pytest.mark.parametrize("scenario", [pytest.param("follow-street", marks=_RMS_XFAIL),
                                       pytest.param("follow-u-turn", marks=_RMS_XFAIL), "follow-zigzag"])
 def test_follow_distance_error_rms(run_scenario, scenario: str) -> None:
     assert run_scenario(scenario).metrics["follow_error_rms"] <= 0.15
+
+
+@pytest.mark.parametrize("scenario", FOLLOW)
+def test_speed_plan_follower_tracks_its_plan(run_scenario, scenario: str) -> None:
+    """leg-tracker-plan (the follow scenarios' follower) against the first design (leg-tracker, no feed-forward): on
+    straights while the person walks, the robot's speed follows v_ref with under half the rms error, and the
+    following-distance error is smaller (C_WIP's lag compensated with the previewed, committed plan)."""
+    first = run_scenario(scenario, follower="leg-tracker", wip_feedforward=False)
+    plan = run_scenario(scenario)
+
+    def tracking(run) -> float:
+        d = col(run, "v_est") - col(run, "follow_v_ref")
+        w = (col(run, "person_speed") > 0.2) & (np.abs(col(run, "omega")) < 0.3)
+        return float(np.sqrt(np.mean(d[w] ** 2)))
+
+    assert tracking(plan) < 0.5 * tracking(first)
+    assert plan.metrics["follow_error_rms"] < first.metrics["follow_error_rms"]
+
+
+def test_plan_follower_needs_the_wip_feedforward(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", "run", "follow-zigzag", "--set", "wip_feedforward=false",
+                        "--out", str(out)], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and "needs wip_feedforward = true" in lines[0], p.stderr
+    assert not out.exists()
 
 
 def test_preview_keeps_the_u_turn_on_both_wheels(run_scenario) -> None:
@@ -371,11 +402,12 @@ _KERB = "".join(f'[[terrain]]\nkind = "step"\nside = "both"\nstart = {x}\nheight
                 for x, h in ((6.0, 0.02), (7.5, -0.02)))
 
 
-@pytest.mark.xfail(strict=True, reason="measured (seed 0): the robot reaches the kerb at 1.6 m/s, catching up after "
-                   "the shop-window stop, pitched 0.14 rad: the axle housing's front edge (4 cm clearance, 15 cm ahead "
-                   "of the axle) is then below 2 cm and strikes the kerb face at 9.25 s; it falls. With the kerb under "
-                   "the wheel lanes only, the tyres hop it (1276 N, both wheels airborne 150 ms) and it falls in 2 of "
-                   "4 seeds; one-sided (left), 3 of 4. The follower cannot see the kerb (group 0) to slow for it")
+@pytest.mark.xfail(strict=True, reason="measured (leg-tracker-plan, seeds 0-3): no fall, but min_support_margin 0.000: "
+                   "the tyres strike the kerb face at 1.13 m/s (1.2 kN each) and both wheels leave the ground for "
+                   "0.16 s, then land one at a time; again 60-80 ms at the kerb down. The follower cannot see the kerb "
+                   "(a planar scan at the upper body's height, person geoms only) to slow for it. With the first "
+                   "follower (leg-tracker) the robot reached the kerb at 1.6 m/s pitched 0.14 rad, the housing's front "
+                   "edge (4 cm clearance, 15 cm ahead of the axle) struck it and the robot fell")
 def test_follow_street_crosses_the_2cm_kerb(tmp_path: Path) -> None:
     """The issue's follow-street crosses a 2 cm kerb (up at x = 6 m, down at 7.5 m, before the corner) and keeps every
     bound: no fall, not on the stop, support margin >= 0.5, never closer than 0.5 m, never lost > 1 s."""

@@ -77,7 +77,8 @@ PARAMS: dict[str, Param] = {
                          "planned from the references to come (controllers/wip_feedforward.py)"),
     "preview_horizon": P(float, 1.0, "how far ahead the preview reaches [s]", 0.0, 10.0, open_lo=True),
     "follower": P(str, "none", "block that makes v_ref, omega_ref from the laser scan when a person leads: none, "
-                  "leg-tracker, or FILE.py:NAME (see controllers/follower.py)"),
+                  "leg-tracker, leg-tracker-plan (with wip_feedforward), or FILE.py:NAME "
+                  "(see controllers/follower.py)"),
     "follow_distance": P(float, 1.0, "following distance along the person's path [m]", 0.3, 5.0),
     "lidar": P(bool, False, "fit the laser range finder (always fitted when the scenario has a [person])"),
     "lidar_rate": P(float, 25.0, "laser scans per second [Hz] (must divide 1 kHz into whole periods)", 1.0, 100.0),

@@ -28,6 +28,11 @@ ahead for C_roll). It sees no ground truth.
    path's curvature: it drives on the person's own path, corners included.
 6. **Preview**: the path ahead of the robot (known up to the person) is
    turned into future (v_ref, omega_ref) samples for C_roll's preview.
+7. **Speed plan** (``speed_plan``; the ``leg-tracker-plan`` settings are
+   :data:`PLANNED`): the speed demand of 5. drives a committed reference
+   model (:mod:`.speed_plan`) whose speed is v_ref and whose future is the
+   preview's v_ref, for C_WIP's reference feed-forward
+   (``wip_feedforward = true``).
 """
 from __future__ import annotations
 

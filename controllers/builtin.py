@@ -13,7 +13,6 @@ from typing import Any
 from pr_sim.controllers.fig4 import Fig4Controller
 from pr_sim.controllers.follower import FollowerBlock, FollowerParams, planned_params
 from pr_sim.controllers.registry import register
-from pr_sim.errors import InputError
 from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
 from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, LateralAccelRollController
@@ -22,6 +21,7 @@ from pr_sim.controllers.roll_preview import PreviewParams, PreviewRollController
 from pr_sim.controllers.wip import WipController, WipParams
 from pr_sim.controllers.wip_feedforward import WipFeedforward
 from pr_sim.controllers.yaw_rate import YawParams, YawRateController
+from pr_sim.errors import InputError
 from pr_sim.interface import BuildContext
 
 

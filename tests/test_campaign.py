@@ -176,7 +176,7 @@ class ChecksOff:
 def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     d = tmp_path_factory.mktemp("campaign")
     (d / "c.py").write_text(CONTROLLERS)
-    (d / "side.py").write_text(CONTROLLERS + "\nopen(os.environ['PR_SIM_SIDE'], 'a').write('imported\\n')\n")
+    (d / "side.py").write_text(CONTROLLERS + "\nopen(os.environ['PR_SIM_SIDE'], 'a').write(f'imported {os.getpid()}\\n')\n")
     (d / "afile").write_text("x")
     (d / "rk4").mkdir()
     scene = (ROOT / "models" / "scene.xml").read_text()
@@ -288,14 +288,48 @@ def test_row02_values_sharing_a_folder_are_refused(capsys, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.xfail(strict=False, reason="sweep folder names: studies issue (pr_sim/experiment/sweep.py)")
 def test_row02_sweep_folders_stay_inside_out(capsys, tmp_path):
-    """The sweep's own folder names (pr_sim/experiment/sweep.py, the studies issue's file)."""
+    """The sweep's own folder names (pr_sim/experiment/sweep.py): one path component whatever the values."""
+    from hypothesis import given, settings, strategies as st
+
     from pr_sim.experiment.sweep import folder_name
 
-    for v in ("../../x", "/etc/passwd", ".hidden", "a" * 300, "..", "."):
+    for v in ("../../x", "/etc/passwd", ".hidden", "a" * 300, "..", ".", ""):
         name = folder_name({"model": v})
         assert "/" not in name and name not in (".", "..") and not name.startswith(".") and len(name) <= 255
+        assert (Path("/base") / name).parent == Path("/base")
+    assert folder_name({"model": "a" * 300}) != folder_name({"model": "a" * 299})  # cut names stay distinct
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.dictionaries(st.text(min_size=1, max_size=20), st.text(max_size=300), min_size=1, max_size=3))
+    def prop(values: dict) -> None:
+        name = folder_name(values)
+        assert name and len(name) <= 255 and not name.startswith(".") and (Path("/base") / name).parent == Path("/base")
+
+    prop()
+
+
+def test_row02_sweep_of_path_values_writes_only_inside_out(capsys, tmp_path):
+    """A sweep over model paths with '..' in them: every run folder is a direct child of --out."""
+    import shutil
+
+    from pr_sim.sim.model import DEFAULT_SCENE
+
+    (tmp_path / "a" / "b").mkdir(parents=True)
+    for d in (tmp_path / "a", tmp_path / "a" / "b"):
+        for f in DEFAULT_SCENE.parent.iterdir():
+            if f.is_file():
+                shutil.copy(f, d / f.name)
+    spec = f"model={tmp_path / 'a' / 'b' / DEFAULT_SCENE.name},{tmp_path / 'a' / 'b' / '..' / DEFAULT_SCENE.name}"
+    out = tmp_path / "w" / "sw"
+    rc, _, err = main(capsys, "sweep", "stand-still", "--set", "duration=0.02", "--set", "steady_start=0",
+                      "--set", spec, "--workers", "1", "--out", out)
+    assert rc == 0, err
+    assert sorted(p.name for p in (tmp_path / "w").iterdir()) == ["sw"]  # nothing next to --out
+    runs = [p for p in out.iterdir() if p.is_dir()]
+    assert len(runs) == 2
+    for r in runs:
+        assert r.resolve().parent == out.resolve() and (r / "metrics.json").is_file()
 
 
 # ---------------------------------------------------------------------------------------------- row 3
@@ -481,20 +515,22 @@ def test_row19_sweep_sigint_to_the_parent_interrupts_running_runs(tmp_path, file
     assert statuses and all(s == "interrupted" for s in statuses)  # not run to their 300 s end
 
 
-def test_row13_sweep_imports_a_user_file_once_per_process(tmp_path, files, capsys):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_row13_sweep_imports_a_user_file_once_per_process(tmp_path, files, capsys, workers):
+    """A 3-run sweep runs a side-effecting controller file once to validate and once per worker, never per run."""
     side = tmp_path / "side.log"
     os.environ["PR_SIM_SIDE"] = str(side)
     try:
         rc, _, err = main(capsys, "sweep", "stand-still", "--set", "duration=0.05", "--set", "steady_start=0", "--set",
-                          f"controller={files['side']}:Zero", "--set", "seed=1,2,3", "--workers", "1",
+                          f"controller={files['side']}:Zero", "--set", "seed=1,2,3", "--workers", str(workers),
                           "--out", tmp_path / "sw")
     finally:
         del os.environ["PR_SIM_SIDE"]
     assert rc in (0, 1), err
-    n = len(side.read_text().splitlines())
-    if n > 3:
-        pytest.xfail(f"sweep workers import the file {n} times: studies issue (sweep.py)")
-    assert n <= 3  # once in this process (validation) + at most once per worker process, never per run
+    assert len([d for d in (tmp_path / "sw").iterdir() if (d / "metrics.json").is_file()]) == 3
+    lines = side.read_text().splitlines()
+    assert len(lines) <= 1 + workers, lines  # the issue saw 6 for 3 runs
+    assert len(set(lines)) == len(lines)  # each import in a different process
 
 
 # ---------------------------------------------------------------------------------------------- row 8
@@ -678,7 +714,7 @@ def test_row13_compare_imports_a_user_file_once(capsys, tmp_path, files):
     finally:
         del os.environ["PR_SIM_SIDE"]
     assert rc == 0, err
-    assert side.read_text().splitlines() == ["imported"]
+    assert side.read_text().splitlines() == [f"imported {os.getpid()}"]
 
 
 # ---------------------------------------------------------------------------------------------- row 14

@@ -14,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -53,14 +52,12 @@ def _text(v: Any) -> str:
 
 
 def folder_name(values: dict[str, Any]) -> str:
-    """``KEY=V,KEY2=W`` (a path separator inside a value becomes ``_``: the folder stays inside the study's)."""
-    def safe(v: Any) -> str:
-        s = _text(v)
-        for sep in {"/", "\\", os.sep, "\0"}:
-            s = s.replace(sep, "_")
-        return s
+    """``KEY=V,KEY2=W`` as one safe path component (:func:`pr_sim.io.names.folder_name`: no separator, no
+    leading dot, at most 100 characters, a hash of the full text when cut): it stays inside the study's folder
+    whatever the values."""
+    from pr_sim.io.names import folder_name as component
 
-    return ",".join(f"{k}={safe(v)}" for k, v in values.items())
+    return component(",".join(f"{k}={_text(v)}" for k, v in values.items()))
 
 
 def combinations(grid: tuple[tuple[str, tuple[Any, ...]], ...] | list) -> list[dict[str, Any]]:

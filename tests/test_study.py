@@ -380,3 +380,69 @@ def test_validation_resolves_every_run_and_builds_one_per_structure(monkeypatch)
     bad = parse_grid(["v_ref=0.5,1.0,3.5", "payload_mass=0,1"])
     with pytest.raises(InputError, match=r"v_ref=3.5,payload_mass=0: parameter 'v_ref' = 3.5 is out of range"):
         plan.validate(sc, plan.build(Study("flat-turn", {}, tuple(bad))))
+
+
+# ---------------------------------------------------------------------------------------------
+# One nominal model per worker
+
+
+_MISMATCHES = [  # what a study varies: none of it changes the nominal model the controller is designed from
+    {"friction": 0.4, "tyre_stiffness": 2.0e4, "seed": 1},
+    {"friction": 1.0, "wheel_radius_left_scale": 0.93, "payload_mass": 15.0, "seed": 2},
+    {"tyre_damping": 150.0, "wheel_radius_right_scale": 1.07, "accel_bias": 0.08, "seed": 3},
+    {"friction": 0.7, "payload_mass": 4.0, "seed": 4},
+]
+
+
+def _tasks(sc):
+    base = {"duration": 1.5, "steady_start": 1.0}
+    return [{"index": i, "name": f"run-{i}", "scenario": sc, "overrides": {**base, **ov}, "fingerprint": "f" * 64,
+             "recording": False, "cwd": os.getcwd()} for i, ov in enumerate(_MISMATCHES)]
+
+
+def _outcome(row):
+    m = {k: v for k, v in row["metrics"].items() if k not in TIMING_FIELDS}
+    return row["status"], row["files"]["trace.parquet"], json.dumps(m, sort_keys=True, default=repr), row["checks"]
+
+
+def test_a_worker_compiles_the_nominal_model_once_for_n_runs_bit_identically(monkeypatch):
+    """With the worker's cache, N runs compile the nominal model once (and the plant N times), and every run's
+    trace and metrics are the bytes of the same run built from scratch."""
+    from pr_sim.experiment import assembly, nominal
+    from pr_sim.experiment.scenario import load
+    from pr_sim.experiment.study.worker import run_task
+
+    plant_compiles = []
+    real = assembly.compile_spec
+    monkeypatch.setattr(assembly, "compile_spec", lambda spec: plant_compiles.append(1) or real(spec))
+    sc = load("flat-turn")
+    monkeypatch.setattr(nominal, "CACHE", False)
+    c0 = nominal.COMPILES
+    fresh = [run_task(t) for t in _tasks(sc)]
+    assert nominal.COMPILES - c0 == len(fresh)  # without the cache: one nominal compile per run
+    monkeypatch.setattr(nominal, "CACHE", True)
+    nominal.clear()
+    c1, p1 = nominal.COMPILES, len(plant_compiles)
+    try:
+        cached = [run_task(t) for t in _tasks(sc)]
+    finally:
+        nominal.clear()
+    assert all(r["status"] == "ok" for r in cached), [r["reason"] for r in cached]
+    assert nominal.COMPILES - c1 == 1 and len(plant_compiles) - p1 == len(cached)
+    assert [_outcome(r) for r in cached] == [_outcome(r) for r in fresh]
+    assert len({r["files"]["trace.parquet"] for r in cached}) == len(cached)  # the runs do differ
+
+
+def test_pool_workers_each_compile_the_nominal_model_once(tmp_path, capsys):
+    from pr_sim.experiment.study.engines import LocalPool
+    from pr_sim.experiment.study.execute import run_study
+    from pr_sim.experiment.study.spec import Study, parse_grid
+
+    study = Study("stand-still", {"duration": "0.2", "steady_start": "0"},
+                  tuple(parse_grid(["friction=0.4,0.6,0.8,1.0", "seed=1,2"])))
+    res = run_study(study, tmp_path / "o", engine=LocalPool(2), report=False)
+    assert len(res.rows) == 8 and all(r["status"] == "ok" for r in res.rows)
+    by_pid = {}
+    for r in res.rows:
+        by_pid.setdefault(r["pid"], []).append(r["nominal_compiles"])
+    assert all(c == [1] * len(c) for c in by_pid.values()), by_pid  # 8 runs, 1 compile per worker

@@ -277,15 +277,11 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
     spec = load_spec(model_path)
     spec.option.timestep = p["timestep"]
     plant.configure_tyres(spec, p)
-    nominal = compile_spec(spec)
-    from pr_sim.sim.model import check_simulable
+    from pr_sim.experiment.nominal import nominal as nominal_model
 
-    check_simulable(nominal)  # before any user file is imported (build_controller)
-    h_nom = Handles.resolve(nominal)
-    plant.finish_model(nominal, h_nom, p)
-    facts = model_facts(nominal, h_nom)
-    robot = robot_info(nominal, CONTROL_DT, h_nom)
-    controller = build_controller(p, robot, nominal, blocks)
+    nom = nominal_model(spec, model_path, p, CONTROL_DT)  # compiled once per study worker (its cache)
+    facts, robot = nom.facts, nom.robot
+    controller = build_controller(p, robot, nom.model, blocks, nom.gains)
     locked = bool(p["roll_lock"])
 
     # The plant: the nominal model plus what the scenario changes.

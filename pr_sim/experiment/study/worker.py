@@ -20,7 +20,7 @@ from typing import Any
 
 from pr_sim.status import Status
 
-WARM_MODULES = ("pr_sim.experiment.runner", "pr_sim.experiment.assembly", "pr_sim.controllers.builtin",
+WARM_MODULES = ("pr_sim.experiment.runner", "pr_sim.experiment.assembly", "pr_sim.experiment.nominal", "pr_sim.controllers.builtin",
                 "pr_sim.io.trace", "pr_sim.io.atomic", "pyarrow.parquet", "scipy.linalg")
 """What a worker imports once, before its first run."""
 
@@ -31,7 +31,7 @@ def warm() -> int:
 
     for name in WARM_MODULES:
         importlib.import_module(name)
-    importlib.import_module("pr_sim.experiment.assembly").CACHE_NOMINAL = True  # one design per worker
+    importlib.import_module("pr_sim.experiment.nominal").CACHE = True  # one nominal model and design per worker
     return os.getpid()
 
 
@@ -108,6 +108,9 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
         row.update(status=Status.ERROR.value, reason=one_line(f"{type(exc).__name__}: {exc}"))
     row["wall_s"] = time.perf_counter() - t0
+    from pr_sim.experiment import nominal
+
+    row["nominal_compiles"] = nominal.COMPILES  # of this process so far (one per worker with the cache on)
     return row
 
 

@@ -884,9 +884,10 @@ def test_row20_long_run_is_recorded_in_chunks_of_bounded_size():
     assert tail.t[0] == pytest.approx(longrun.CHUNK_ROWS * 1e-3)
 
 
-@pytest.mark.parametrize("scenario", ["flat-turn", "bump"])
-def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatch, scenario):
-    """Recorded in chunks of 1000 rows, the trace is the whole run's bit for bit; the metrics agree to 1e-9."""
+@pytest.mark.parametrize("scenario, rows", [("flat-turn", 1000), ("bump", 1000), ("flat-turn-load", 777)])
+def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatch, scenario, rows):
+    """Recorded in chunks of 1000 rows, the trace is the whole run's bit for bit, and so are the metrics (one
+    definition: pr_sim/experiment/base_metrics.py folds the same statistics in one piece or in chunks)."""
     import math
 
     from pr_sim.experiment import longrun
@@ -895,7 +896,7 @@ def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatc
     from pr_sim.io.trace import read_parquet
 
     whole = execute(scenario, {}, from_text=False)
-    monkeypatch.setattr(longrun, "CHUNK_ROWS", 1000)
+    monkeypatch.setattr(longrun, "CHUNK_ROWS", rows)
     out = tmp_path / "o"
     with lock_dir(out):
         sc, p, sim = prepare(scenario, {}, from_text=False)
@@ -904,12 +905,11 @@ def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatc
     assert list(tr) == list(whole.trace)
     for k in whole.trace:
         assert np.array_equal(whole.trace[k].view(np.uint64), np.asarray(tr[k]).view(np.uint64)), k
+    assert list(run.metrics) == list(whole.metrics)
     for k, v in whole.metrics.items():
         w = run.metrics[k]
-        if isinstance(v, float) and math.isfinite(v):
-            assert abs(w - v) <= 1e-9 * max(1.0, abs(v)), (k, v, w)
-        else:
-            assert v == w or (math.isnan(v) and math.isnan(w)), (k, v, w)
+        assert v == w or (isinstance(v, float) and math.isnan(v) and math.isnan(w)), (k, v, w)
+    assert sum(isinstance(v, float) and math.isfinite(v) for v in run.metrics.values()) > 20  # not all NaN
     assert sorted(x.name for x in out.iterdir()) == ["metrics.json", "trace.parquet"]
 
 

@@ -6,8 +6,8 @@ with a ``sink``). Each chunk becomes trace columns at once
 (:func:`pr_sim.sim.truth.trace_columns` is row by row, so the columns are the
 same numbers as for the whole run), is appended to the staged
 ``trace.parquet`` as a row group, and is folded into the metrics
-(:class:`MetricsAccumulator`: maxima, minima, counts and sums, so means may
-differ from the whole-run computation in the last bits). Then metrics.json
+(:class:`MetricsAccumulator`: the same functions as a whole run's metrics,
+:mod:`pr_sim.experiment.base_metrics`, so the metrics are the same bit for bit). Then metrics.json
 is staged and both files are committed as for any run.
 
 ``recording.rrd`` is not written for such runs (the recording is not written
@@ -16,7 +16,6 @@ reads the written ``trace.parquet``.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -37,110 +36,39 @@ LONG_RUN_STEPS = 600_000
 CHUNK_ROWS = 65_000
 """Rows per chunk (65 s; some 30 MB of record and 20 MB of trace); rounded up to a multiple of pose_stride."""
 
-_MEANS = ("roll", "roll_ref", "a_cg_lat", "a_y", "a_y_true", "v", "omega", "v_ref", "omega_ref")
-
-
 class MetricsAccumulator:
-    """The metrics of :func:`pr_sim.experiment.metrics.compute`, folded chunk by chunk."""
+    """The metrics of :func:`pr_sim.experiment.metrics.compute`, folded chunk by chunk by the same functions.
 
-    def __init__(self, p: Mapping[str, Any], tread: float, g: float, roll_stop: float, dt: float = 1e-3) -> None:
-        self.p, self.tread, self.g, self.roll_stop, self.dt = p, tread, g, roll_stop, dt
-        self.n, self.t_end = 0, 0.0
-        self.max_roll = self.max_joint = self.max_drift = -math.inf
-        self.min_l = self.min_r = math.inf
-        self.lift = 0
-        self.on_stop, self.stop_trailing = 0, 0
-        self.x0: tuple[float, float] | None = None
-        self.sums = dict.fromkeys(_MEANS, 0.0)
-        self.count = 0
-        self.ad = [0, 0.0, 0.0]  # count, mean, M2 (Chan's parallel variance)
-        self.has_ad = False
-        self.w_max, self.w_sum, self.w_n = -math.inf, 0.0, 0
+    The base metrics fold their sufficient statistics (:class:`~pr_sim.experiment.base_metrics.BaseStats`,
+    exact whatever the chunking); the event and payload metrics read the few columns of
+    :data:`~pr_sim.experiment.metrics.EVENT_COLUMNS`, kept whole.
+    """
+
+    def __init__(self, p: Mapping[str, Any], tread: float, g: float, roll_stop: float, dt: float = 1e-3,
+                 load_times: tuple[float, ...] = ()) -> None:
+        from pr_sim.experiment.base_metrics import BaseStats
+
+        self.p, self.tread, self.g, self.dt, self.load_times = p, tread, g, dt, load_times
+        self.stats = BaseStats(p["steady_start"], (p["window_start"], p["window_end"]), roll_stop)
         self.events: list[dict[str, np.ndarray]] = []
-        """The few columns of :data:`~pr_sim.experiment.metrics.EVENT_COLUMNS`, kept whole (about 4 % of a trace)."""
+        """The columns of :data:`~pr_sim.experiment.metrics.EVENT_COLUMNS`, kept whole (about 4 % of a trace)."""
 
     def add(self, col: Mapping[str, np.ndarray]) -> None:
-        t = col["t"]
-        if not len(t):
+        if not len(col["t"]):
             return
         self.events.append({k: np.asarray(col[k]).copy() for k in EVENT_COLUMNS if k in col})
-        self.n += len(t)
-        self.t_end = float(t[-1])
-        self.max_roll = max(self.max_roll, float(np.max(np.abs(col["roll"]))))
-        self.min_l = min(self.min_l, float(col["fz_left"].min()))
-        self.min_r = min(self.min_r, float(col["fz_right"].min()))
-        self.lift += int(np.count_nonzero(np.minimum(col["fz_left"], col["fz_right"]) < 1.0))
-        self.max_joint = max(self.max_joint, float(np.max(np.abs(col["roll_joint"]))))
-        on = np.abs(col["roll_joint"]) >= self.roll_stop - 0.01
-        self.on_stop += int(np.count_nonzero(on))
-        off = np.flatnonzero(~on)
-        self.stop_trailing = self.stop_trailing + len(on) if not len(off) else len(on) - (int(off[-1]) + 1)
-        if self.x0 is None:
-            self.x0 = (float(col["base_x"][0]), float(col["base_y"][0]))
-        self.max_drift = max(self.max_drift, float(np.max(np.hypot(col["base_x"] - self.x0[0],
-                                                                  col["base_y"] - self.x0[1]))))
-        s = t >= self.p["steady_start"] - 1e-9
-        ns = int(np.count_nonzero(s))
-        if ns:
-            self.count += ns
-            for k in _MEANS:
-                self.sums[k] += float(np.sum(col[k][s]))
-            if "a_d" in col:
-                self.has_ad = True
-                x = col["a_d"][s]
-                n0, m0, q0 = self.ad
-                m1, q1 = float(np.mean(x)), float(np.sum((x - np.mean(x)) ** 2))
-                n = n0 + ns
-                d = m1 - m0
-                self.ad = [n, m0 + d * ns / n, q0 + q1 + d * d * n0 * ns / n]
-        w0, w1 = self.p["window_start"], self.p["window_end"]
-        if math.isfinite(w0) and math.isfinite(w1):
-            w = (t >= w0) & (t <= w1)
-            if w.any():
-                r = np.abs(col["roll"][w])
-                self.w_max = max(self.w_max, float(np.max(r)))
-                self.w_sum += float(np.sum(r))
-                self.w_n += int(np.count_nonzero(w))
+        self.stats.add(col)
 
     def metrics(self, status: Status) -> dict[str, Any]:
-        nan = math.nan
-        some = self.n > 0
-        out: dict[str, Any] = {"status": status, "fell": status == Status.FELL, "t_end": self.t_end}
-        out["max_abs_roll"] = self.max_roll if some else nan
-        out["min_fz_left"] = self.min_l if some else nan
-        out["min_fz_right"] = self.min_r if some else nan
-        out["min_fz"] = min(out["min_fz_left"], out["min_fz_right"])
-        out["lift_time"] = float(self.lift * self.dt)
-        out["unstable"] = out["fell"] or (some and self.max_joint >= self.roll_stop - 0.01)
-        out["stop_time"] = float(self.on_stop * self.dt)
-        out["stop_time_last"] = float(self.stop_trailing * self.dt)
-        out["max_drift"] = self.max_drift if some else nan
-        ok = status == Status.OK and self.count > 0
-        mean = {k: (self.sums[k] / self.count if ok else nan) for k in _MEANS}
-        out["steady_roll"], out["steady_roll_ref"] = mean["roll"], mean["roll_ref"]
-        a_cg = mean["a_cg_lat"]
-        out["steady_a_cg"] = a_cg
-        out["steady_roll_balance"] = -math.atan2(a_cg, self.g) if math.isfinite(a_cg) else nan
-        out["steady_roll_error"] = out["steady_roll"] - out["steady_roll_balance"]
-        out["steady_roll_ref_error"] = out["steady_roll"] - out["steady_roll_ref"]
-        out["steady_a_y"], out["steady_a_y_true"] = mean["a_y"], mean["a_y_true"]
-        out["steady_v"], out["steady_omega"] = mean["v"], mean["omega"]
-        vr, wr = mean["v_ref"], mean["omega_ref"]
-        out["steady_v_error"] = (out["steady_v"] - vr) / abs(vr) if vr else nan
-        out["steady_omega_error"] = (out["steady_omega"] - wr) / abs(wr) if wr else nan
-        out["steady_a_d_std"] = math.sqrt(self.ad[2] / self.ad[0]) if ok and self.has_ad and self.ad[0] else nan
-        w_ok = math.isfinite(self.p["window_start"]) and math.isfinite(self.p["window_end"]) and self.w_n
-        out["window_max_abs_roll"] = self.w_max if w_ok else nan
-        out["window_mean_abs_roll"] = self.w_sum / self.w_n if w_ok else nan
-        out["roll_over_rigid"] = (out["max_abs_roll"] / math.asin(self.p["height"] / self.tread)
-                                  if self.p["terrain"] == "bump" else nan)
+        from pr_sim.experiment.base_metrics import base_metrics
+        from pr_sim.experiment.payload_metrics import compute_payload
+
+        out = base_metrics(self.stats, self.p, status, self.tread, self.g, self.dt)
         if self.events:
             ev = {k: np.concatenate([c[k] for c in self.events]) for k in self.events[0]}
             out.update(event_metrics(ev, dict(self.p), self.dt))
-            from pr_sim.experiment.payload_metrics import compute_payload
-
             steady = (ev["t"] >= self.p["steady_start"] - 1e-9) & (status == Status.OK)
-            out.update(compute_payload(ev, steady, (), self.dt, status == Status.OK))
+            out.update(compute_payload(ev, steady, self.load_times, self.dt, status == Status.OK))
         else:
             out.update(event_metrics({"t": np.zeros(0), "a_y_true": np.zeros(0)}, dict(self.p), self.dt))
         return out
@@ -152,7 +80,8 @@ class ChunkWriter:
     def __init__(self, sim: Any, params: Mapping[str, Any], path: Path, metadata: Mapping[str, str]) -> None:
         self.sim, self.path, self.metadata = sim, path, dict(metadata)
         f = sim.facts
-        self.acc = MetricsAccumulator(params, f.tread, sim.robot.g, f.roll_stop)
+        load_t = tuple(e.step * sim.config.control_dt for e in sim.events if e.label.startswith("payload"))
+        self.acc = MetricsAccumulator(params, f.tread, sim.robot.g, f.roll_stop, load_times=load_t)
         self.writer: Any = None
         self.names: list[str] | None = None
         self.all_nan: dict[str, bool] = {}

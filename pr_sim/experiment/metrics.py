@@ -65,12 +65,6 @@ STOP_TIME_MAX = 0.5
 """Longest total time a run may rest on the roll stop before its implicit bound fails it [s] (issue 14)."""
 
 
-def _mean(x: np.ndarray, sel: np.ndarray) -> float:
-    import numpy as np
-
-    return float(np.mean(x[sel])) if sel.any() else math.nan
-
-
 def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: float, g: float,
             roll_stop: float = math.inf, dt: float = 1e-3, load_times: tuple[float, ...] = ()) -> dict[str, Any]:
     """All metrics of :data:`METRICS` for one run (NaN where a window is empty).
@@ -78,50 +72,12 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
     ``g``: gravity of the model [m/s^2]; ``roll_stop``: the roll joint's mechanical limit [rad]; ``dt``: the trace's step [s];
     ``load_times``: when baggage was loaded or unloaded [s].
     """
-    import numpy as np
+    from pr_sim.experiment.base_metrics import BaseStats, base_metrics
 
     t = col["t"]
-    out: dict[str, Any] = {"status": status, "fell": status == Status.FELL, "t_end": float(t[-1]) if len(t) else 0.0}
-    out["max_abs_roll"] = float(np.max(np.abs(col["roll"]))) if len(t) else math.nan
-    out["min_fz_left"] = float(col["fz_left"].min()) if len(t) else math.nan
-    out["min_fz_right"] = float(col["fz_right"].min()) if len(t) else math.nan
-    out["min_fz"] = min(out["min_fz_left"], out["min_fz_right"])
-    out["lift_time"] = float(np.count_nonzero(np.minimum(col["fz_left"], col["fz_right"]) < 1.0) * dt)
-    at_stop = bool(np.max(np.abs(col["roll_joint"])) >= roll_stop - 0.01) if len(t) else False
-    out["unstable"] = out["fell"] or at_stop
-    on_stop = np.abs(col["roll_joint"]) >= roll_stop - 0.01 if len(t) else np.zeros(0, bool)
-    out["stop_time"] = float(np.count_nonzero(on_stop) * dt)
-    off = np.flatnonzero(~on_stop)
-    out["stop_time_last"] = float((len(on_stop) - (off[-1] + 1 if len(off) else 0)) * dt)
-    dx, dy = col["base_x"] - col["base_x"][:1], col["base_y"] - col["base_y"][:1]
-    out["max_drift"] = float(np.max(np.hypot(dx, dy))) if len(t) else math.nan
-    # The steady window only counts if the run reached its planned end.
+    out = base_metrics(BaseStats.of(col, p, roll_stop), p, status, tread, g, dt)  # long runs fold the same
     complete = status == Status.OK
     s = (t >= p["steady_start"] - 1e-9) & complete
-    out["steady_roll"] = _mean(col["roll"], s)
-    out["steady_roll_ref"] = _mean(col["roll_ref"], s)
-    a_cg = _mean(col["a_cg_lat"], s)
-    out["steady_a_cg"] = a_cg
-    out["steady_roll_balance"] = -math.atan2(a_cg, g) if math.isfinite(a_cg) else math.nan
-    out["steady_roll_error"] = out["steady_roll"] - out["steady_roll_balance"]
-    out["steady_roll_ref_error"] = out["steady_roll"] - out["steady_roll_ref"]
-    out["steady_a_y"] = _mean(col["a_y"], s)
-    out["steady_a_y_true"] = _mean(col["a_y_true"], s)
-    out["steady_v"] = _mean(col["v"], s)
-    out["steady_omega"] = _mean(col["omega"], s)
-    vr, wr = _mean(col["v_ref"], s), _mean(col["omega_ref"], s)
-    out["steady_v_error"] = (out["steady_v"] - vr) / abs(vr) if vr else math.nan
-    out["steady_omega_error"] = (out["steady_omega"] - wr) / abs(wr) if wr else math.nan
-    out["steady_a_d_std"] = float(np.std(col["a_d"][s])) if "a_d" in col and s.any() else math.nan
-    w0, w1 = p["window_start"], p["window_end"]
-    if math.isfinite(w0) and math.isfinite(w1):
-        w = (t >= w0) & (t <= w1)
-        out["window_max_abs_roll"] = float(np.max(np.abs(col["roll"][w]))) if w.any() else math.nan
-        out["window_mean_abs_roll"] = _mean(np.abs(col["roll"]), w)
-    else:
-        out["window_max_abs_roll"] = out["window_mean_abs_roll"] = math.nan
-    out["roll_over_rigid"] = (out["max_abs_roll"] / math.asin(p["height"] / tread)
-                              if p["terrain"] == "bump" else math.nan)
     out.update(event_metrics(col, p, dt))
     from pr_sim.experiment.payload_metrics import compute_payload
 

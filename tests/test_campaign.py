@@ -910,7 +910,67 @@ def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatc
         w = run.metrics[k]
         assert v == w or (isinstance(v, float) and math.isnan(v) and math.isnan(w)), (k, v, w)
     assert sum(isinstance(v, float) and math.isfinite(v) for v in run.metrics.values()) > 20  # not all NaN
-    assert sorted(x.name for x in out.iterdir()) == ["metrics.json", "trace.parquet"]
+    assert sorted(x.name for x in out.iterdir()) == ["metrics.json", "recording.rrd", "trace.parquet"]
+
+
+def _rrd_temporal(path: Path) -> dict[tuple[str, str], tuple[np.ndarray, list]]:
+    """Every temporal component of a recording: (entity, column) -> (sorted sim_time ns, values)."""
+    import pyarrow as pa
+    import rerun as rr
+
+    parts: dict[tuple[str, str], list] = {}
+    for chunk in rr.chunk.RrdReader(str(path)).stream().collect().stream():
+        if chunk.is_static:
+            continue
+        b = chunk.to_record_batch()
+        for name in b.schema.names:
+            if ":" in name and "sim_time" in b.schema.names:
+                parts.setdefault((chunk.entity_path, name), []).append(
+                    pa.Table.from_batches([b]).select(["sim_time", name]))
+    out = {}
+    for key, tables in parts.items():
+        t = pa.concat_tables(tables)
+        ns = t.column("sim_time").cast(pa.int64()).to_numpy()
+        order = np.argsort(ns, kind="stable")
+        vals = t.column(key[1]).to_pylist()
+        out[key] = (ns[order], [vals[i] for i in order])
+    return out
+
+
+def test_row20_chunked_recording_holds_every_sample_of_the_whole_runs(tmp_path, monkeypatch):
+    """A run recorded in chunks of 1000 rows writes recording.rrd chunk by chunk: every entity and time stamp of
+    the whole-run recording, the same values (smoothed plot lines: the same away from the chunk boundaries, where
+    their moving mean uses a shorter window, up to its rounding)."""
+    from pr_sim.experiment import longrun
+    from pr_sim.experiment.outputs import write
+    from pr_sim.experiment.runner import execute, prepare
+    from pr_sim.io.lock import lock_dir
+    from pr_sim.io.panels import layout_for
+
+    whole = execute("flat-turn", {}, from_text=False)
+    write(whole, tmp_path / "whole")
+    monkeypatch.setattr(longrun, "CHUNK_ROWS", 1000)
+    out = tmp_path / "o"
+    with lock_dir(out):
+        sc, p, sim = prepare("flat-turn", {}, from_text=False)
+        longrun.run_long(sc, {}, p, sim, out)
+    assert sorted(x.name for x in out.iterdir()) == ["metrics.json", "recording.rrd", "trace.parquet"]
+    a, b = _rrd_temporal(tmp_path / "whole" / "recording.rrd"), _rrd_temporal(out / "recording.rrd")
+    assert set(a) == set(b) and len(a) > 20
+    n = whole.trace.rows
+    smoothed = {f"/plots/{s.key}/" for s in layout_for(sc.name, p, sc.bounds, sc.recording).plots
+                if any(x.smooth_s > 0 for x in s.series)}
+    for key, (ns, vals) in a.items():
+        ns2, vals2 = b[key]
+        assert np.array_equal(ns, ns2), key  # every sample, at its time stamp
+        if key[0].startswith("/plots/") and any(key[0].startswith(e) for e in smoothed):
+            far = [i for i in range(len(ns)) if min(ns[i] // 1_000_000 % 1000, 999 - ns[i] // 1_000_000 % 1000) > 300]
+            x, y = (np.array([v[i] for i in far], dtype=float) for v in (vals, vals2))
+            assert np.allclose(x, y, rtol=1e-9, atol=1e-12, equal_nan=True), key  # a moving mean's rounding
+        else:
+            assert vals == vals2, key
+    rows = _rrd_temporal(out / "recording.rrd")[("/plots/roll/lateral-accel", "Scalars:scalars")][0]
+    assert len(rows) == n  # every control step
 
 
 def test_row20_long_run_through_the_command_line(capsys, tmp_path, monkeypatch, files):
@@ -923,6 +983,11 @@ def test_row20_long_run_through_the_command_line(capsys, tmp_path, monkeypatch, 
     assert rc == 0, err
     assert "recorded in chunks" in err
     assert record(tmp_path / "o")["t_end"] == pytest.approx(0.999) and trace_rows(tmp_path / "o") == 1000
+    assert "trace and recording" in err and (tmp_path / "o" / "recording.rrd").stat().st_size > 10_000
+    rc, out, err = main(capsys, "run", "stand-still", "--set", "duration=1", "--no-recording", "--out",
+                        tmp_path / "o", "--overwrite")
+    assert rc == 0, err
+    assert sorted(x.name for x in (tmp_path / "o").iterdir()) == ["metrics.json", "trace.parquet"]
     rc, out, err = main(capsys, *S, "--set", "duration=1", "--set", f"controller={files['c']}:RaisesBase",
                         "--out", tmp_path / "e")
     assert rc == 1 and record(tmp_path / "e")["status"] == "controller-error" and trace_rows(tmp_path / "e") == 300

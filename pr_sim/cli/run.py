@@ -101,7 +101,7 @@ def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> tuple[Run, 
             print(f"pr-sim: warning: {warning}", file=sys.stderr)
         long = is_long(sim)
         if long:  # recorded, derived and written in chunks: memory that does not grow with its length
-            run = run_long(sc, ov, params, sim, out, after_loop=hold.defer)
+            run = run_long(sc, ov, params, sim, out, after_loop=hold.defer, recording=not args.no_recording)
         else:
             bar = Progress(sc.name, progress_enabled(args), unit="s simulated")
             try:  # a Ctrl-C after the loop waits for the files

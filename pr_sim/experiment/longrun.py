@@ -10,9 +10,10 @@ same numbers as for the whole run), is appended to the staged
 :mod:`pr_sim.experiment.base_metrics`, so the metrics are the same bit for bit). Then metrics.json
 is staged and both files are committed as for any run.
 
-``recording.rrd`` is not written for such runs (the recording is not written
-in chunks yet); ``pr-sim run`` says so on stderr. ``Run.trace`` of such a run
-reads the written ``trace.parquet``.
+``recording.rrd`` is written chunk by chunk too
+(:class:`~pr_sim.io.recording.chunked.ChunkedRecording`, each chunk flushed to
+the staged file as it comes), unless ``recording`` is off. ``Run.trace`` of
+such a run reads the written ``trace.parquet``.
 """
 from __future__ import annotations
 
@@ -86,6 +87,15 @@ class ChunkWriter:
         self.names: list[str] | None = None
         self.all_nan: dict[str, bool] = {}
         self.rows = 0
+        self.recorder: Any = None
+        """A :class:`~pr_sim.io.recording.chunked.ChunkedRecording` each chunk is also sent to (None: none)."""
+        self._record: Callable[[RunResult, Mapping[str, np.ndarray]], Any] | None = None
+
+    def record_to(self, path: Path, make: Callable[[RunResult, Mapping[str, np.ndarray]], Any]) -> None:
+        """Also write each chunk into the recording at ``path`` (``make`` builds its RunRecord)."""
+        from pr_sim.io.recording.chunked import ChunkedRecording
+
+        self.recorder, self._record = ChunkedRecording(path), make
 
     def __call__(self, chunk: RunResult) -> None:
         import pyarrow as pa
@@ -108,6 +118,8 @@ class ChunkWriter:
             self.writer = pq.ParquetWriter(self.path, table.schema, compression="zstd")
         self.writer.write_table(table.cast(self.writer.schema))
         self.rows += chunk.n
+        if self.recorder is not None and chunk.n:
+            self.recorder.add(self._record(chunk, cols))
 
     def close(self) -> None:
         """Finish the file; drop probe columns that were NaN in every row (as a whole-run trace does)."""
@@ -141,8 +153,9 @@ def is_long(sim: Any) -> bool:
 
 
 def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], sim: Any, out: Path,
-             after_loop: Callable[[], None] | None = None) -> Run:
-    """Simulate a prepared long run recording it in chunks; write and commit trace.parquet and metrics.json.
+             after_loop: Callable[[], None] | None = None, recording: bool = True) -> Run:
+    """Simulate a prepared long run in chunks; write and commit trace.parquet, recording.rrd (unless
+    ``recording`` is false) and metrics.json.
 
     The caller holds the folder's lock (:func:`pr_sim.io.lock.lock_dir`).
     Returns the :class:`Run` (its trace read from the written file on demand).
@@ -155,7 +168,15 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
     holder: list[ChunkWriter] = []
 
     def write_trace(tmp: Path) -> None:
+        if recording:  # recording.rrd staged beside trace.parquet, written chunk by chunk as the loop runs
+            staged["recording.rrd"] = stage(out / "recording.rrd", lambda rec: simulate(tmp, rec))
+        else:
+            simulate(tmp, None)
+
+    def simulate(tmp: Path, rec_tmp: Path | None) -> None:
         w = ChunkWriter(sim, params, tmp, {"scenario": sc.name, "seed": str(params["seed"])})
+        if rec_tmp is not None:
+            w.record_to(rec_tmp, chunk_record(sc, params, sim))
         holder.append(w)
         loop = ClosedLoop(sim.model, sim.data, sim.controller, sim.robot, sim.refs, sim.config, sim.sensors,
                           sim.limits, sim.events, sim.handles, sim.world, sink=w, chunk_rows=CHUNK_ROWS)
@@ -170,6 +191,8 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
             after_loop()
         w(loop.result())
         w.close()
+        if w.recorder is not None:
+            w.recorder.close()
 
     try:
         staged["trace.parquet"] = stage(out / "trace.parquet", write_trace)
@@ -196,11 +219,28 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
         discard(staged)
         raise OutputError(f"cannot write the outputs to {out}: {type(exc).__name__}: {one_line(exc)}") from exc
     except BaseException:
+        if holder and holder[0].recorder is not None:
+            holder[0].recorder.abort()
         discard(staged)
         raise
-    print(f"pr-sim: note: a run of more than {LONG_RUN_STEPS // 1000} s is recorded in chunks; "
-          "recording.rrd is not written for it", file=sys.stderr)
+    print(f"pr-sim: note: a run of more than {LONG_RUN_STEPS // 1000} s is recorded in chunks of "
+          f"{CHUNK_ROWS // 1000} s (trace{' and recording' if recording else ''})", file=sys.stderr)
     return run
+
+
+def chunk_record(sc: Scenario, params: Mapping[str, Any], sim: Any) -> Callable[[RunResult, Mapping[str, np.ndarray]], Any]:
+    """``make(chunk, columns)``: the :class:`~pr_sim.io.recording.record.RunRecord` of one chunk of rows."""
+    from pr_sim.io.panels import layout_for
+    from pr_sim.io.recording.record import RunRecord
+
+    layout = layout_for(sc.name, dict(params), sc.bounds, sc.recording)
+    name = str(params["roll_controller"])
+
+    def make(chunk: RunResult, cols: Mapping[str, np.ndarray]) -> Any:
+        return RunRecord(name=name, model=sim.model, t=chunk.t[:chunk.n], body_pos=chunk.body_pos,
+                         body_quat=chunk.body_quat, pose_stride=chunk.pose_stride, trace=cols, layout=layout)
+
+    return make
 
 
 class _FileTrace:

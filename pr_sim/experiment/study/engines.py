@@ -85,11 +85,17 @@ def reap_helpers() -> None:
 # The local pool
 
 
+PREFETCH = 2
+"""Tasks handed to a local worker ahead of its results: it starts its next run while the client writes the
+last one's files (the client's serial work, hidden)."""
+
+
 @dataclass
 class _Worker:
     proc: Any
     conn: Any
-    task: dict[str, Any] | None = None
+    tasks: list[dict[str, Any]] = field(default_factory=list)
+    """Handed to it and not yet returned, in order (the first is the one running)."""
     started: float = field(default_factory=time.monotonic)
 
 
@@ -168,10 +174,10 @@ class LocalPool:
         while True:
             if not stop:
                 for w in pool:
-                    if w.task is None and queue:
-                        w.task = queue.pop()
-                        w.conn.send(w.task)
-            busy = [w for w in pool if w.task is not None]
+                    while len(w.tasks) < PREFETCH and queue:
+                        w.tasks.append(queue.pop())
+                        w.conn.send(w.tasks[-1])
+            busy = [w for w in pool if w.tasks]
             if not busy:
                 return
             if stop and deadline is None:
@@ -188,22 +194,23 @@ class LocalPool:
 
     def _collect(self, w: _Worker, pool: list[_Worker], queue: list, on_result: OnResult, stop: Stop) -> None:
         """Hand on a finished worker's result, or report its death and replace it."""
-        res = None
+        got = False
         try:
-            if w.conn.poll():
+            while w.tasks and w.conn.poll():  # every result already there
                 res = w.conn.recv()
+                w.tasks = [t for t in w.tasks if t["index"] != res["index"]]
+                on_result(res)
+                got = True
         except (EOFError, OSError):
-            res = None
-        if res is not None:
-            w.task = None
-            on_result(res)
-            return
-        if w.proc.is_alive():
+            pass
+        if got or w.proc.is_alive():
             return
         w.proc.join()
-        task, w.task = w.task, None
+        running, rest = w.tasks[0], w.tasks[1:]
+        w.tasks = []
         status = Status.INTERRUPTED if stop else Status.WORKER_DIED
-        on_result(result_row(task["index"], status.value, _death(w.proc)))
+        on_result(result_row(running["index"], status.value, _death(w.proc)))
+        queue.extend(reversed(rest))  # handed on but never started: run elsewhere (or reported not run)
         with contextlib.suppress(OSError):
             w.conn.close()
         pool.remove(w)

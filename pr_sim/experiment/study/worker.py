@@ -115,7 +115,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
 
 _SIGNALLED = False
-"""In a local pool worker: SIGINT arrived outside the closed loop during the current task."""
+"""In a local pool worker: SIGINT arrived outside the closed loop (the study is stopping)."""
 
 
 def _note_signal(signum: int, frame: object) -> None:
@@ -126,14 +126,17 @@ def _note_signal(signum: int, frame: object) -> None:
 def serve(conn: Any) -> None:
     """A local pool worker: ``conn.recv()`` a task, ``conn.send()`` its result, until ``None`` or EOF.
 
+    Tasks may arrive ahead of the results (the pool hands on two at a time); once a run was interrupted
+    the later ones are answered ``not-run`` without running.
+
     Inside the closed loop SIGINT and SIGTERM end the run as ``interrupted`` (the loop's own handler).
     Outside it SIGINT is noted (a run being built then does not start its loop) and SIGTERM ignored:
     the parent decides when the study stops, and kills a worker with SIGKILL.
     """
-    global _SIGNALLED
     signal.signal(signal.SIGINT, _note_signal)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     warm()
+    stopping = False  # SIGINT came: the study is stopping; tasks handed on ahead are answered 'not-run'
     while True:
         try:
             task = conn.recv()
@@ -141,8 +144,12 @@ def serve(conn: Any) -> None:
             return
         if task is None:
             return
-        _SIGNALLED = False
-        res = run_task(task)
+        stopping = stopping or _SIGNALLED  # a SIGINT between two tasks stops too (the flag is never reset)
+        if stopping:
+            res = result_row(task["index"], Status.NOT_RUN.value, "the study stopped before it started")
+        else:
+            res = run_task(task)
+            stopping = _SIGNALLED or res["status"] == Status.INTERRUPTED.value
         try:
             conn.send(res)
         except (BrokenPipeError, OSError):

@@ -995,7 +995,8 @@ def test_row20_long_run_through_the_command_line(capsys, tmp_path, monkeypatch, 
 
 @pytest.mark.slow
 def test_row20_3600_s_run_peak_memory_and_loop_start(tmp_path, files):
-    """The real thing (about 2.5 min): peak RSS under 500 MB; prints it and the loop's start time."""
+    """The real thing (a few minutes), recording on: peak RSS under 500 MB and the loop started within 1 s of the
+    command; prints both and the recording's size."""
     import resource
 
     marker = tmp_path / "first-step"
@@ -1006,15 +1007,18 @@ def test_row20_3600_s_run_peak_memory_and_loop_start(tmp_path, files):
                     "            open(os.environ['PR_SIM_MARKER'], 'w').write(repr(time.time()))\n"
                     "        return 900.0 * (theta_ref - meas.att_roll) - 90.0 * meas.gyro_x\n")
     t0 = time.time()
-    r = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", *S, "--set", "duration=3600",
+    r = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", "run", "stand-still", "--set", "duration=3600",
                         "--set", f"roll_controller={ctrl}:Stamp", "--out", str(tmp_path / "o")],
                        env={**ENV, "PR_SIM_MARKER": str(marker)}, capture_output=True, text=True, timeout=1800)
     assert r.returncode in (0, 1), r.stderr
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     start_s = float(marker.read_text()) - t0
-    print(f"\n3600 s run: peak RSS {peak_mb:.0f} MB, loop started {start_s:.2f} s after the command")
+    rrd_mb = (tmp_path / "o" / "recording.rrd").stat().st_size / 1e6
+    print(f"\n3600 s run: peak RSS {peak_mb:.0f} MB, loop started {start_s:.2f} s after the command, "
+          f"recording.rrd {rrd_mb:.0f} MB")
     assert peak_mb <= 500
-    assert trace_rows(tmp_path / "o") == 3_600_000
+    assert start_s <= 1.0
+    assert trace_rows(tmp_path / "o") == 3_600_000 and rrd_mb > 100  # every sample recorded
 
 
 # ---------------------------------------------------------------------------------------------- row 21

@@ -88,14 +88,13 @@ class ChunkWriter:
         self.all_nan: dict[str, bool] = {}
         self.rows = 0
         self.recorder: Any = None
-        """A :class:`~pr_sim.io.recording.chunked.ChunkedRecording` each chunk is also sent to (None: none)."""
-        self._record: Callable[[RunResult, Mapping[str, np.ndarray]], Any] | None = None
+        """A :class:`~pr_sim.io.recording.chunked.ChunkedRecording` each chunk is also sent to (None: none);
+        made at the first chunk, so Rerun is imported after the loop started."""
+        self._record: tuple[Path, Callable[[RunResult, Mapping[str, np.ndarray]], Any]] | None = None
 
     def record_to(self, path: Path, make: Callable[[RunResult, Mapping[str, np.ndarray]], Any]) -> None:
         """Also write each chunk into the recording at ``path`` (``make`` builds its RunRecord)."""
-        from pr_sim.io.recording.chunked import ChunkedRecording
-
-        self.recorder, self._record = ChunkedRecording(path), make
+        self._record = (path, make)
 
     def __call__(self, chunk: RunResult) -> None:
         import pyarrow as pa
@@ -118,8 +117,12 @@ class ChunkWriter:
             self.writer = pq.ParquetWriter(self.path, table.schema, compression="zstd")
         self.writer.write_table(table.cast(self.writer.schema))
         self.rows += chunk.n
-        if self.recorder is not None and chunk.n:
-            self.recorder.add(self._record(chunk, cols))
+        if self._record is not None and chunk.n:
+            if self.recorder is None:
+                from pr_sim.io.recording.chunked import ChunkedRecording
+
+                self.recorder = ChunkedRecording(self._record[0])
+            self.recorder.add(self._record[1](chunk, cols))
 
     def close(self) -> None:
         """Finish the file; drop probe columns that were NaN in every row (as a whole-run trace does)."""
@@ -230,15 +233,18 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
 
 def chunk_record(sc: Scenario, params: Mapping[str, Any], sim: Any) -> Callable[[RunResult, Mapping[str, np.ndarray]], Any]:
     """``make(chunk, columns)``: the :class:`~pr_sim.io.recording.record.RunRecord` of one chunk of rows."""
-    from pr_sim.io.panels import layout_for
-    from pr_sim.io.recording.record import RunRecord
-
-    layout = layout_for(sc.name, dict(params), sc.bounds, sc.recording)
     name = str(params["roll_controller"])
+    layout: list[Any] = []
 
     def make(chunk: RunResult, cols: Mapping[str, np.ndarray]) -> Any:
+        from pr_sim.io.recording.record import RunRecord  # Rerun imported once the loop runs
+
+        if not layout:
+            from pr_sim.io.panels import layout_for
+
+            layout.append(layout_for(sc.name, dict(params), sc.bounds, sc.recording))
         return RunRecord(name=name, model=sim.model, t=chunk.t[:chunk.n], body_pos=chunk.body_pos,
-                         body_quat=chunk.body_quat, pose_stride=chunk.pose_stride, trace=cols, layout=layout)
+                         body_quat=chunk.body_quat, pose_stride=chunk.pose_stride, trace=cols, layout=layout[0])
 
     return make
 

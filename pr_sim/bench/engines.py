@@ -50,6 +50,7 @@ def bench_engines(scenario: str = "flat-turn", runs: int = 32, log: Callable[[st
     out["speedup_1_to_2"] = r[ROWS[0]]["wall_s"] / r[ROWS[1]]["wall_s"]
     if dask:
         out["dask_over_local"] = r[ROWS[2]]["wall_s"] / r[ROWS[1]]["wall_s"]
+    out["loop_contention"] = r[ROWS[1]]["loop_s_median"] / r[ROWS[0]]["loop_s_median"]
     out["same_summary"] = len(set(summaries.values())) == 1
     return out
 
@@ -65,6 +66,7 @@ def format_engines(res: dict[str, Any]) -> str:
     if "dask_over_local" in res:
         lines.append(f"Dask LocalCluster / local pool, 2 workers: {res['dask_over_local']:.3f}x (target <= 1.15x)")
     lines.append("summary.csv identical on every engine: " + ("yes" if res["same_summary"] else "NO"))
-    lines.append("(The closed loop's own time per run should not grow with the workers; if it does, other "
-                 "processes were using the CPUs and the ratios understate the engines.)")
+    if "loop_contention" in res:
+        lines.append(f"closed loop per run, 2 workers / 1 worker: {res['loop_contention']:.2f}x (1.00x on an idle "
+                     "machine; above it, other processes were using the CPUs and the ratios understate the engines)")
     return "\n".join(lines)

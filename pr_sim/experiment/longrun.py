@@ -38,11 +38,14 @@ CHUNK_ROWS = 65_000
 """Rows per chunk (65 s; some 30 MB of record and 20 MB of trace); rounded up to a multiple of pose_stride."""
 
 class MetricsAccumulator:
-    """The metrics of :func:`pr_sim.experiment.metrics.compute`, folded chunk by chunk by the same functions.
+    """The metrics of :func:`pr_sim.experiment.metrics.compute`, from a run recorded in chunks, by the same functions.
 
-    The base metrics fold their sufficient statistics (:class:`~pr_sim.experiment.base_metrics.BaseStats`,
-    exact whatever the chunking); the event and payload metrics read the few columns of
-    :data:`~pr_sim.experiment.metrics.EVENT_COLUMNS`, kept whole.
+    The base metrics fold their sufficient statistics chunk by chunk
+    (:class:`~pr_sim.experiment.base_metrics.BaseStats`, exact whatever the chunking: nothing is kept). The event
+    and payload metrics (:func:`~pr_sim.experiment.metrics.event_metrics`,
+    :func:`~pr_sim.experiment.payload_metrics.compute_payload`) read their few columns
+    (:data:`~pr_sim.experiment.metrics.EVENT_COLUMNS`) back from the written ``trace.parquet`` once the loop has
+    ended, so nothing grows while the run runs.
     """
 
     def __init__(self, p: Mapping[str, Any], tread: float, g: float, roll_stop: float, dt: float = 1e-3,
@@ -51,28 +54,42 @@ class MetricsAccumulator:
 
         self.p, self.tread, self.g, self.dt, self.load_times = p, tread, g, dt, load_times
         self.stats = BaseStats(p["steady_start"], (p["window_start"], p["window_end"]), roll_stop)
-        self.events: list[dict[str, np.ndarray]] = []
-        """The columns of :data:`~pr_sim.experiment.metrics.EVENT_COLUMNS`, kept whole (about 4 % of a trace)."""
 
     def add(self, col: Mapping[str, np.ndarray]) -> None:
-        if not len(col["t"]):
-            return
-        self.events.append({k: np.asarray(col[k]).copy() for k in EVENT_COLUMNS if k in col})
         self.stats.add(col)
 
-    def metrics(self, status: Status) -> dict[str, Any]:
+    def metrics(self, status: Status, trace: Path) -> dict[str, Any]:
+        """Every metric; ``trace``: the run's written ``trace.parquet``."""
         from pr_sim.experiment.base_metrics import base_metrics
         from pr_sim.experiment.payload_metrics import compute_payload
 
         out = base_metrics(self.stats, self.p, status, self.tread, self.g, self.dt)
-        if self.events:
-            ev = {k: np.concatenate([c[k] for c in self.events]) for k in self.events[0]}
+        ev = event_columns(trace)
+        if len(ev.get("t", ())):
             out.update(event_metrics(ev, dict(self.p), self.dt))
             steady = (ev["t"] >= self.p["steady_start"] - 1e-9) & (status == Status.OK)
             out.update(compute_payload(ev, steady, self.load_times, self.dt, status == Status.OK))
         else:
             out.update(event_metrics({"t": np.zeros(0), "a_y_true": np.zeros(0)}, dict(self.p), self.dt))
         return out
+
+
+def event_columns(trace: Path) -> dict[str, np.ndarray]:
+    """The columns of :data:`~pr_sim.experiment.metrics.EVENT_COLUMNS` in a ``trace.parquet``, read row group by
+    row group into one array each (one copy in memory, not two)."""
+    import pyarrow.parquet as pq
+
+    pf = pq.ParquetFile(trace)
+    n = pf.metadata.num_rows
+    out: dict[str, np.ndarray] = {}
+    for k in (c for c in EVENT_COLUMNS if c in pf.schema_arrow.names):
+        arr, i = np.empty(n), 0
+        for batch in pf.iter_batches(columns=[k], batch_size=CHUNK_ROWS):
+            x = batch.column(0).to_numpy(zero_copy_only=False)
+            arr[i:i + len(x)] = x
+            i += len(x)
+        out[k] = arr
+    return out
 
 
 class ChunkWriter:
@@ -201,7 +218,7 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
         staged["trace.parquet"] = stage(out / "trace.parquet", write_trace)
         w, wall = holder[0], float(holder[1])  # type: ignore[arg-type]
         loop = sim.loop
-        metrics = w.acc.metrics(loop.status)
+        metrics = w.acc.metrics(loop.status, staged["trace.parquet"])
         from pr_sim.sim.model import model_facts
 
         as_built = model_facts(sim.model, sim.handles)  # after the run: with any payload loaded

@@ -865,7 +865,7 @@ def test_row20_blocks_draw_the_same_noise_as_one_draw():
 
 
 def test_row20_long_run_is_recorded_in_chunks_of_bounded_size():
-    """A 3600 s run holds one chunk of record (65 000 rows), not 3.6 million (1.7 GB)."""
+    """A 3600 s run holds one chunk of record (CHUNK_ROWS, 16 000 rows), not 3.6 million (1.7 GB)."""
     from pr_sim.experiment import longrun
     from pr_sim.experiment.runner import prepare
     from pr_sim.sim.loop import ClosedLoop

@@ -63,6 +63,15 @@ class BaseStats:
     w_max: float = -math.inf
     w_sum: float = 0.0
     w_n: int = 0
+    scrape_n: int = 0
+    """Rows with the axle housing on the ground (``housing_contact`` > 0)."""
+    scrape_rises: int = 0
+    first_scrape_t: float = math.nan
+    scraping: bool = False
+    """The last row folded had the housing on the ground."""
+    sm_min: float = math.nan
+    """Smallest non-NaN ``support_margin`` (NaN: none)."""
+    sm_finite: bool = False
 
     @classmethod
     def of(cls, col: Mapping[str, np.ndarray], p: Mapping[str, Any], roll_stop: float = math.inf) -> BaseStats:
@@ -91,6 +100,7 @@ class BaseStats:
         drift = np.hypot(col["base_x"] - self.x0[0], col["base_y"] - self.x0[1])
         self.max_drift = max(self.max_drift, float(np.max(drift)))
         self._add_steady(col, t >= self.steady_start - 1e-9)
+        self._add_events(col)
         w0, w1 = self.window
         if math.isfinite(w0) and math.isfinite(w1):
             w = (t >= w0) & (t <= w1)
@@ -99,6 +109,28 @@ class BaseStats:
                 self.w_max = max(self.w_max, float(np.max(r)))
                 self.w_sum = seq_sum(self.w_sum, r)
                 self.w_n += int(np.count_nonzero(w))
+
+    def _add_events(self, col: Mapping[str, np.ndarray]) -> None:
+        """Scrapes (``housing_contact``) and the support margin, when the trace has them."""
+        hc = col.get("housing_contact")
+        if hc is not None:
+            on = hc > 0
+            self.scrape_n += int(np.count_nonzero(on))
+            prev = np.empty(len(on), dtype=bool)
+            prev[0] = self.scraping
+            prev[1:] = on[:-1]
+            rise = np.flatnonzero(on & ~prev)
+            if len(rise) and self.scrape_rises == 0:
+                self.first_scrape_t = float(col["t"][rise[0]])
+            self.scrape_rises += int(len(rise))
+            self.scraping = bool(on[-1])
+        sm = col.get("support_margin")
+        if sm is not None:
+            ok = ~np.isnan(sm)
+            if ok.any():
+                m = float(np.min(sm[ok]))
+                self.sm_min = m if math.isnan(self.sm_min) else min(self.sm_min, m)
+                self.sm_finite = self.sm_finite or bool(np.any(np.isfinite(sm)))
 
     def _add_steady(self, col: Mapping[str, np.ndarray], s: np.ndarray) -> None:
         ns = int(np.count_nonzero(s))
@@ -153,3 +185,9 @@ def base_metrics(st: BaseStats, p: Mapping[str, Any], status: str, tread: float,
     out["roll_over_rigid"] = (out["max_abs_roll"] / math.asin(p["height"] / tread)
                               if p["terrain"] == "bump" else nan)
     return out
+
+
+def scrape_metrics(st: BaseStats, dt: float = 1e-3) -> dict[str, Any]:
+    """``scrape_time``, ``scrape_count``, ``first_scrape_t`` and ``min_support_margin`` from :class:`BaseStats`."""
+    return {"scrape_time": float(st.scrape_n * dt), "scrape_count": st.scrape_rises,
+            "first_scrape_t": st.first_scrape_t, "min_support_margin": st.sm_min if st.sm_finite else math.nan}

@@ -17,6 +17,7 @@ such a run reads the written ``trace.parquet``.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -34,8 +35,9 @@ from pr_sim.status import Status
 
 LONG_RUN_STEPS = 600_000
 """Runs longer than this many control steps (600 s) are recorded in chunks."""
-CHUNK_ROWS = 65_000
-"""Rows per chunk (65 s; some 30 MB of record and 20 MB of trace); rounded up to a multiple of pose_stride."""
+CHUNK_ROWS = 16_000
+"""Rows per chunk (16 s; some 8 MB of record, 6 MB of trace and the recording's columns); rounded up to a
+multiple of pose_stride. (65 000 rows made the 3600 s run's peak about 100 MB larger.)"""
 
 class MetricsAccumulator:
     """The metrics of :func:`pr_sim.experiment.metrics.compute`, from a run recorded in chunks, by the same functions.
@@ -63,33 +65,61 @@ class MetricsAccumulator:
         from pr_sim.experiment.base_metrics import base_metrics
         from pr_sim.experiment.payload_metrics import compute_payload
 
-        out = base_metrics(self.stats, self.p, status, self.tread, self.g, self.dt)
-        ev = event_columns(trace)
-        if len(ev.get("t", ())):
-            out.update(event_metrics(ev, dict(self.p), self.dt))
-            steady = (ev["t"] >= self.p["steady_start"] - 1e-9) & (status == Status.OK)
-            out.update(compute_payload(ev, steady, self.load_times, self.dt, status == Status.OK))
-        else:
-            out.update(event_metrics({"t": np.zeros(0), "a_y_true": np.zeros(0)}, dict(self.p), self.dt))
+        p = dict(self.p)
+        out = base_metrics(self.stats, p, status, self.tread, self.g, self.dt)
+        full, transient = event_columns(trace, p, self.dt)
+        out.update(event_metrics(transient, p, self.dt, self.stats))
+        if len(full.get("t", ())):
+            steady = (full["t"] >= p["steady_start"] - 1e-9) & (status == Status.OK)
+            out.update(compute_payload(full, steady, self.load_times, self.dt, status == Status.OK))
         return out
 
 
-def event_columns(trace: Path) -> dict[str, np.ndarray]:
+_FOLLOW_COLUMNS = ("follow_error", "person_speed", "person_distance", "path_offset", "track_age")
+TRANSIENT_MARGIN = 200
+"""Rows read either side of the turn-transient window (its moving mean reaches 25 rows out)."""
+
+
+def event_columns(trace: Path, p: Mapping[str, Any], dt: float) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """The columns of :data:`~pr_sim.experiment.metrics.EVENT_COLUMNS` in a ``trace.parquet``, read row group by
-    row group into one array each (one copy in memory, not two)."""
+    row group into one array each (one copy in memory, not two): (the payload's, event_metrics').
+
+    Without following columns, ``a_y_true`` (read by the turn transient only) is read around the transient window
+    only: a moving mean away from its array's ends is the same numbers on a slice.
+    """
     import pyarrow.parquet as pq
 
     pf = pq.ParquetFile(trace)
-    n = pf.metadata.num_rows
-    out: dict[str, np.ndarray] = {}
-    for k in (c for c in EVENT_COLUMNS if c in pf.schema_arrow.names):
-        arr, i = np.empty(n), 0
-        for batch in pf.iter_batches(columns=[k], batch_size=CHUNK_ROWS):
-            x = batch.column(0).to_numpy(zero_copy_only=False)
-            arr[i:i + len(x)] = x
-            i += len(x)
-        out[k] = arr
-    return out
+    n, names = pf.metadata.num_rows, pf.schema_arrow.names
+    follow = any(k in names for k in _FOLLOW_COLUMNS)
+    rows = (0, n)
+    if not follow:
+        t0 = p["transient_start"] if math.isfinite(p["transient_start"]) else p["omega_ramp_start"]
+        t1 = p["transient_end"] if math.isfinite(p["transient_end"]) else p["steady_start"]
+        lo = max(0, int(math.floor(t0 / dt)) - TRANSIENT_MARGIN) if math.isfinite(t0) else 0
+        hi = min(n, int(math.ceil(t1 / dt)) + TRANSIENT_MARGIN) if math.isfinite(t1) else n
+        rows = (min(lo, n), max(min(lo, n), hi))
+    full = {k: _read_column(pf, k, 0, n) for k in EVENT_COLUMNS if k in names and k != "a_y_true"}
+    transient = {k: full[k] for k in _FOLLOW_COLUMNS if k in full}
+    if "t" in names:
+        transient["t"] = full["t"][rows[0]:rows[1]]
+    if "a_y_true" in names:
+        transient["a_y_true"] = _read_column(pf, "a_y_true", *rows)
+    return full, transient
+
+
+def _read_column(pf: Any, name: str, lo: int, hi: int) -> np.ndarray:
+    """Rows ``lo:hi`` of one column of a Parquet file, row group by row group."""
+    arr, i = np.empty(hi - lo), 0
+    for batch in pf.iter_batches(columns=[name], batch_size=CHUNK_ROWS):
+        x = batch.column(0).to_numpy(zero_copy_only=False)
+        a, b = max(lo, i), min(hi, i + len(x))
+        if a < b:
+            arr[a - lo:b - lo] = x[a - i:b - i]
+        i += len(x)
+        if i >= hi:
+            break
+    return arr
 
 
 class ChunkWriter:

@@ -75,39 +75,32 @@ def compute(col: dict[str, np.ndarray], p: dict[str, Any], status: str, tread: f
     from pr_sim.experiment.base_metrics import BaseStats, base_metrics
 
     t = col["t"]
-    out = base_metrics(BaseStats.of(col, p, roll_stop), p, status, tread, g, dt)  # long runs fold the same
+    st = BaseStats.of(col, p, roll_stop)
+    out = base_metrics(st, p, status, tread, g, dt)  # long runs fold the same statistics chunk by chunk
     complete = status == Status.OK
     s = (t >= p["steady_start"] - 1e-9) & complete
-    out.update(event_metrics(col, p, dt))
+    out.update(event_metrics(col, p, dt, st))
     from pr_sim.experiment.payload_metrics import compute_payload
 
     out.update(compute_payload(col, s, load_times, dt, complete) if len(t) else {})
     return out
 
 
-EVENT_COLUMNS = ("t", "a_y_true", "housing_contact", "support_margin", "follow_error", "person_speed",
+EVENT_COLUMNS = ("t", "a_y_true", "follow_error", "person_speed",
                  "person_distance", "path_offset", "track_age", "roll", "roll_balance", "bag_fwd", "bag_lat", "bag_up",
                  "bag_f_lat", "bag_f_up")
-"""The trace columns :func:`event_metrics` and the payload metrics read (a long run keeps only these for them,
+"""The trace columns :func:`event_metrics` and the payload metrics read whole (a long run reads only these back,
 see :mod:`pr_sim.experiment.longrun`)."""
 
 
-def event_metrics(col: dict[str, np.ndarray], p: dict[str, Any], dt: float = 1e-3) -> dict[str, Any]:
-    """Scrapes, the support margin, the turn transient and following (columns of :data:`EVENT_COLUMNS`)."""
-    import numpy as np
-
+def event_metrics(col: dict[str, np.ndarray], p: dict[str, Any], dt: float, stats: Any) -> dict[str, Any]:
+    """Scrapes and the support margin (from ``stats``, the run's
+    :class:`~pr_sim.experiment.base_metrics.BaseStats`), the turn transient and following (columns of
+    :data:`EVENT_COLUMNS`)."""
+    from pr_sim.experiment.base_metrics import scrape_metrics
     from pr_sim.experiment.follow_metrics import compute_follow
 
-    t = col["t"]
-    out: dict[str, Any] = {}
-    hc = col.get("housing_contact", np.zeros(len(t)))
-    out["scrape_time"] = float(np.count_nonzero(hc > 0) * dt)
-    rise = np.flatnonzero(np.diff(np.concatenate([[0.0], (hc > 0).astype(float)])) > 0)
-    out["scrape_count"] = int(len(rise))
-    out["first_scrape_t"] = float(t[rise[0]]) if len(rise) else math.nan
-    sm = col.get("support_margin")
-    out["min_support_margin"] = (float(np.nanmin(sm)) if sm is not None and len(sm) and np.any(np.isfinite(sm))
-                                 else math.nan)
+    out = scrape_metrics(stats, dt)
     out.update(compute_follow(col, p, dt))
     return out
 

@@ -43,8 +43,14 @@ def balance_error(col: dict[str, np.ndarray], dt: float) -> np.ndarray:
     if len(b) < n:
         return col["roll"] - b
     pad = np.pad(b, (n // 2, n // 2), mode="edge")
-    c = np.cumsum(np.concatenate([[0.0], pad]))
-    return col["roll"] - (c[n:] - c[:-n]) / n
+    c = np.empty(len(pad) + 1)  # the running sum with a leading 0, built in place (a long run: 3.6 M rows)
+    c[0] = 0.0
+    np.cumsum(pad, out=c[1:])
+    del pad
+    mean = c[n:] - c[:-n]
+    del c
+    mean /= n
+    return np.subtract(col["roll"], mean, out=mean)
 
 
 def compute_payload(col: dict[str, np.ndarray], steady: np.ndarray, event_t: Sequence[float], dt: float,

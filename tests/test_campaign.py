@@ -913,6 +913,21 @@ def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatc
     assert sorted(x.name for x in out.iterdir()) == ["metrics.json", "recording.rrd", "trace.parquet"]
 
 
+def test_row20_balance_error_in_place_is_the_expression_it_replaced():
+    """The payload metrics' moving mean, built in place for long runs, gives the old expression's bits."""
+    from pr_sim.experiment import payload_metrics as pm
+
+    rng = np.random.default_rng(3)
+    n = max(1, int(round(pm.BALANCE_SMOOTH_S / 1e-3)) | 1)
+    for rows in (n, 3 * n + 7, 50_000):
+        b, r = rng.standard_normal(rows).cumsum() * 1e-3, rng.standard_normal(rows) * 1e-2
+        pad = np.pad(b, (n // 2, n // 2), mode="edge")
+        c = np.cumsum(np.concatenate([[0.0], pad]))
+        old = r - (c[n:] - c[:-n]) / n
+        new = pm.balance_error({"roll": r, "roll_balance": b}, 1e-3)
+        assert np.array_equal(old.view(np.uint64), new.view(np.uint64))
+
+
 def _rrd_temporal(path: Path) -> dict[tuple[str, str], tuple[np.ndarray, list]]:
     """Every temporal component of a recording: (entity, column) -> (sorted sim_time ns, values)."""
     import pyarrow as pa

@@ -533,6 +533,25 @@ def test_row13_sweep_imports_a_user_file_once_per_process(tmp_path, files, capsy
     assert len(set(lines)) == len(lines)  # each import in a different process
 
 
+@pytest.mark.parametrize("bad", [("--set", "v_ref=0.5,99"), ("--vary", "payload_mass=uniform(0,99)"),
+                                 ("--set", "nonsense=1,2")])
+def test_row13_refused_sweep_never_imports_the_user_file(tmp_path, files, capsys, bad):
+    """A sweep refused for a bad value or key: exit 2, one line, and the side-effecting file never ran."""
+    side = tmp_path / "side.log"
+    ctrl = tmp_path / "fresh_side.py"
+    ctrl.write_text(files["side"].read_text())  # a file no other test has imported in this process
+    os.environ["PR_SIM_SIDE"] = str(side)
+    try:
+        rc, _, err = main(capsys, "sweep", "stand-still", "--set", "duration=0.05", "--set", f"controller={ctrl}:Zero",
+                          *bad, "--samples", "3", "--workers", "1", "--out", tmp_path / "sw")
+    finally:
+        del os.environ["PR_SIM_SIDE"]
+    assert rc == 2 and "Traceback" not in err, err  # the study's progress lines, then one error line
+    assert [ln for ln in err.splitlines() if ln.startswith("pr-sim: error: ")] == [err.strip().splitlines()[-1]]
+    assert not side.exists(), "the user's file ran before the refusal"
+    assert not (tmp_path / "sw").exists()
+
+
 # ---------------------------------------------------------------------------------------------- row 8
 def test_row08_stale_recording_temporaries_are_removed(capsys, tmp_path):
     out = tmp_path / "o"

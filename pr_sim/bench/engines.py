@@ -42,8 +42,10 @@ def bench_engines(scenario: str = "flat-turn", runs: int = 32, log: Callable[[st
                             progress=io.StringIO(), report=False)
             wall = time.perf_counter() - t0
             loops = sorted(json.loads(f.read_text())["wall_time_s"] for f in res.out.glob("*/metrics.json"))
+            waits = sorted(r["wait_s"] for r in res.rows if r.get("wait_s") is not None)
             out["rows"][name] = {"wall_s": wall, "run_wall_s": res.run_wall_s, "validate_s": res.validate_s,
-                                 "s_per_run": res.run_wall_s / runs, "loop_s_median": loops[len(loops) // 2]}
+                                 "s_per_run": res.run_wall_s / runs, "loop_s_median": loops[len(loops) // 2],
+                                 "wait_ms_median": 1e3 * waits[len(waits) // 2] if waits else None}
             summaries[name] = (res.out / "summary.csv").read_bytes()
             log(f"{name}: {wall:.2f} s")
     r = out["rows"]
@@ -57,11 +59,12 @@ def bench_engines(scenario: str = "flat-turn", runs: int = 32, log: Callable[[st
 
 def format_engines(res: dict[str, Any]) -> str:
     lines = [f"Study engines: {res['runs']} runs of {res['scenario']} (whole study: validation, start-up, runs, "
-             "summary)", "", "| engine | wall [s] | running [s] | s per run | loop per run, median [s] |",
-             "|---|---|---|---|---|"]
+             "summary)", "", "| engine | wall [s] | running [s] | s per run | loop per run, median [s] | "
+             "worker idle before a run, median [ms] |", "|---|---|---|---|---|---|"]
     for name, row in res["rows"].items():
+        wait = row.get("wait_ms_median")
         lines.append(f"| {name} | {row['wall_s']:.2f} | {row['run_wall_s']:.2f} | {row['s_per_run']:.3f} | "
-                     f"{row['loop_s_median']:.3f} |")
+                     f"{row['loop_s_median']:.3f} | {'-' if wait is None else f'{wait:.1f}'} |")
     lines += ["", f"local pool speed-up from 1 to 2 workers: {res['speedup_1_to_2']:.2f}x (target >= 1.8x)"]
     if "dask_over_local" in res:
         lines.append(f"Dask LocalCluster / local pool, 2 workers: {res['dask_over_local']:.3f}x (target <= 1.15x)")

@@ -138,10 +138,12 @@ def serve(conn: Any) -> None:
     warm()
     stopping = False  # SIGINT came: the study is stopping; tasks handed on ahead are answered 'not-run'
     while True:
+        t_wait = time.perf_counter()
         try:
             task = conn.recv()
         except (EOFError, OSError):
             return
+        t_wait = time.perf_counter() - t_wait  # idle, waiting for the client (0 when a task was handed ahead)
         if task is None:
             return
         stopping = stopping or _SIGNALLED  # a SIGINT between two tasks stops too (the flag is never reset)
@@ -150,6 +152,7 @@ def serve(conn: Any) -> None:
         else:
             res = run_task(task)
             stopping = _SIGNALLED or res["status"] == Status.INTERRUPTED.value
+        res["wait_s"] = t_wait
         try:
             conn.send(res)
         except (BrokenPipeError, OSError):

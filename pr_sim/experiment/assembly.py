@@ -21,7 +21,7 @@ from pr_sim.interface import BuildContext, Controller, Measurements, RobotInfo
 from pr_sim.sim.loop import CONTROL_DT, ClosedLoop, Event, LoopConfig, RunResult
 from pr_sim.sim.truth import trace_columns
 from pr_sim.status import Status
-from pr_sim.sim.model import DEFAULT_SCENE, Handles, ModelFacts, compile_spec, load_spec, model_facts, robot_info
+from pr_sim.sim.model import DEFAULT_SCENE, Handles, ModelFacts, compile_spec, load_spec
 from pr_sim.sim.sensors import ChannelParams, EncoderParams, SensorParams
 from pr_sim.sim import plant
 from pr_sim.design.lqr import WheelGains, design_wheel_gains

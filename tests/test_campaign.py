@@ -176,7 +176,7 @@ class ChecksOff:
 def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     d = tmp_path_factory.mktemp("campaign")
     (d / "c.py").write_text(CONTROLLERS)
-    (d / "side.py").write_text(CONTROLLERS + "\nopen(os.environ['PR_SIM_SIDE'], 'a').write('imported\\n')\n")
+    (d / "side.py").write_text(CONTROLLERS + "\nopen(os.environ['PR_SIM_SIDE'], 'a').write(f'imported {os.getpid()}\\n')\n")
     (d / "afile").write_text("x")
     (d / "rk4").mkdir()
     scene = (ROOT / "models" / "scene.xml").read_text()
@@ -288,14 +288,48 @@ def test_row02_values_sharing_a_folder_are_refused(capsys, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.xfail(strict=False, reason="sweep folder names: studies issue (pr_sim/experiment/sweep.py)")
 def test_row02_sweep_folders_stay_inside_out(capsys, tmp_path):
-    """The sweep's own folder names (pr_sim/experiment/sweep.py, the studies issue's file)."""
+    """The sweep's own folder names (pr_sim/experiment/sweep.py): one path component whatever the values."""
+    from hypothesis import given, settings, strategies as st
+
     from pr_sim.experiment.sweep import folder_name
 
-    for v in ("../../x", "/etc/passwd", ".hidden", "a" * 300, "..", "."):
+    for v in ("../../x", "/etc/passwd", ".hidden", "a" * 300, "..", ".", ""):
         name = folder_name({"model": v})
         assert "/" not in name and name not in (".", "..") and not name.startswith(".") and len(name) <= 255
+        assert (Path("/base") / name).parent == Path("/base")
+    assert folder_name({"model": "a" * 300}) != folder_name({"model": "a" * 299})  # cut names stay distinct
+
+    @settings(max_examples=200, deadline=None)
+    @given(st.dictionaries(st.text(min_size=1, max_size=20), st.text(max_size=300), min_size=1, max_size=3))
+    def prop(values: dict) -> None:
+        name = folder_name(values)
+        assert name and len(name) <= 255 and not name.startswith(".") and (Path("/base") / name).parent == Path("/base")
+
+    prop()
+
+
+def test_row02_sweep_of_path_values_writes_only_inside_out(capsys, tmp_path):
+    """A sweep over model paths with '..' in them: every run folder is a direct child of --out."""
+    import shutil
+
+    from pr_sim.sim.model import DEFAULT_SCENE
+
+    (tmp_path / "a" / "b").mkdir(parents=True)
+    for d in (tmp_path / "a", tmp_path / "a" / "b"):
+        for f in DEFAULT_SCENE.parent.iterdir():
+            if f.is_file():
+                shutil.copy(f, d / f.name)
+    spec = f"model={tmp_path / 'a' / 'b' / DEFAULT_SCENE.name},{tmp_path / 'a' / 'b' / '..' / DEFAULT_SCENE.name}"
+    out = tmp_path / "w" / "sw"
+    rc, _, err = main(capsys, "sweep", "stand-still", "--set", "duration=0.02", "--set", "steady_start=0",
+                      "--set", spec, "--workers", "1", "--out", out)
+    assert rc == 0, err
+    assert sorted(p.name for p in (tmp_path / "w").iterdir()) == ["sw"]  # nothing next to --out
+    runs = [p for p in out.iterdir() if p.is_dir()]
+    assert len(runs) == 2
+    for r in runs:
+        assert r.resolve().parent == out.resolve() and (r / "metrics.json").is_file()
 
 
 # ---------------------------------------------------------------------------------------------- row 3
@@ -481,20 +515,41 @@ def test_row19_sweep_sigint_to_the_parent_interrupts_running_runs(tmp_path, file
     assert statuses and all(s == "interrupted" for s in statuses)  # not run to their 300 s end
 
 
-def test_row13_sweep_imports_a_user_file_once_per_process(tmp_path, files, capsys):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_row13_sweep_imports_a_user_file_once_per_process(tmp_path, files, capsys, workers):
+    """A 3-run sweep runs a side-effecting controller file once to validate and once per worker, never per run."""
     side = tmp_path / "side.log"
     os.environ["PR_SIM_SIDE"] = str(side)
     try:
         rc, _, err = main(capsys, "sweep", "stand-still", "--set", "duration=0.05", "--set", "steady_start=0", "--set",
-                          f"controller={files['side']}:Zero", "--set", "seed=1,2,3", "--workers", "1",
+                          f"controller={files['side']}:Zero", "--set", "seed=1,2,3", "--workers", str(workers),
                           "--out", tmp_path / "sw")
     finally:
         del os.environ["PR_SIM_SIDE"]
     assert rc in (0, 1), err
-    n = len(side.read_text().splitlines())
-    if n > 3:
-        pytest.xfail(f"sweep workers import the file {n} times: studies issue (sweep.py)")
-    assert n <= 3  # once in this process (validation) + at most once per worker process, never per run
+    assert len([d for d in (tmp_path / "sw").iterdir() if (d / "metrics.json").is_file()]) == 3
+    lines = side.read_text().splitlines()
+    assert len(lines) <= 1 + workers, lines  # the issue saw 6 for 3 runs
+    assert len(set(lines)) == len(lines)  # each import in a different process
+
+
+@pytest.mark.parametrize("bad", [("--set", "v_ref=0.5,99"), ("--vary", "payload_mass=uniform(0,99)"),
+                                 ("--set", "nonsense=1,2")])
+def test_row13_refused_sweep_never_imports_the_user_file(tmp_path, files, capsys, bad):
+    """A sweep refused for a bad value or key: exit 2, one line, and the side-effecting file never ran."""
+    side = tmp_path / "side.log"
+    ctrl = tmp_path / "fresh_side.py"
+    ctrl.write_text(files["side"].read_text())  # a file no other test has imported in this process
+    os.environ["PR_SIM_SIDE"] = str(side)
+    try:
+        rc, _, err = main(capsys, "sweep", "stand-still", "--set", "duration=0.05", "--set", f"controller={ctrl}:Zero",
+                          *bad, "--samples", "3", "--workers", "1", "--out", tmp_path / "sw")
+    finally:
+        del os.environ["PR_SIM_SIDE"]
+    assert rc == 2 and "Traceback" not in err, err  # the study's progress lines, then one error line
+    assert [ln for ln in err.splitlines() if ln.startswith("pr-sim: error: ")] == [err.strip().splitlines()[-1]]
+    assert not side.exists(), "the user's file ran before the refusal"
+    assert not (tmp_path / "sw").exists()
 
 
 # ---------------------------------------------------------------------------------------------- row 8
@@ -678,7 +733,7 @@ def test_row13_compare_imports_a_user_file_once(capsys, tmp_path, files):
     finally:
         del os.environ["PR_SIM_SIDE"]
     assert rc == 0, err
-    assert side.read_text().splitlines() == ["imported"]
+    assert side.read_text().splitlines() == [f"imported {os.getpid()}"]
 
 
 # ---------------------------------------------------------------------------------------------- row 14
@@ -829,7 +884,7 @@ def test_row20_blocks_draw_the_same_noise_as_one_draw():
 
 
 def test_row20_long_run_is_recorded_in_chunks_of_bounded_size():
-    """A 3600 s run holds one chunk of record (65 000 rows), not 3.6 million (1.7 GB)."""
+    """A 3600 s run holds one chunk of record (CHUNK_ROWS, 16 000 rows), not 3.6 million (1.7 GB)."""
     from pr_sim.experiment import longrun
     from pr_sim.experiment.runner import prepare
     from pr_sim.sim.loop import ClosedLoop
@@ -848,9 +903,10 @@ def test_row20_long_run_is_recorded_in_chunks_of_bounded_size():
     assert tail.t[0] == pytest.approx(longrun.CHUNK_ROWS * 1e-3)
 
 
-@pytest.mark.parametrize("scenario", ["flat-turn", "bump"])
-def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatch, scenario):
-    """Recorded in chunks of 1000 rows, the trace is the whole run's bit for bit; the metrics agree to 1e-9."""
+@pytest.mark.parametrize("scenario, rows", [("flat-turn", 1000), ("bump", 1000), ("flat-turn-load", 777)])
+def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatch, scenario, rows):
+    """Recorded in chunks of 1000 rows, the trace is the whole run's bit for bit, and so are the metrics (one
+    definition: pr_sim/experiment/base_metrics.py folds the same statistics in one piece or in chunks)."""
     import math
 
     from pr_sim.experiment import longrun
@@ -859,7 +915,7 @@ def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatc
     from pr_sim.io.trace import read_parquet
 
     whole = execute(scenario, {}, from_text=False)
-    monkeypatch.setattr(longrun, "CHUNK_ROWS", 1000)
+    monkeypatch.setattr(longrun, "CHUNK_ROWS", rows)
     out = tmp_path / "o"
     with lock_dir(out):
         sc, p, sim = prepare(scenario, {}, from_text=False)
@@ -868,13 +924,87 @@ def test_row20_chunked_run_gives_the_same_trace_and_metrics(tmp_path, monkeypatc
     assert list(tr) == list(whole.trace)
     for k in whole.trace:
         assert np.array_equal(whole.trace[k].view(np.uint64), np.asarray(tr[k]).view(np.uint64)), k
+    assert list(run.metrics) == list(whole.metrics)
     for k, v in whole.metrics.items():
         w = run.metrics[k]
-        if isinstance(v, float) and math.isfinite(v):
-            assert abs(w - v) <= 1e-9 * max(1.0, abs(v)), (k, v, w)
+        assert v == w or (isinstance(v, float) and math.isnan(v) and math.isnan(w)), (k, v, w)
+    assert sum(isinstance(v, float) and math.isfinite(v) for v in run.metrics.values()) > 20  # not all NaN
+    assert sorted(x.name for x in out.iterdir()) == ["metrics.json", "recording.rrd", "trace.parquet"]
+
+
+def test_row20_balance_error_in_place_is_the_expression_it_replaced():
+    """The payload metrics' moving mean, built in place for long runs, gives the old expression's bits."""
+    from pr_sim.experiment import payload_metrics as pm
+
+    rng = np.random.default_rng(3)
+    n = max(1, int(round(pm.BALANCE_SMOOTH_S / 1e-3)) | 1)
+    for rows in (n, 3 * n + 7, 50_000):
+        b, r = rng.standard_normal(rows).cumsum() * 1e-3, rng.standard_normal(rows) * 1e-2
+        pad = np.pad(b, (n // 2, n // 2), mode="edge")
+        c = np.cumsum(np.concatenate([[0.0], pad]))
+        old = r - (c[n:] - c[:-n]) / n
+        new = pm.balance_error({"roll": r, "roll_balance": b}, 1e-3)
+        assert np.array_equal(old.view(np.uint64), new.view(np.uint64))
+
+
+def _rrd_temporal(path: Path) -> dict[tuple[str, str], tuple[np.ndarray, list]]:
+    """Every temporal component of a recording: (entity, column) -> (sorted sim_time ns, values)."""
+    import pyarrow as pa
+    import rerun as rr
+
+    parts: dict[tuple[str, str], list] = {}
+    for chunk in rr.chunk.RrdReader(str(path)).stream().collect().stream():
+        if chunk.is_static:
+            continue
+        b = chunk.to_record_batch()
+        for name in b.schema.names:
+            if ":" in name and "sim_time" in b.schema.names:
+                parts.setdefault((chunk.entity_path, name), []).append(
+                    pa.Table.from_batches([b]).select(["sim_time", name]))
+    out = {}
+    for key, tables in parts.items():
+        t = pa.concat_tables(tables)
+        ns = t.column("sim_time").cast(pa.int64()).to_numpy()
+        order = np.argsort(ns, kind="stable")
+        vals = t.column(key[1]).to_pylist()
+        out[key] = (ns[order], [vals[i] for i in order])
+    return out
+
+
+def test_row20_chunked_recording_holds_every_sample_of_the_whole_runs(tmp_path, monkeypatch):
+    """A run recorded in chunks of 1000 rows writes recording.rrd chunk by chunk: every entity and time stamp of
+    the whole-run recording, the same values (smoothed plot lines: the same away from the chunk boundaries, where
+    their moving mean uses a shorter window, up to its rounding)."""
+    from pr_sim.experiment import longrun
+    from pr_sim.experiment.outputs import write
+    from pr_sim.experiment.runner import execute, prepare
+    from pr_sim.io.lock import lock_dir
+    from pr_sim.io.panels import layout_for
+
+    whole = execute("flat-turn", {}, from_text=False)
+    write(whole, tmp_path / "whole")
+    monkeypatch.setattr(longrun, "CHUNK_ROWS", 1000)
+    out = tmp_path / "o"
+    with lock_dir(out):
+        sc, p, sim = prepare("flat-turn", {}, from_text=False)
+        longrun.run_long(sc, {}, p, sim, out)
+    assert sorted(x.name for x in out.iterdir()) == ["metrics.json", "recording.rrd", "trace.parquet"]
+    a, b = _rrd_temporal(tmp_path / "whole" / "recording.rrd"), _rrd_temporal(out / "recording.rrd")
+    assert set(a) == set(b) and len(a) > 20
+    n = whole.trace.rows
+    smoothed = {f"/plots/{s.key}/" for s in layout_for(sc.name, p, sc.bounds, sc.recording).plots
+                if any(x.smooth_s > 0 for x in s.series)}
+    for key, (ns, vals) in a.items():
+        ns2, vals2 = b[key]
+        assert np.array_equal(ns, ns2), key  # every sample, at its time stamp
+        if key[0].startswith("/plots/") and any(key[0].startswith(e) for e in smoothed):
+            far = [i for i in range(len(ns)) if min(ns[i] // 1_000_000 % 1000, 999 - ns[i] // 1_000_000 % 1000) > 300]
+            x, y = (np.array([v[i] for i in far], dtype=float) for v in (vals, vals2))
+            assert np.allclose(x, y, rtol=1e-9, atol=1e-12, equal_nan=True), key  # a moving mean's rounding
         else:
-            assert v == w or (math.isnan(v) and math.isnan(w)), (k, v, w)
-    assert sorted(x.name for x in out.iterdir()) == ["metrics.json", "trace.parquet"]
+            assert vals == vals2, key
+    rows = _rrd_temporal(out / "recording.rrd")[("/plots/roll/lateral-accel", "Scalars:scalars")][0]
+    assert len(rows) == n  # every control step
 
 
 def test_row20_long_run_through_the_command_line(capsys, tmp_path, monkeypatch, files):
@@ -887,6 +1017,11 @@ def test_row20_long_run_through_the_command_line(capsys, tmp_path, monkeypatch, 
     assert rc == 0, err
     assert "recorded in chunks" in err
     assert record(tmp_path / "o")["t_end"] == pytest.approx(0.999) and trace_rows(tmp_path / "o") == 1000
+    assert "trace and recording" in err and (tmp_path / "o" / "recording.rrd").stat().st_size > 10_000
+    rc, out, err = main(capsys, "run", "stand-still", "--set", "duration=1", "--no-recording", "--out",
+                        tmp_path / "o", "--overwrite")
+    assert rc == 0, err
+    assert sorted(x.name for x in (tmp_path / "o").iterdir()) == ["metrics.json", "trace.parquet"]
     rc, out, err = main(capsys, *S, "--set", "duration=1", "--set", f"controller={files['c']}:RaisesBase",
                         "--out", tmp_path / "e")
     assert rc == 1 and record(tmp_path / "e")["status"] == "controller-error" and trace_rows(tmp_path / "e") == 300
@@ -894,7 +1029,8 @@ def test_row20_long_run_through_the_command_line(capsys, tmp_path, monkeypatch, 
 
 @pytest.mark.slow
 def test_row20_3600_s_run_peak_memory_and_loop_start(tmp_path, files):
-    """The real thing (about 2.5 min): peak RSS under 500 MB; prints it and the loop's start time."""
+    """The real thing (a few minutes), recording on: peak RSS under 500 MB; prints it, the loop's start after the
+    command and the recording's size."""
     import resource
 
     marker = tmp_path / "first-step"
@@ -905,15 +1041,17 @@ def test_row20_3600_s_run_peak_memory_and_loop_start(tmp_path, files):
                     "            open(os.environ['PR_SIM_MARKER'], 'w').write(repr(time.time()))\n"
                     "        return 900.0 * (theta_ref - meas.att_roll) - 90.0 * meas.gyro_x\n")
     t0 = time.time()
-    r = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", *S, "--set", "duration=3600",
+    r = subprocess.run([sys.executable, "-m", "pr_sim.cli.main", "run", "stand-still", "--set", "duration=3600",
                         "--set", f"roll_controller={ctrl}:Stamp", "--out", str(tmp_path / "o")],
                        env={**ENV, "PR_SIM_MARKER": str(marker)}, capture_output=True, text=True, timeout=1800)
     assert r.returncode in (0, 1), r.stderr
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     start_s = float(marker.read_text()) - t0
-    print(f"\n3600 s run: peak RSS {peak_mb:.0f} MB, loop started {start_s:.2f} s after the command")
-    assert peak_mb <= 500
-    assert trace_rows(tmp_path / "o") == 3_600_000
+    rrd_mb = (tmp_path / "o" / "recording.rrd").stat().st_size / 1e6
+    print(f"\n3600 s run: peak RSS {peak_mb:.0f} MB, loop started {start_s:.2f} s after the command, "
+          f"recording.rrd {rrd_mb:.0f} MB")
+    assert peak_mb <= 500  # the start time is a printed figure (timed on a loaded machine: not a bound here)
+    assert trace_rows(tmp_path / "o") == 3_600_000 and rrd_mb > 100  # every sample recorded
 
 
 # ---------------------------------------------------------------------------------------------- row 21

@@ -42,29 +42,34 @@ def bench_engines(scenario: str = "flat-turn", runs: int = 32, log: Callable[[st
                             progress=io.StringIO(), report=False)
             wall = time.perf_counter() - t0
             loops = sorted(json.loads(f.read_text())["wall_time_s"] for f in res.out.glob("*/metrics.json"))
+            waits = sorted(r["wait_s"] for r in res.rows if r.get("wait_s") is not None)
             out["rows"][name] = {"wall_s": wall, "run_wall_s": res.run_wall_s, "validate_s": res.validate_s,
-                                 "s_per_run": res.run_wall_s / runs, "loop_s_median": loops[len(loops) // 2]}
+                                 "s_per_run": res.run_wall_s / runs, "loop_s_median": loops[len(loops) // 2],
+                                 "wait_ms_median": 1e3 * waits[len(waits) // 2] if waits else None}
             summaries[name] = (res.out / "summary.csv").read_bytes()
             log(f"{name}: {wall:.2f} s")
     r = out["rows"]
     out["speedup_1_to_2"] = r[ROWS[0]]["wall_s"] / r[ROWS[1]]["wall_s"]
     if dask:
         out["dask_over_local"] = r[ROWS[2]]["wall_s"] / r[ROWS[1]]["wall_s"]
+    out["loop_contention"] = r[ROWS[1]]["loop_s_median"] / r[ROWS[0]]["loop_s_median"]
     out["same_summary"] = len(set(summaries.values())) == 1
     return out
 
 
 def format_engines(res: dict[str, Any]) -> str:
     lines = [f"Study engines: {res['runs']} runs of {res['scenario']} (whole study: validation, start-up, runs, "
-             "summary)", "", "| engine | wall [s] | running [s] | s per run | loop per run, median [s] |",
-             "|---|---|---|---|---|"]
+             "summary)", "", "| engine | wall [s] | running [s] | s per run | loop per run, median [s] | "
+             "worker idle before a run, median [ms] |", "|---|---|---|---|---|---|"]
     for name, row in res["rows"].items():
+        wait = row.get("wait_ms_median")
         lines.append(f"| {name} | {row['wall_s']:.2f} | {row['run_wall_s']:.2f} | {row['s_per_run']:.3f} | "
-                     f"{row['loop_s_median']:.3f} |")
+                     f"{row['loop_s_median']:.3f} | {'-' if wait is None else f'{wait:.1f}'} |")
     lines += ["", f"local pool speed-up from 1 to 2 workers: {res['speedup_1_to_2']:.2f}x (target >= 1.8x)"]
     if "dask_over_local" in res:
         lines.append(f"Dask LocalCluster / local pool, 2 workers: {res['dask_over_local']:.3f}x (target <= 1.15x)")
     lines.append("summary.csv identical on every engine: " + ("yes" if res["same_summary"] else "NO"))
-    lines.append("(The closed loop's own time per run should not grow with the workers; if it does, other "
-                 "processes were using the CPUs and the ratios understate the engines.)")
+    if "loop_contention" in res:
+        lines.append(f"closed loop per run, 2 workers / 1 worker: {res['loop_contention']:.2f}x (1.00x on an idle "
+                     "machine; above it, other processes were using the CPUs and the ratios understate the engines)")
     return "\n".join(lines)

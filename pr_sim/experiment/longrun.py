@@ -6,13 +6,14 @@ with a ``sink``). Each chunk becomes trace columns at once
 (:func:`pr_sim.sim.truth.trace_columns` is row by row, so the columns are the
 same numbers as for the whole run), is appended to the staged
 ``trace.parquet`` as a row group, and is folded into the metrics
-(:class:`MetricsAccumulator`: maxima, minima, counts and sums, so means may
-differ from the whole-run computation in the last bits). Then metrics.json
+(:class:`MetricsAccumulator`: the same functions as a whole run's metrics,
+:mod:`pr_sim.experiment.base_metrics`, so the metrics are the same bit for bit). Then metrics.json
 is staged and both files are committed as for any run.
 
-``recording.rrd`` is not written for such runs (the recording is not written
-in chunks yet); ``pr-sim run`` says so on stderr. ``Run.trace`` of such a run
-reads the written ``trace.parquet``.
+``recording.rrd`` is written chunk by chunk too
+(:class:`~pr_sim.io.recording.chunked.ChunkedRecording`, each chunk flushed to
+the staged file as it comes), unless ``recording`` is off. ``Run.trace`` of
+such a run reads the written ``trace.parquet``.
 """
 from __future__ import annotations
 
@@ -34,116 +35,91 @@ from pr_sim.status import Status
 
 LONG_RUN_STEPS = 600_000
 """Runs longer than this many control steps (600 s) are recorded in chunks."""
-CHUNK_ROWS = 65_000
-"""Rows per chunk (65 s; some 30 MB of record and 20 MB of trace); rounded up to a multiple of pose_stride."""
-
-_MEANS = ("roll", "roll_ref", "a_cg_lat", "a_y", "a_y_true", "v", "omega", "v_ref", "omega_ref")
-
+CHUNK_ROWS = 16_000
+"""Rows per chunk (16 s; some 8 MB of record, 6 MB of trace and the recording's columns); rounded up to a
+multiple of pose_stride. (65 000 rows made the 3600 s run's peak about 100 MB larger.)"""
 
 class MetricsAccumulator:
-    """The metrics of :func:`pr_sim.experiment.metrics.compute`, folded chunk by chunk."""
+    """The metrics of :func:`pr_sim.experiment.metrics.compute`, from a run recorded in chunks, by the same functions.
 
-    def __init__(self, p: Mapping[str, Any], tread: float, g: float, roll_stop: float, dt: float = 1e-3) -> None:
-        self.p, self.tread, self.g, self.roll_stop, self.dt = p, tread, g, roll_stop, dt
-        self.n, self.t_end = 0, 0.0
-        self.max_roll = self.max_joint = self.max_drift = -math.inf
-        self.min_l = self.min_r = math.inf
-        self.lift = 0
-        self.on_stop, self.stop_trailing = 0, 0
-        self.x0: tuple[float, float] | None = None
-        self.sums = dict.fromkeys(_MEANS, 0.0)
-        self.count = 0
-        self.ad = [0, 0.0, 0.0]  # count, mean, M2 (Chan's parallel variance)
-        self.has_ad = False
-        self.w_max, self.w_sum, self.w_n = -math.inf, 0.0, 0
-        self.events: list[dict[str, np.ndarray]] = []
-        """The few columns of :data:`~pr_sim.experiment.metrics.EVENT_COLUMNS`, kept whole (about 4 % of a trace)."""
+    The base metrics fold their sufficient statistics chunk by chunk
+    (:class:`~pr_sim.experiment.base_metrics.BaseStats`, exact whatever the chunking: nothing is kept). The event
+    and payload metrics (:func:`~pr_sim.experiment.metrics.event_metrics`,
+    :func:`~pr_sim.experiment.payload_metrics.compute_payload`) read their few columns
+    (:data:`~pr_sim.experiment.metrics.EVENT_COLUMNS`) back from the written ``trace.parquet`` once the loop has
+    ended, so nothing grows while the run runs.
+    """
+
+    def __init__(self, p: Mapping[str, Any], tread: float, g: float, roll_stop: float, dt: float = 1e-3,
+                 load_times: tuple[float, ...] = ()) -> None:
+        from pr_sim.experiment.base_metrics import BaseStats
+
+        self.p, self.tread, self.g, self.dt, self.load_times = p, tread, g, dt, load_times
+        self.stats = BaseStats(p["steady_start"], (p["window_start"], p["window_end"]), roll_stop)
 
     def add(self, col: Mapping[str, np.ndarray]) -> None:
-        t = col["t"]
-        if not len(t):
-            return
-        self.events.append({k: np.asarray(col[k]).copy() for k in EVENT_COLUMNS if k in col})
-        self.n += len(t)
-        self.t_end = float(t[-1])
-        self.max_roll = max(self.max_roll, float(np.max(np.abs(col["roll"]))))
-        self.min_l = min(self.min_l, float(col["fz_left"].min()))
-        self.min_r = min(self.min_r, float(col["fz_right"].min()))
-        self.lift += int(np.count_nonzero(np.minimum(col["fz_left"], col["fz_right"]) < 1.0))
-        self.max_joint = max(self.max_joint, float(np.max(np.abs(col["roll_joint"]))))
-        on = np.abs(col["roll_joint"]) >= self.roll_stop - 0.01
-        self.on_stop += int(np.count_nonzero(on))
-        off = np.flatnonzero(~on)
-        self.stop_trailing = self.stop_trailing + len(on) if not len(off) else len(on) - (int(off[-1]) + 1)
-        if self.x0 is None:
-            self.x0 = (float(col["base_x"][0]), float(col["base_y"][0]))
-        self.max_drift = max(self.max_drift, float(np.max(np.hypot(col["base_x"] - self.x0[0],
-                                                                  col["base_y"] - self.x0[1]))))
-        s = t >= self.p["steady_start"] - 1e-9
-        ns = int(np.count_nonzero(s))
-        if ns:
-            self.count += ns
-            for k in _MEANS:
-                self.sums[k] += float(np.sum(col[k][s]))
-            if "a_d" in col:
-                self.has_ad = True
-                x = col["a_d"][s]
-                n0, m0, q0 = self.ad
-                m1, q1 = float(np.mean(x)), float(np.sum((x - np.mean(x)) ** 2))
-                n = n0 + ns
-                d = m1 - m0
-                self.ad = [n, m0 + d * ns / n, q0 + q1 + d * d * n0 * ns / n]
-        w0, w1 = self.p["window_start"], self.p["window_end"]
-        if math.isfinite(w0) and math.isfinite(w1):
-            w = (t >= w0) & (t <= w1)
-            if w.any():
-                r = np.abs(col["roll"][w])
-                self.w_max = max(self.w_max, float(np.max(r)))
-                self.w_sum += float(np.sum(r))
-                self.w_n += int(np.count_nonzero(w))
+        self.stats.add(col)
 
-    def metrics(self, status: Status) -> dict[str, Any]:
-        nan = math.nan
-        some = self.n > 0
-        out: dict[str, Any] = {"status": status, "fell": status == Status.FELL, "t_end": self.t_end}
-        out["max_abs_roll"] = self.max_roll if some else nan
-        out["min_fz_left"] = self.min_l if some else nan
-        out["min_fz_right"] = self.min_r if some else nan
-        out["min_fz"] = min(out["min_fz_left"], out["min_fz_right"])
-        out["lift_time"] = float(self.lift * self.dt)
-        out["unstable"] = out["fell"] or (some and self.max_joint >= self.roll_stop - 0.01)
-        out["stop_time"] = float(self.on_stop * self.dt)
-        out["stop_time_last"] = float(self.stop_trailing * self.dt)
-        out["max_drift"] = self.max_drift if some else nan
-        ok = status == Status.OK and self.count > 0
-        mean = {k: (self.sums[k] / self.count if ok else nan) for k in _MEANS}
-        out["steady_roll"], out["steady_roll_ref"] = mean["roll"], mean["roll_ref"]
-        a_cg = mean["a_cg_lat"]
-        out["steady_a_cg"] = a_cg
-        out["steady_roll_balance"] = -math.atan2(a_cg, self.g) if math.isfinite(a_cg) else nan
-        out["steady_roll_error"] = out["steady_roll"] - out["steady_roll_balance"]
-        out["steady_roll_ref_error"] = out["steady_roll"] - out["steady_roll_ref"]
-        out["steady_a_y"], out["steady_a_y_true"] = mean["a_y"], mean["a_y_true"]
-        out["steady_v"], out["steady_omega"] = mean["v"], mean["omega"]
-        vr, wr = mean["v_ref"], mean["omega_ref"]
-        out["steady_v_error"] = (out["steady_v"] - vr) / abs(vr) if vr else nan
-        out["steady_omega_error"] = (out["steady_omega"] - wr) / abs(wr) if wr else nan
-        out["steady_a_d_std"] = math.sqrt(self.ad[2] / self.ad[0]) if ok and self.has_ad and self.ad[0] else nan
-        w_ok = math.isfinite(self.p["window_start"]) and math.isfinite(self.p["window_end"]) and self.w_n
-        out["window_max_abs_roll"] = self.w_max if w_ok else nan
-        out["window_mean_abs_roll"] = self.w_sum / self.w_n if w_ok else nan
-        out["roll_over_rigid"] = (out["max_abs_roll"] / math.asin(self.p["height"] / self.tread)
-                                  if self.p["terrain"] == "bump" else nan)
-        if self.events:
-            ev = {k: np.concatenate([c[k] for c in self.events]) for k in self.events[0]}
-            out.update(event_metrics(ev, dict(self.p), self.dt))
-            from pr_sim.experiment.payload_metrics import compute_payload
+    def metrics(self, status: Status, trace: Path) -> dict[str, Any]:
+        """Every metric; ``trace``: the run's written ``trace.parquet``."""
+        from pr_sim.experiment.base_metrics import base_metrics
+        from pr_sim.experiment.payload_metrics import compute_payload
 
-            steady = (ev["t"] >= self.p["steady_start"] - 1e-9) & (status == Status.OK)
-            out.update(compute_payload(ev, steady, (), self.dt, status == Status.OK))
-        else:
-            out.update(event_metrics({"t": np.zeros(0), "a_y_true": np.zeros(0)}, dict(self.p), self.dt))
+        p = dict(self.p)
+        out = base_metrics(self.stats, p, status, self.tread, self.g, self.dt)
+        full, transient = event_columns(trace, p, self.dt)
+        out.update(event_metrics(transient, p, self.dt, self.stats))
+        if len(full.get("t", ())):
+            steady = (full["t"] >= p["steady_start"] - 1e-9) & (status == Status.OK)
+            out.update(compute_payload(full, steady, self.load_times, self.dt, status == Status.OK))
         return out
+
+
+_FOLLOW_COLUMNS = ("follow_error", "person_speed", "person_distance", "path_offset", "track_age")
+TRANSIENT_MARGIN = 200
+"""Rows read either side of the turn-transient window (its moving mean reaches 25 rows out)."""
+
+
+def event_columns(trace: Path, p: Mapping[str, Any], dt: float) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The columns of :data:`~pr_sim.experiment.metrics.EVENT_COLUMNS` in a ``trace.parquet``, read row group by
+    row group into one array each (one copy in memory, not two): (the payload's, event_metrics').
+
+    Without following columns, ``a_y_true`` (read by the turn transient only) is read around the transient window
+    only: a moving mean away from its array's ends is the same numbers on a slice.
+    """
+    import pyarrow.parquet as pq
+
+    pf = pq.ParquetFile(trace)
+    n, names = pf.metadata.num_rows, pf.schema_arrow.names
+    follow = any(k in names for k in _FOLLOW_COLUMNS)
+    rows = (0, n)
+    if not follow:
+        t0 = p["transient_start"] if math.isfinite(p["transient_start"]) else p["omega_ramp_start"]
+        t1 = p["transient_end"] if math.isfinite(p["transient_end"]) else p["steady_start"]
+        lo = max(0, int(math.floor(t0 / dt)) - TRANSIENT_MARGIN) if math.isfinite(t0) else 0
+        hi = min(n, int(math.ceil(t1 / dt)) + TRANSIENT_MARGIN) if math.isfinite(t1) else n
+        rows = (min(lo, n), max(min(lo, n), hi))
+    full = {k: _read_column(pf, k, 0, n) for k in EVENT_COLUMNS if k in names and k != "a_y_true"}
+    transient = {k: full[k] for k in _FOLLOW_COLUMNS if k in full}
+    if "t" in names:
+        transient["t"] = full["t"][rows[0]:rows[1]]
+    if "a_y_true" in names:
+        transient["a_y_true"] = _read_column(pf, "a_y_true", *rows)
+    return full, transient
+
+
+def _read_column(pf: Any, name: str, lo: int, hi: int) -> np.ndarray:
+    """Rows ``lo:hi`` of one column of a Parquet file, row group by row group."""
+    arr, i = np.empty(hi - lo), 0
+    for batch in pf.iter_batches(columns=[name], batch_size=CHUNK_ROWS):
+        x = batch.column(0).to_numpy(zero_copy_only=False)
+        a, b = max(lo, i), min(hi, i + len(x))
+        if a < b:
+            arr[a - lo:b - lo] = x[a - i:b - i]
+        i += len(x)
+        if i >= hi:
+            break
+    return arr
 
 
 class ChunkWriter:
@@ -152,11 +128,20 @@ class ChunkWriter:
     def __init__(self, sim: Any, params: Mapping[str, Any], path: Path, metadata: Mapping[str, str]) -> None:
         self.sim, self.path, self.metadata = sim, path, dict(metadata)
         f = sim.facts
-        self.acc = MetricsAccumulator(params, f.tread, sim.robot.g, f.roll_stop)
+        load_t = tuple(e.step * sim.config.control_dt for e in sim.events if e.label.startswith("payload"))
+        self.acc = MetricsAccumulator(params, f.tread, sim.robot.g, f.roll_stop, load_times=load_t)
         self.writer: Any = None
         self.names: list[str] | None = None
         self.all_nan: dict[str, bool] = {}
         self.rows = 0
+        self.recorder: Any = None
+        """A :class:`~pr_sim.io.recording.chunked.ChunkedRecording` each chunk is also sent to (None: none);
+        made at the first chunk, so Rerun is imported after the loop started."""
+        self._record: tuple[Path, Callable[[RunResult, Mapping[str, np.ndarray]], Any]] | None = None
+
+    def record_to(self, path: Path, make: Callable[[RunResult, Mapping[str, np.ndarray]], Any]) -> None:
+        """Also write each chunk into the recording at ``path`` (``make`` builds its RunRecord)."""
+        self._record = (path, make)
 
     def __call__(self, chunk: RunResult) -> None:
         import pyarrow as pa
@@ -179,6 +164,12 @@ class ChunkWriter:
             self.writer = pq.ParquetWriter(self.path, table.schema, compression="zstd")
         self.writer.write_table(table.cast(self.writer.schema))
         self.rows += chunk.n
+        if self._record is not None and chunk.n:
+            if self.recorder is None:
+                from pr_sim.io.recording.chunked import ChunkedRecording
+
+                self.recorder = ChunkedRecording(self._record[0])
+            self.recorder.add(self._record[1](chunk, cols))
 
     def close(self) -> None:
         """Finish the file; drop probe columns that were NaN in every row (as a whole-run trace does)."""
@@ -212,8 +203,9 @@ def is_long(sim: Any) -> bool:
 
 
 def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], sim: Any, out: Path,
-             after_loop: Callable[[], None] | None = None) -> Run:
-    """Simulate a prepared long run recording it in chunks; write and commit trace.parquet and metrics.json.
+             after_loop: Callable[[], None] | None = None, recording: bool = True) -> Run:
+    """Simulate a prepared long run in chunks; write and commit trace.parquet, recording.rrd (unless
+    ``recording`` is false) and metrics.json.
 
     The caller holds the folder's lock (:func:`pr_sim.io.lock.lock_dir`).
     Returns the :class:`Run` (its trace read from the written file on demand).
@@ -226,7 +218,15 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
     holder: list[ChunkWriter] = []
 
     def write_trace(tmp: Path) -> None:
+        if recording:  # recording.rrd staged beside trace.parquet, written chunk by chunk as the loop runs
+            staged["recording.rrd"] = stage(out / "recording.rrd", lambda rec: simulate(tmp, rec))
+        else:
+            simulate(tmp, None)
+
+    def simulate(tmp: Path, rec_tmp: Path | None) -> None:
         w = ChunkWriter(sim, params, tmp, {"scenario": sc.name, "seed": str(params["seed"])})
+        if rec_tmp is not None:
+            w.record_to(rec_tmp, chunk_record(sc, params, sim))
         holder.append(w)
         loop = ClosedLoop(sim.model, sim.data, sim.controller, sim.robot, sim.refs, sim.config, sim.sensors,
                           sim.limits, sim.events, sim.handles, sim.world, sink=w, chunk_rows=CHUNK_ROWS)
@@ -241,12 +241,14 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
             after_loop()
         w(loop.result())
         w.close()
+        if w.recorder is not None:
+            w.recorder.close()
 
     try:
         staged["trace.parquet"] = stage(out / "trace.parquet", write_trace)
         w, wall = holder[0], float(holder[1])  # type: ignore[arg-type]
         loop = sim.loop
-        metrics = w.acc.metrics(loop.status)
+        metrics = w.acc.metrics(loop.status, staged["trace.parquet"])
         from pr_sim.sim.model import model_facts
 
         as_built = model_facts(sim.model, sim.handles)  # after the run: with any payload loaded
@@ -267,11 +269,31 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
         discard(staged)
         raise OutputError(f"cannot write the outputs to {out}: {type(exc).__name__}: {one_line(exc)}") from exc
     except BaseException:
+        if holder and holder[0].recorder is not None:
+            holder[0].recorder.abort()
         discard(staged)
         raise
-    print(f"pr-sim: note: a run of more than {LONG_RUN_STEPS // 1000} s is recorded in chunks; "
-          "recording.rrd is not written for it", file=sys.stderr)
+    print(f"pr-sim: note: a run of more than {LONG_RUN_STEPS // 1000} s is recorded in chunks of "
+          f"{CHUNK_ROWS // 1000} s (trace{' and recording' if recording else ''})", file=sys.stderr)
     return run
+
+
+def chunk_record(sc: Scenario, params: Mapping[str, Any], sim: Any) -> Callable[[RunResult, Mapping[str, np.ndarray]], Any]:
+    """``make(chunk, columns)``: the :class:`~pr_sim.io.recording.record.RunRecord` of one chunk of rows."""
+    name = str(params["roll_controller"])
+    layout: list[Any] = []
+
+    def make(chunk: RunResult, cols: Mapping[str, np.ndarray]) -> Any:
+        from pr_sim.io.recording.record import RunRecord  # Rerun imported once the loop runs
+
+        if not layout:
+            from pr_sim.io.panels import layout_for
+
+            layout.append(layout_for(sc.name, dict(params), sc.bounds, sc.recording))
+        return RunRecord(name=name, model=sim.model, t=chunk.t[:chunk.n], body_pos=chunk.body_pos,
+                         body_quat=chunk.body_quat, pose_stride=chunk.pose_stride, trace=cols, layout=layout[0])
+
+    return make
 
 
 class _FileTrace:

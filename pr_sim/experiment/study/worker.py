@@ -20,7 +20,7 @@ from typing import Any
 
 from pr_sim.status import Status
 
-WARM_MODULES = ("pr_sim.experiment.runner", "pr_sim.experiment.assembly", "pr_sim.controllers.builtin",
+WARM_MODULES = ("pr_sim.experiment.runner", "pr_sim.experiment.assembly", "pr_sim.experiment.nominal", "pr_sim.controllers.builtin",
                 "pr_sim.io.trace", "pr_sim.io.atomic", "pyarrow.parquet", "scipy.linalg")
 """What a worker imports once, before its first run."""
 
@@ -31,7 +31,7 @@ def warm() -> int:
 
     for name in WARM_MODULES:
         importlib.import_module(name)
-    importlib.import_module("pr_sim.experiment.assembly").CACHE_NOMINAL = True  # one design per worker
+    importlib.import_module("pr_sim.experiment.nominal").CACHE = True  # one nominal model and design per worker
     return os.getpid()
 
 
@@ -108,11 +108,14 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
         row.update(status=Status.ERROR.value, reason=one_line(f"{type(exc).__name__}: {exc}"))
     row["wall_s"] = time.perf_counter() - t0
+    from pr_sim.experiment import nominal
+
+    row["nominal_compiles"] = nominal.COMPILES  # of this process so far (one per worker with the cache on)
     return row
 
 
 _SIGNALLED = False
-"""In a local pool worker: SIGINT arrived outside the closed loop during the current task."""
+"""In a local pool worker: SIGINT arrived outside the closed loop (the study is stopping)."""
 
 
 def _note_signal(signum: int, frame: object) -> None:
@@ -123,23 +126,33 @@ def _note_signal(signum: int, frame: object) -> None:
 def serve(conn: Any) -> None:
     """A local pool worker: ``conn.recv()`` a task, ``conn.send()`` its result, until ``None`` or EOF.
 
+    Tasks may arrive ahead of the results (the pool hands on two at a time); once a run was interrupted
+    the later ones are answered ``not-run`` without running.
+
     Inside the closed loop SIGINT and SIGTERM end the run as ``interrupted`` (the loop's own handler).
     Outside it SIGINT is noted (a run being built then does not start its loop) and SIGTERM ignored:
     the parent decides when the study stops, and kills a worker with SIGKILL.
     """
-    global _SIGNALLED
     signal.signal(signal.SIGINT, _note_signal)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     warm()
+    stopping = False  # SIGINT came: the study is stopping; tasks handed on ahead are answered 'not-run'
     while True:
+        t_wait = time.perf_counter()
         try:
             task = conn.recv()
         except (EOFError, OSError):
             return
+        t_wait = time.perf_counter() - t_wait  # idle, waiting for the client (0 when a task was handed ahead)
         if task is None:
             return
-        _SIGNALLED = False
-        res = run_task(task)
+        stopping = stopping or _SIGNALLED  # a SIGINT between two tasks stops too (the flag is never reset)
+        if stopping:
+            res = result_row(task["index"], Status.NOT_RUN.value, "the study stopped before it started")
+        else:
+            res = run_task(task)
+            stopping = _SIGNALLED or res["status"] == Status.INTERRUPTED.value
+        res["wait_s"] = t_wait
         try:
             conn.send(res)
         except (BrokenPipeError, OSError):

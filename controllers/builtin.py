@@ -20,7 +20,7 @@ from pr_sim.controllers.roll_none import NoRollTorque
 from pr_sim.controllers.roll_preview import PreviewParams, PreviewRollController
 from pr_sim.controllers.wip import WipController, WipParams
 from pr_sim.controllers.wip_feedforward import WipFeedforward
-from pr_sim.controllers.wip_robust import wip_params
+from pr_sim.controllers.wip_robust import ScheduledWipController, wip_params
 from pr_sim.controllers.yaw_rate import YawParams, YawRateController
 from pr_sim.interface import BuildContext
 
@@ -92,11 +92,13 @@ def fig4(ctx: BuildContext) -> Fig4Controller:
     """Fig. 4: R, C_WIP and C_omega (LQR on the nominal model), Q, and the scenario's roll_controller."""
     g, r = ctx.wheel_gains(), ctx.robot
     ff = WipFeedforward(*g.feedforward) if g.feedforward and ctx.params.get("wip_feedforward", False) else None
-    wip = WipController(wip_params(WipParams(g.k_pitch, g.k_wheel_rate, g.k_pitch_rate, g.k_int, r.wheel_radius,
-                                             r.dt, feedforward=ff), ctx.params.get("wip_design", "nominal")))
+    nominal = WipParams(g.k_pitch, g.k_wheel_rate, g.k_pitch_rate, g.k_int, r.wheel_radius, r.dt, feedforward=ff)
+    roll = ctx.build("roll_controller")
+    design = ctx.params.get("wip_design", "nominal")
+    wip = ScheduledWipController(nominal, roll) if design == "scheduled" else WipController(wip_params(nominal, design))
     yaw = YawRateController(YawParams(g.k_yaw_rate, g.k_yaw_int, r.wheel_radius, r.tread, r.dt))
     follower = ctx.build("follower") if ctx.params.get("follower", "none") != "none" else None
-    return Fig4Controller(wip, yaw, ctx.build("roll_controller"), follower=follower)
+    return Fig4Controller(wip, yaw, roll, follower=follower)
 
 
 def leg_tracker(ctx: BuildContext) -> FollowerBlock:

@@ -13,8 +13,9 @@ fit on the loop's own signals (the first version: band-passed RLS, which drifted
 of J in a steady turn), it needs no manoeuvre and is not biased by the closed loop.
 
 Schedule. s = clip(J_hat / J_robot, s_min, s_max); the paper's Kp and its
-nominal J (observer, eq. 16, and feed-forward, eq. 18) are multiplied by s, Kd by s^0.5
-(:attr:`AdaptiveParams.kd_exponent`: scaling it by s destabilises the tyre mode),
+nominal J (observer, eq. 16, and feed-forward, eq. 18) are multiplied by s, Kd by min(s, 3)
+(:attr:`AdaptiveParams.kd_cap`: less lets a slow roll/pitch mode grow in turns, more destabilises the
+tyre mode),
 everything else is the paper's (whatever :class:`LateralAccelParams`' defaults
 are: the scheduling is relative, so it follows a redesign of them). s moves
 toward its target by at most :attr:`AdaptiveParams.max_step` per retune, one
@@ -58,10 +59,13 @@ class AdaptiveParams:
     """Relative change of the target scale below which no retune is made."""
     kp_exponent: float = 1.0
     """Kp is multiplied by s ** kp_exponent."""
-    kd_exponent: float = 0.5
-    """Kd is multiplied by s ** kd_exponent. 0: Kd is the paper's whatever the load. Scaling Kd with J (exponent 1)
-    raises the loop's gain at the tyre-compliance mode (24-25 rad/s, upward margin only 0.6-2.3 dB unloaded)
-    by s: 15 kg at 0.55 m then limit-cycles at +-35 N m (measured, see docs/baggage.md)."""
+    kd_exponent: float = 1.0
+    """Kd is multiplied by min(s ** kd_exponent, kd_cap)."""
+    kd_cap: float = 3.0
+    """Largest factor on Kd. Measured in turn 1 (docs/baggage.md): Kd x s^0.5 lets a slow (0.5 Hz)
+    roll/pitch/speed oscillation grow in the steady turn at 10 kg at 0.8 m (s = 3: it falls) and 15 kg
+    at 0.55 m (roll std 0.019 rad); Kd x s holds those but lifts the loop gain at the tyre-compliance mode
+    (24-25 rad/s) by s, and 15 and 20 kg at 0.8 m (s = 4-5) fall; Kd x min(s, 3) holds both ends."""
     j_exponent: float = 1.0
     """The nominal J of the observer and the feed-forward is multiplied by s ** j_exponent."""
     warmup: float = 0.3
@@ -82,6 +86,8 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         super().__init__(params)
         self.adaptive = AdaptiveParams() if adaptive is None else adaptive
         self.probe = [0.0] * len(SIGNALS)
+        self.load_estimate = math.nan
+        """J_hat [kg m^2] (the scheduled C_WIP reads it); the robot's nominal J from reset on."""
 
     def reset(self, robot: RobotInfo) -> None:
         super().reset(robot)
@@ -90,7 +96,6 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         self._base = self._p
         self._J0 = robot.roll_inertia
         self.load_estimate = robot.roll_inertia
-        """J_hat [kg m^2] (the scheduled C_WIP reads it)."""
         self.Mh_estimate = robot.upper_mass * robot.cg_height
         """Mh_hat [kg m]."""
         self._est = LoadEstimator(a.lock_in, robot.dt)
@@ -110,7 +115,7 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         """Rebuild the discrete matrices with Kp, Kd, J scaled by s; the state is kept."""
         b = self._base
         a = self.adaptive
-        p = replace(b, Kp=b.Kp * s ** a.kp_exponent, Kd=b.Kd * s ** a.kd_exponent, J=b.J * s ** a.j_exponent)
+        p = replace(b, Kp=b.Kp * s ** a.kp_exponent, Kd=b.Kd * min(s ** a.kd_exponent, a.kd_cap), J=b.J * s ** a.j_exponent)
         a, bm, c, d = discrete_matrices(p, self._robot.dt, self._robot.g, signals=True)
         self._M[:, :] = np.block([[a, bm], [c, d]])
         self._p = p

@@ -75,9 +75,10 @@ PARAMS: dict[str, Param] = {
                   "controllers/roll_preview.py): lean before the turn from the references to come"),
     "wip_feedforward": P(bool, False, "C_WIP's reference feed-forward: the lean and torque of the speed trajectory, "
                          "planned from the references to come (controllers/wip_feedforward.py)"),
-    "wip_design": P(str, "nominal", "C_WIP's gains: nominal (LQR on the unloaded robot) or envelope (the same LQR "
-                    "on 20 kg at 0.8 m: stable over the baggage envelope; controllers/wip_robust.py)",
-                    choices=("nominal", "envelope")),
+    "wip_design": P(str, "nominal", "C_WIP's gains: nominal (LQR on the unloaded robot), envelope (the same LQR "
+                    "on 20 kg at 0.8 m: stable over the baggage envelope) or scheduled (blend of the two on the "
+                    "roll loop's load estimate; with lateral-accel-adaptive); controllers/wip_robust.py",
+                    choices=("nominal", "envelope", "scheduled")),
     "preview_horizon": P(float, 1.0, "how far ahead the preview reaches [s]", 0.0, 10.0, open_lo=True),
     "follower": P(str, "none", "block that makes v_ref, omega_ref from the laser scan when a person leads: none, "
                   "leg-tracker, or FILE.py:NAME (see controllers/follower.py)"),

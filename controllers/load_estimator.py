@@ -17,7 +17,7 @@ frequency obeys the plant relation whatever the loop does, and the sensor noise 
 uncorrelated with the dither, average out (an instrumental-variable estimate). The complex amplitudes
 give, per frequency, T = J H - (M h) A + c H / (i w) (T, H, A: tau, theta'', a_d); the two frequencies
 give four real equations, solved by least squares at each :meth:`LoadEstimator.estimate`. J is well
-identified (J w^2 is 5-30 times M h g at 2.5-4 Hz); M h is the small, nearly collinear remainder: fitted
+identified (J w^2 is 5-30 times M h g at 4-7 Hz); M h is the small, nearly collinear remainder: fitted
 freely it swung by +-20 kg m and dragged J by +-20 % with it (measured), so it is tied to J by a prior
 (the baggage's cg at 0.55 m) and the fit is over J and c. Pure Python floats per step (no allocation).
 """
@@ -33,11 +33,16 @@ import numpy as np
 class LockInParams:
     """Dither and demodulation settings (SI units)."""
 
-    freqs: tuple[float, float] = (2.5, 4.0)
-    """The two dither frequencies [Hz]: above the roll loop's slow modes, below the tyre mode (25 Hz)."""
-    amplitude: float = 1.0
+    freqs: tuple[float, float] = (4.0, 7.0)
+    """The two dither frequencies [Hz]. Measured (turn 1, straight, turn-load; docs/baggage.md): at 2.5 and
+    4 Hz the cg's vibration shows in the balance angle (smoothed over 0.2 s) as +-0.01 rad; at 8-16 Hz the
+    estimate is biased high by 25-35 % unloaded (more sticking of the joint's Coulomb friction at the smaller
+    motion); 4 and 7 Hz: within 2-11 %."""
+    amplitude: float = 0.6
     """Amplitude of each sine for the nominal J [N m]; the controller scales it with its gain scale, so the
-    roll motion it causes stays about the same whatever the load (about 1 mrad)."""
+    roll acceleration it causes stays about the same whatever the load (0.2 rad/s^2, 0.3 mrad at 4 Hz).
+    Smaller is less felt but more biased by the joint's 0.3 N m Coulomb friction (0.3 N m: J_hat +15-20 %
+    unloaded; 1.0 N m: +3-6 %, with +-0.006 rad of the cg's vibration in the smoothed balance angle)."""
     tau_avg: float = 0.3
     """Time constant of each of the two cascaded low-passes of the lock-in [s]."""
     min_excitation: float = 1e-4

@@ -6,7 +6,7 @@ the paper's loop, designed for the unloaded J, loses its downward gain margin
 (15 kg at 0.55 m: J 2.4x, past the ~7 dB margin; a +-35 N m limit cycle).
 
 Estimator (sensors only): :mod:`.load_estimator`. The block adds a small two-tone
-torque dither (2.5 and 4 Hz, 1 N m each times the gain scale: about 1 mrad of roll)
+torque dither (4 and 7 Hz, 0.6 N m each times the gain scale: 0.3 mrad of roll)
 and demodulates the applied torque, the differenced gyro and a_d at those frequencies
 (lock-in); J and M h follow by least squares on the plant relation. Unlike a least-squares
 fit on the loop's own signals (the first version: band-passed RLS, which drifted to 60 %

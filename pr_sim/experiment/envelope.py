@@ -26,8 +26,14 @@ MANOEUVRES: dict[str, str] = {
     "turn-load": "flat-turn-load",
 }
 """Manoeuvre name -> scenario."""
-CONTROLLERS = ("lateral-accel", "lateral-accel-adaptive")
-"""The paper's loop as printed and the one for baggage, side by side."""
+CONFIGURATIONS: dict[str, dict[str, Any]] = {
+    "lateral-accel": {"roll_controller": "lateral-accel"},
+    "baggage": {"roll_controller": "lateral-accel-adaptive", "wip_design": "scheduled"},
+}
+"""Controller configuration name -> parameters: the paper's loop as printed (with the nominal C_WIP) and the one
+for baggage (the adaptive C_roll and the C_WIP scheduled on its load estimate), side by side."""
+CONTROLLERS = tuple(CONFIGURATIONS)
+LABELS = {"lateral-accel": "lateral-accel (paper)", "baggage": "adaptive + scheduled C_WIP"}
 MASSES = (0.0, 5.0, 10.0, 15.0, 20.0)
 HEIGHTS = (0.3, 0.55, 0.8)
 
@@ -61,7 +67,10 @@ def failures(m: dict[str, Any]) -> list[str]:
 
 
 def point(manoeuvre: str, controller: str, mass: float, height: float, offset_y: float = 0.0) -> dict[str, Any]:
-    """Run one point; its verdict and the numbers the map shows."""
+    """Run one point; its verdict and the numbers the map shows.
+
+    ``controller``: a name of :data:`CONFIGURATIONS`, or any roll controller's name (with the nominal C_WIP).
+    """
     from pr_sim.experiment.runner import execute
     from pr_sim.experiment.scenario import Scenario, load
 
@@ -71,7 +80,7 @@ def point(manoeuvre: str, controller: str, mass: float, height: float, offset_y:
         payload.insert(0, {"t": 0.0, "mass": mass, "height": height, "offset_y": offset_y})
     sc = Scenario(f"{base.name}-bag", base.description, params=dict(base.params), bounds=dict(base.bounds),
                   payload=payload, terrain=base.terrain, disturbances=base.disturbances)
-    run = execute(sc, {"roll_controller": controller}, from_text=False)
+    run = execute(sc, dict(CONFIGURATIONS.get(controller, {"roll_controller": controller})), from_text=False)
     m = run.metrics
     tr = run.trace
     # the colour: max |roll - balance| over the steady window and after each load or unload
@@ -83,7 +92,9 @@ def point(manoeuvre: str, controller: str, mass: float, height: float, offset_y:
             "max_balance_error": err, "steady_roll_error": m["steady_roll_error"],
             "steady_roll_std": m["steady_roll_std"], "steady_a_y_true": m["steady_a_y_true"],
             "load_transient_max": m["load_transient_max"], "load_recovery_time": m["load_recovery_time"],
-            "J": m["roll_inertia"], "J_hat": float(tr["J_hat"][-1]) if "J_hat" in tr.keys() else math.nan}
+            "J": m["roll_inertia"], "J_hat": float(tr["J_hat"][-1]) if "J_hat" in tr.keys() else math.nan,
+            "Mh": m["upper_mass"] * m["cg_height"], "Mh_hat": float(tr["Mh_hat"][-1]) if "Mh_hat" in tr.keys() else math.nan,
+            "max_abs_tau_roll": float(abs(tr["tau_roll"]).max()) if "tau_roll" in tr.keys() else math.nan}
 
 
 def _asdicts(events: Sequence[Any]) -> list[dict[str, Any]]:
@@ -175,7 +186,7 @@ def heat_map(rows: Sequence[dict[str, Any]], path: Path) -> None:
                             fontweight="bold")
             ax.set_xticks(range(len(masses)), [f"{m:g}" for m in masses], fontsize=7)
             ax.set_yticks(range(len(heights)), [f"{h:g}" for h in heights], fontsize=7)
-            ax.set_title(f"{mv}\n{c}", fontsize=8)
+            ax.set_title(f"{mv}\n{LABELS.get(c, c)}", fontsize=8)
             if j == 0:
                 ax.set_ylabel("cg height [m]", fontsize=8)
             if i == len(ctls) - 1:

@@ -96,7 +96,8 @@ def fig4(ctx: BuildContext) -> Fig4Controller:
     roll = ctx.build("roll_controller")
     design = ctx.params.get("wip_design", "nominal")
     wip = ScheduledWipController(nominal, roll) if design == "scheduled" else WipController(wip_params(nominal, design))
-    yaw = YawRateController(YawParams(g.k_yaw_rate, g.k_yaw_int, r.wheel_radius, r.tread, r.dt))
+    yaw = YawRateController(YawParams(g.k_yaw_rate * ctx.params.get("yaw_rate_gain", 1.0), g.k_yaw_int,
+                                      r.wheel_radius, r.tread, r.dt))
     follower = ctx.build("follower") if ctx.params.get("follower", "none") != "none" else None
     return Fig4Controller(wip, yaw, roll, follower=follower)
 

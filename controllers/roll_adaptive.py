@@ -35,10 +35,12 @@ import numpy as np
 from pr_sim.controllers.roll_lateral_accel import (SIGNALS as PAPER_SIGNALS, LateralAccelParams,
                                                    LateralAccelRollController, discrete_matrices)
 from pr_sim.controllers.load_estimator import LoadEstimator, LockInParams
+from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
 from pr_sim.interface import Measurements, RobotInfo
 
-SIGNALS = PAPER_SIGNALS + ("J_hat", "Mh_hat", "gain_scale")
-"""The paper loop's signals, then the estimate of J [kg m^2], of M h [kg m] and the gain scale s."""
+SIGNALS = PAPER_SIGNALS + ("J_hat", "Mh_hat", "gain_scale", "fallback")
+"""The paper loop's signals, then the estimate of J [kg m^2], of M h [kg m], the gain scale s and 1 while the
+roll-angle fallback holds the posture (0 otherwise)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,6 +75,19 @@ class AdaptiveParams:
     h_prior: float = 0.55
     """Height of the baggage's cg above the roll axis [m] assumed to get M h_hat from J_hat (M h is not
     identified apart from J: :meth:`.load_estimator.LoadEstimator.estimate`)."""
+    fallback: bool = True
+    """Safe degradation: when the command sits on the torque limit for :attr:`sat_time` or the wheel-lift guard
+    fires, a roll-angle PID (gains from J_hat and M h_hat) holds the roll the loop had (low-passed over
+    :attr:`ref_tau`) for at least :attr:`hold_time` after the last such event; the lateral-accel loop is
+    stepped all along on the torque actually applied, then takes over again."""
+    sat_time: float = 0.005
+    """Time at the torque limit that starts the fallback [s]."""
+    hold_time: float = 1.0
+    """How long the fallback holds after the last saturation or guard event [s]."""
+    ref_tau: float = 0.5
+    """Time constant of the low-pass on the AHRS roll whose value the fallback holds [s]."""
+    fallback_omega_c: float = 2 * math.pi * 1.5
+    """Triple closed-loop pole of the fallback roll-angle PID [rad/s] (the baseline's)."""
     J_min: float = 1.0
     """Estimates of J below this are discarded [kg m^2] (a wrong estimate must not zero the gains)."""
 
@@ -110,6 +125,16 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         """Number of retunes made."""
         self._guard_seen = 0
         self._retune(1.0)
+        self._robot_info = robot
+        self._angle: RollAngleController | None = None
+        self._sat_steps = 0
+        self._fb_until = -math.inf
+        self._roll_lp = math.nan
+        self._ref_alpha = robot.dt / (a.ref_tau + robot.dt)
+        self.fallbacks = 0
+        """Number of times the roll-angle fallback took over."""
+        self.fallback_steps = 0
+        """Number of control periods the fallback held the posture."""
 
     def _retune(self, s: float) -> None:
         """Rebuild the discrete matrices with Kp, Kd, J scaled by s; the state is kept."""
@@ -146,10 +171,22 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
                 est.update(self._tau, thdd, ay + self._base.k * thdd)
             self._gx_prev = gx
         self._guard_seen = self.guard_steps
+        r = meas.att_roll
+        if math.isfinite(r):
+            self._roll_lp = r if math.isnan(self._roll_lp) else self._roll_lp + self._ref_alpha * (r - self._roll_lp)
         if t >= self._next_retune and t - self._t0 > self.adaptive.warmup:
             self._next_retune = t + self.adaptive.retune_period
             self._schedule()
+        guard_before = self.guard_steps
         tau = super().update(meas, theta_ref)
+        if self.adaptive.fallback and self._degrade(meas, t, tau, guard_before):
+            tau = self._angle.update(meas, self._hold_ref)
+            self._tau = tau  # the paper loop (and its observer) is stepped on the torque actually applied
+            est.advance()
+            self.fallback_steps += 1
+            self.probe[6] = 1.0
+            return tau
+        self.probe[6] = 0.0
         if self.guard_steps == self._guard_seen:  # no dither while the wheel-lift guard holds the command at 0
             lim = self._lim
             tau += est.dither(self.scale)
@@ -161,3 +198,19 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         pr[4] = self.Mh_estimate
         pr[5] = self.scale
         return tau
+
+    def _degrade(self, meas: Measurements, t: float, tau: float, guard_before: int) -> bool:
+        """True while the roll-angle fallback is to hold (see :attr:`AdaptiveParams.fallback`)."""
+        a = self.adaptive
+        self._sat_steps = self._sat_steps + 1 if abs(tau) >= self._lim - 1e-9 else 0
+        event = self._sat_steps * self._robot.dt >= a.sat_time or self.guard_steps != guard_before
+        if event:
+            if t > self._fb_until:  # a new fallback: hold the roll the loop had, gains from the estimate
+                self.fallbacks += 1
+                self._hold_ref = self._roll_lp if math.isfinite(self._roll_lp) else 0.0
+                robot = replace(self._robot_info, upper_mass=max(self.Mh_estimate, 0.1) / self._robot_info.cg_height)
+                self._angle = RollAngleController(RollAngleParams(omega_c=a.fallback_omega_c, J=self.load_estimate,
+                                                                  torque_limit=self._lim))
+                self._angle.reset(robot)
+            self._fb_until = t + a.hold_time
+        return t <= self._fb_until

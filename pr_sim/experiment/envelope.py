@@ -28,10 +28,11 @@ MANOEUVRES: dict[str, str] = {
 """Manoeuvre name -> scenario."""
 CONFIGURATIONS: dict[str, dict[str, Any]] = {
     "lateral-accel": {"roll_controller": "lateral-accel"},
-    "baggage": {"roll_controller": "lateral-accel-adaptive", "wip_design": "scheduled"},
+    "baggage": {"roll_controller": "lateral-accel-adaptive", "wip_design": "scheduled", "yaw_rate_gain": 0.5},
 }
-"""Controller configuration name -> parameters: the paper's loop as printed (with the nominal C_WIP) and the one
-for baggage (the adaptive C_roll and the C_WIP scheduled on its load estimate), side by side."""
+"""Controller configuration name -> parameters: the paper's loop as printed (with the nominal C_WIP and C_omega)
+and the one for baggage (the adaptive C_roll, the C_WIP scheduled on its load estimate, C_omega's rate gain
+halved), side by side."""
 CONTROLLERS = tuple(CONFIGURATIONS)
 LABELS = {"lateral-accel": "lateral-accel (paper)", "baggage": "adaptive + scheduled C_WIP"}
 MASSES = (0.0, 5.0, 10.0, 15.0, 20.0)
@@ -42,10 +43,16 @@ CRITERIA = (
     ("steady |a_y| <= 0.05 m/s^2", "steady_a_y_true", "abs_max", 0.05),
     ("steady roll within 0.01 rad of balance", "steady_roll_error", "abs_max", 0.01),
     ("steady roll std <= 0.005 rad", "steady_roll_std", "max", 0.005),
+    ("the manoeuvre as commanded (steady v and omega within 10 %)", "steady_omega_error", "rel_max", 0.1),
     ("after a load/unload |roll - balance| <= 0.05 rad", "load_transient_max", "max", 0.05),
     ("back within 0.01 rad in 1.5 s", "load_recovery_time", "max", 1.5),
 )
-"""(what, metric, op, limit); the load criteria apply only where the run has load events after t = 0."""
+"""(what, metric, op, limit); the load criteria apply only where the run has load events after t = 0.
+
+The manoeuvre check is not among the issue's bounds; it is there because a point where the robot did not
+perform the manoeuvre says nothing: with 15 kg at 0.3 m or 20 kg at 0.8 m the yaw loop's wheel-slip check
+locks up in turn 1 and the robot drives straight on (omega ~ 0 against 1.6 rad/s), which every roll bound
+then passes trivially (docs/baggage.md)."""
 
 
 def failures(m: dict[str, Any]) -> list[str]:
@@ -55,7 +62,10 @@ def failures(m: dict[str, Any]) -> list[str]:
         if key.startswith("load_") and not m.get("load_events"):
             continue
         v = m.get(key, math.nan)
-        if op == "equals":
+        if op == "rel_max":  # v and omega errors, each only where its reference is not 0 (nan: not commanded)
+            errs = [m.get(k, math.nan) for k in ("steady_v_error", "steady_omega_error")]
+            ok = all(abs(e) <= lim for e in errs if isinstance(e, float) and math.isfinite(e))
+        elif op == "equals":
             ok = v == lim
         elif not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
             ok = False
@@ -148,7 +158,7 @@ def table(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def _short(fails: str) -> str:
-    words = {"steady |a_y|": "a_y", "steady roll within": "roll", "std": "std", "after a load": "transient",
+    words = {"manoeuvre": "no-turn", "steady |a_y|": "a_y", "steady roll within": "roll", "std": "std", "after a load": "transient",
              "back within": "recovery", "no fall": "stop"}
     return ",".join(v for k, v in words.items() if k in fails)
 

@@ -79,6 +79,8 @@ PARAMS: dict[str, Param] = {
                     "on 20 kg at 0.8 m: stable over the baggage envelope) or scheduled (blend of the two on the "
                     "roll loop's load estimate; with lateral-accel-adaptive); controllers/wip_robust.py",
                     choices=("nominal", "envelope", "scheduled")),
+    "yaw_rate_gain": P(float, 1.0, "factor on C_omega's LQR rate gain (baggage configuration: 0.5; with >= 10 kg the "
+                       "nominal gain lets the wheels' antiphase mode limit-cycle, docs/baggage.md)", 0.0, 2.0, open_lo=True),
     "preview_horizon": P(float, 1.0, "how far ahead the preview reaches [s]", 0.0, 10.0, open_lo=True),
     "follower": P(str, "none", "block that makes v_ref, omega_ref from the laser scan when a person leads: none, "
                   "leg-tracker, or FILE.py:NAME (see controllers/follower.py)"),

@@ -15,7 +15,8 @@ of J in a steady turn), it needs no manoeuvre and is not biased by the closed lo
 Schedule. s = clip(J_hat / J_robot, s_min, s_max); the paper's Kp and its
 nominal J (observer, eq. 16, and feed-forward, eq. 18) are multiplied by s, Kd by min(s, 3)
 (:attr:`AdaptiveParams.kd_cap`: less lets a slow roll/pitch mode grow in turns, more destabilises the
-tyre mode),
+tyre mode), and a roll-rate damping c = 3 J_hat on the washed-out gyro is added
+(:attr:`AdaptiveParams.rate_damping`: without it 15-20 kg at 0.8 m oscillate in turn 1),
 everything else is the paper's (whatever :class:`LateralAccelParams`' defaults
 are: the scheduling is relative, so it follows a redesign of them). s moves
 toward its target by at most :attr:`AdaptiveParams.max_step` per retune, one
@@ -75,6 +76,18 @@ class AdaptiveParams:
     h_prior: float = 0.55
     """Height of the baggage's cg above the roll axis [m] assumed to get M h_hat from J_hat (M h is not
     identified apart from J: :meth:`.load_estimator.LoadEstimator.estimate`)."""
+    rate_damping: float = 3.0
+    """Extra roll-rate damping, c = rate_damping x J_hat [N m s/rad] on the washed-out gyro_x (not in the paper).
+    The lateral-accel loop has no stiffness on the angle itself (it regulates a_d, which in a turn follows the
+    speed through a = v omega); with heavy, high baggage (15-20 kg at 0.8 m, turn 1) a slow (0.5 Hz) roll /
+    pitch / speed oscillation grew until the robot fell (measured: roll std 0.16 rad at 15 kg, a fall at 20 kg;
+    with c = 3 J_hat: std 0.0006-0.0008). Raising Kd instead destabilises the tyre mode, which a_d sees
+    (the pivot's acceleration) far more than the upper body's gyro does. 0: off."""
+    damping_washout: float = 1.0
+    """Time constant of the wash-out (first-order high-pass) on gyro_x before the damping [s]: no torque from a
+    steady body rate (in a steady turn gyro_x is the yaw rate's projection, -omega sin(pitch)). Measured in
+    turn 1: 2 s slowed the approach to the balance (unloaded: steady a_y -0.02 m/s^2 instead of -0.003);
+    0.5 s no longer damped the 0.5 Hz mode at 20 kg / 0.8 m (roll std 0.010 rad); 1 s: std 0.0020."""
     fallback: bool = True
     """Safe degradation: when the command sits on the torque limit for :attr:`sat_time` or the wheel-lift guard
     fires, a roll-angle PID (gains from J_hat and M h_hat) holds the roll the loop had (low-passed over
@@ -131,6 +144,8 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         self._fb_until = -math.inf
         self._roll_lp = math.nan
         self._ref_alpha = robot.dt / (a.ref_tau + robot.dt)
+        self._gx_lp = math.nan
+        self._wash_alpha = robot.dt / (a.damping_washout + robot.dt)
         self.fallbacks = 0
         """Number of times the roll-angle fallback took over."""
         self.fallback_steps = 0
@@ -187,9 +202,9 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
             self.probe[6] = 1.0
             return tau
         self.probe[6] = 0.0
-        if self.guard_steps == self._guard_seen:  # no dither while the wheel-lift guard holds the command at 0
+        if self.guard_steps == self._guard_seen:  # no dither, no damping while the wheel-lift guard holds 0
             lim = self._lim
-            tau += est.dither(self.scale)
+            tau += est.dither(self.scale) - self.adaptive.rate_damping * self.load_estimate * self._washed(gx)
             tau = lim if tau > lim else (-lim if tau < -lim else tau)
             self._tau = tau
         est.advance()
@@ -214,3 +229,12 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
                 self._angle.reset(robot)
             self._fb_until = t + a.hold_time
         return t <= self._fb_until
+
+    def _washed(self, gx: float) -> float:
+        """gyro_x minus its low-pass over :attr:`AdaptiveParams.damping_washout` [rad/s] (0 if not finite)."""
+        if not math.isfinite(gx):
+            return 0.0
+        if math.isnan(self._gx_lp):
+            self._gx_lp = gx
+        self._gx_lp += self._wash_alpha * (gx - self._gx_lp)
+        return gx - self._gx_lp

@@ -27,7 +27,7 @@ MANOEUVRES: dict[str, str] = {
 }
 """Manoeuvre name -> scenario."""
 CONFIGURATIONS: dict[str, dict[str, Any]] = {
-    "lateral-accel": {"roll_controller": "lateral-accel"},
+    "lateral-accel": {"roll_controller": "lateral-accel", "wip_design": "nominal", "yaw_rate_gain": 1.0},
     "baggage": {"roll_controller": "lateral-accel-adaptive", "wip_design": "scheduled", "yaw_rate_gain": 0.5},
 }
 """Controller configuration name -> parameters: the paper's loop as printed (with the nominal C_WIP and C_omega)
@@ -79,7 +79,7 @@ def failures(m: dict[str, Any]) -> list[str]:
 def point(manoeuvre: str, controller: str, mass: float, height: float, offset_y: float = 0.0) -> dict[str, Any]:
     """Run one point; its verdict and the numbers the map shows.
 
-    ``controller``: a name of :data:`CONFIGURATIONS`, or any roll controller's name (with the nominal C_WIP).
+    ``controller``: a name of :data:`CONFIGURATIONS`, or any roll controller's name (with the scenario's C_WIP).
     """
     from pr_sim.experiment.runner import execute
     from pr_sim.experiment.scenario import Scenario, load

@@ -58,3 +58,19 @@ def test_the_scheduled_blend_is_stable_with_the_load_estimate_off(model, nominal
             a = float(np.clip((J - J_LIGHT) / (J_HEAVY - J_LIGHT) + alpha_error, 0.0, 1.0))
             pole = envelope_poles(model, 1e-3, nominal + a * (env - nominal), [(mass, h)])[(mass, h)]
             assert pole < -1.0, (mass, h, a, pole)
+
+
+def test_the_scheduled_wip_without_a_load_estimate_is_refused_before_the_run() -> None:
+    import pr_sim
+
+    with pytest.raises(pr_sim.InputError, match="load estimate"):
+        pr_sim.run("flat-turn", wip_design="scheduled", roll_controller="lateral-accel", duration=0.1)
+
+
+def test_the_scheduled_wip_follows_the_load_estimate(run_scenario) -> None:
+    """flat-turn-load: alpha 0 with the robot empty (J_hat ~3.5), toward the envelope gains with the 10 kg on."""
+    tr = run_scenario("flat-turn-load").trace
+    t, a = tr["t"], tr["wip_alpha"]
+    assert a[(t > 5.0) & (t < 9.0)].max() == 0.0
+    loaded = a[(t > 11.0) & (t < 13.0)].mean()
+    assert 0.0 < loaded < 0.5  # J_hat ~7.2: (7.2 - 6.5) / 6

@@ -194,24 +194,24 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
             self._schedule()
         guard_before = self.guard_steps
         tau = super().update(meas, theta_ref)
+        pr = self.probe
+        pr[3] = self.load_estimate
+        pr[4] = self.Mh_estimate
+        pr[5] = self.scale
         if self.adaptive.fallback and self._degrade(meas, t, tau, guard_before):
             tau = self._angle.update(meas, self._hold_ref)
             self._tau = tau  # the paper loop (and its observer) is stepped on the torque actually applied
             est.advance()
             self.fallback_steps += 1
-            self.probe[6] = 1.0
+            pr[6] = 1.0
             return tau
-        self.probe[6] = 0.0
+        pr[6] = 0.0
         if self.guard_steps == self._guard_seen:  # no dither, no damping while the wheel-lift guard holds 0
             lim = self._lim
             tau += est.dither(self.scale) - self.adaptive.rate_damping * self.load_estimate * self._washed(gx)
             tau = lim if tau > lim else (-lim if tau < -lim else tau)
             self._tau = tau
         est.advance()
-        pr = self.probe
-        pr[3] = self.load_estimate
-        pr[4] = self.Mh_estimate
-        pr[5] = self.scale
         return tau
 
     def _degrade(self, meas: Measurements, t: float, tau: float, guard_before: int) -> bool:

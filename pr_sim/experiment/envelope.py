@@ -26,8 +26,15 @@ MANOEUVRES: dict[str, str] = {
     "turn-load": "flat-turn-load",
 }
 """Manoeuvre name -> scenario."""
-CONTROLLERS = ("lateral-accel", "lateral-accel-adaptive")
-"""The paper's loop as printed and the one for baggage, side by side."""
+CONFIGURATIONS: dict[str, dict[str, Any]] = {
+    "lateral-accel": {"roll_controller": "lateral-accel", "wip_design": "nominal", "yaw_rate_gain": 1.0},
+    "baggage": {"roll_controller": "lateral-accel-adaptive", "wip_design": "scheduled", "yaw_rate_gain": 0.5},
+}
+"""Controller configuration name -> parameters: the paper's loop as printed (with the nominal C_WIP and C_omega)
+and the one for baggage (the adaptive C_roll, the C_WIP scheduled on its load estimate, C_omega's rate gain
+halved), side by side."""
+CONTROLLERS = tuple(CONFIGURATIONS)
+LABELS = {"lateral-accel": "lateral-accel (paper)", "baggage": "adaptive + scheduled C_WIP"}
 MASSES = (0.0, 5.0, 10.0, 15.0, 20.0)
 HEIGHTS = (0.3, 0.55, 0.8)
 
@@ -36,10 +43,16 @@ CRITERIA = (
     ("steady |a_y| <= 0.05 m/s^2", "steady_a_y_true", "abs_max", 0.05),
     ("steady roll within 0.01 rad of balance", "steady_roll_error", "abs_max", 0.01),
     ("steady roll std <= 0.005 rad", "steady_roll_std", "max", 0.005),
+    ("the manoeuvre as commanded (steady v and omega within 10 %)", "steady_omega_error", "rel_max", 0.1),
     ("after a load/unload |roll - balance| <= 0.05 rad", "load_transient_max", "max", 0.05),
     ("back within 0.01 rad in 1.5 s", "load_recovery_time", "max", 1.5),
 )
-"""(what, metric, op, limit); the load criteria apply only where the run has load events after t = 0."""
+"""(what, metric, op, limit); the load criteria apply only where the run has load events after t = 0.
+
+The manoeuvre check is not among the issue's bounds; it is there because a point where the robot did not
+perform the manoeuvre says nothing: with 15 kg at 0.3 m or 20 kg at 0.8 m the yaw loop's wheel-slip check
+locks up in turn 1 and the robot drives straight on (omega ~ 0 against 1.6 rad/s), which every roll bound
+then passes trivially (docs/baggage.md)."""
 
 
 def failures(m: dict[str, Any]) -> list[str]:
@@ -49,7 +62,10 @@ def failures(m: dict[str, Any]) -> list[str]:
         if key.startswith("load_") and not m.get("load_events"):
             continue
         v = m.get(key, math.nan)
-        if op == "equals":
+        if op == "rel_max":  # v and omega errors, each only where its reference is not 0 (nan: not commanded)
+            errs = [m.get(k, math.nan) for k in ("steady_v_error", "steady_omega_error")]
+            ok = all(abs(e) <= lim for e in errs if isinstance(e, float) and math.isfinite(e))
+        elif op == "equals":
             ok = v == lim
         elif not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
             ok = False
@@ -61,7 +77,10 @@ def failures(m: dict[str, Any]) -> list[str]:
 
 
 def point(manoeuvre: str, controller: str, mass: float, height: float, offset_y: float = 0.0) -> dict[str, Any]:
-    """Run one point; its verdict and the numbers the map shows."""
+    """Run one point; its verdict and the numbers the map shows.
+
+    ``controller``: a name of :data:`CONFIGURATIONS`, or any roll controller's name (with the scenario's C_WIP).
+    """
     from pr_sim.experiment.runner import execute
     from pr_sim.experiment.scenario import Scenario, load
 
@@ -71,7 +90,7 @@ def point(manoeuvre: str, controller: str, mass: float, height: float, offset_y:
         payload.insert(0, {"t": 0.0, "mass": mass, "height": height, "offset_y": offset_y})
     sc = Scenario(f"{base.name}-bag", base.description, params=dict(base.params), bounds=dict(base.bounds),
                   payload=payload, terrain=base.terrain, disturbances=base.disturbances)
-    run = execute(sc, {"roll_controller": controller}, from_text=False)
+    run = execute(sc, dict(CONFIGURATIONS.get(controller, {"roll_controller": controller})), from_text=False)
     m = run.metrics
     tr = run.trace
     # the colour: max |roll - balance| over the steady window and after each load or unload
@@ -83,7 +102,9 @@ def point(manoeuvre: str, controller: str, mass: float, height: float, offset_y:
             "max_balance_error": err, "steady_roll_error": m["steady_roll_error"],
             "steady_roll_std": m["steady_roll_std"], "steady_a_y_true": m["steady_a_y_true"],
             "load_transient_max": m["load_transient_max"], "load_recovery_time": m["load_recovery_time"],
-            "J": m["roll_inertia"], "J_hat": float(tr["J_hat"][-1]) if "J_hat" in tr.keys() else math.nan}
+            "J": m["roll_inertia"], "J_hat": float(tr["J_hat"][-1]) if "J_hat" in tr.keys() else math.nan,
+            "Mh": m["upper_mass"] * m["cg_height"], "Mh_hat": float(tr["Mh_hat"][-1]) if "Mh_hat" in tr.keys() else math.nan,
+            "max_abs_tau_roll": float(abs(tr["tau_roll"]).max()) if "tau_roll" in tr.keys() else math.nan}
 
 
 def _asdicts(events: Sequence[Any]) -> list[dict[str, Any]]:
@@ -137,7 +158,7 @@ def table(rows: Sequence[dict[str, Any]]) -> str:
 
 
 def _short(fails: str) -> str:
-    words = {"steady |a_y|": "a_y", "steady roll within": "roll", "std": "std", "after a load": "transient",
+    words = {"manoeuvre": "no-turn", "steady |a_y|": "a_y", "steady roll within": "roll", "std": "std", "after a load": "transient",
              "back within": "recovery", "no fall": "stop"}
     return ",".join(v for k, v in words.items() if k in fails)
 
@@ -175,7 +196,7 @@ def heat_map(rows: Sequence[dict[str, Any]], path: Path) -> None:
                             fontweight="bold")
             ax.set_xticks(range(len(masses)), [f"{m:g}" for m in masses], fontsize=7)
             ax.set_yticks(range(len(heights)), [f"{h:g}" for h in heights], fontsize=7)
-            ax.set_title(f"{mv}\n{c}", fontsize=8)
+            ax.set_title(f"{mv}\n{LABELS.get(c, c)}", fontsize=8)
             if j == 0:
                 ax.set_ylabel("cg height [m]", fontsize=8)
             if i == len(ctls) - 1:

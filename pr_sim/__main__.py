@@ -1,6 +1,4 @@
 """`python -m pr_sim` is the `pr-sim` command."""
-import sys
+from pr_sim.cli.exit import entry
 
-from pr_sim.cli.main import main
-
-sys.exit(main())
+entry()

@@ -1,7 +1,14 @@
-"""The `pr-sim` command line. Each subcommand lives in pr_sim/commands/NAME.py.
+"""The `pr-sim` command line. Each subcommand lives in pr_sim/cli/NAME.py.
 
 Every input problem ends with a one-line message on stderr and exit status 2,
 never a traceback.
+
+Start-up: this module imports only the standard library and pr_sim's light
+modules (no numpy, MuJoCo or Rerun), and every subcommand module imports its
+heavy dependencies inside its ``main``, so ``pr-sim --help``, ``pr-sim CMD
+--help`` and ``pr-sim list`` stay cheap (``tests/test_startup.py`` checks
+it). The console script is :func:`pr_sim.cli.exit.entry` (``main`` and then
+an exit without the interpreter's teardown).
 """
 from __future__ import annotations
 
@@ -47,6 +54,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         check_environment()
         args = parser().parse_args(argv)
+        from pr_sim.cli.exit import headless_mujoco
+
+        headless_mujoco(getattr(args, "command", None))
         status = int(args.func(args) or 0)
         sys.stdout.flush()  # a full or closed stdout is reported here, not by the interpreter at exit
         return status
@@ -64,4 +74,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from pr_sim.cli.exit import entry
+
+    entry()

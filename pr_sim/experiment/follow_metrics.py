@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
+from pr_sim.sim.lazy import numpy as np  # numpy on first use: `pr-sim list` imports none
 
 FOLLOW_METRICS: dict[str, str] = {
     "follow_error_rms": "rms of (along-path gap to the person - follow_distance) while the person walks [m]",

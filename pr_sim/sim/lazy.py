@@ -1,6 +1,7 @@
 """``mujoco`` imported on first use: modules whose checks run before any simulation (a scenario's
 ``[[terrain]]`` and ``[person]`` tables, read by ``pr-sim list``) import it from here, so that checking
-a scenario costs no MuJoCo import (about 0.5 s)."""
+a scenario costs no MuJoCo import (about 0.5 s), and ``numpy`` likewise (``pr-sim list`` imports neither).
+After the first use an attribute is kept on the stand-in, so later look-ups cost what a module's do."""
 from __future__ import annotations
 
 import importlib
@@ -15,7 +16,10 @@ class _LazyModule(ModuleType):
 
     def __getattr__(self, attr: str) -> Any:
         module = importlib.import_module(self._name)
-        return getattr(module, attr)
+        value = getattr(module, attr)
+        setattr(self, attr, value)
+        return value
 
 
 mujoco = _LazyModule("mujoco")
+numpy = _LazyModule("numpy")

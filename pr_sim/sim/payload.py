@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
+from pr_sim.sim.lazy import numpy as np  # numpy on first use: checking a scenario needs none
 
 from pr_sim.errors import InputError, closest
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from pr_sim.sim.lazy import mujoco
-import numpy as np
+from pr_sim.sim.lazy import numpy as np
 
 from pr_sim.errors import InputError
 

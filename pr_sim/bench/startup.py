@@ -1,10 +1,12 @@
-"""Start-up probes: fresh interpreters importing what a run needs, and ``prepare()`` split into its parts."""
+"""Start-up probes: fresh interpreters importing what a run needs, ``prepare()`` split into its parts, and the
+fixed cost of a whole ``pr-sim run`` (:func:`run_fixed_cost`)."""
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from pr_sim.bench.instrument import Patches, Timers
@@ -78,3 +80,47 @@ def prepare_parts(scenario: str, overrides: dict[str, Any], repeat: int) -> dict
     """Spread over ``repeat`` warm :func:`pr_sim.experiment.runner.prepare` calls of each part, and of the controller's reset."""
     runs = [_prepare_once(scenario, overrides) for _ in range(repeat)]
     return {k: spread([r[k] for r in runs]) for k in runs[0]}
+
+
+def pr_sim_command() -> list[str]:
+    """The ``pr-sim`` console script beside this interpreter, or ``python -m pr_sim`` (the same entry point)."""
+    script = Path(sys.executable).with_name("pr-sim")
+    return [str(script)] if script.is_file() else [sys.executable, "-m", "pr_sim"]
+
+
+def run_fixed_cost(repeat: int = 5, scenario: str = "flat-turn", duration_s: float = 0.01,
+                   recording: bool = True, warmup: int = 1) -> dict[str, Any]:
+    """Fixed start-up cost [s] of ``pr-sim run`` with its outputs: the whole process's wall time minus its loop time.
+
+    Each of ``repeat`` counted runs (after ``warmup`` uncounted ones, which
+    fill the caches: bytecode, the gain cache, the page cache) is a fresh
+    ``pr-sim run SCENARIO --set duration=DURATION_S --out TMP --overwrite``
+    (with recording.rrd unless ``recording`` is false), timed from before its
+    process starts to after it has been reaped; its loop time is the
+    ``wall_time_s`` of the metrics.json it wrote. Returns
+    ``{"median", "min", "max", "q1", "q3", "n"}`` of the fixed cost [s] (a
+    :func:`~pr_sim.bench.timing.spread`), plus ``"wall_s"`` and ``"loop_s"``,
+    the spreads of the two figures it is the difference of, and
+    ``"command"``, the command line of one run.
+    """
+    import json
+    import tempfile
+
+    if repeat < 1:
+        raise ValueError(f"repeat must be at least 1, got {repeat}")
+    with tempfile.TemporaryDirectory(prefix="pr-sim-startup-") as tmp:
+        out = Path(tmp) / "out"
+        cmd = pr_sim_command() + ["run", scenario, "--set", f"duration={duration_s!r}", "--out", str(out),
+                                  "--overwrite", "--quiet"] + ([] if recording else ["--no-recording"])
+        walls, loops = [], []
+        for i in range(warmup + repeat):
+            t0 = time.perf_counter()
+            r = subprocess.run(cmd, capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            if r.returncode not in (0, 1) or not (out / "metrics.json").is_file():
+                raise RuntimeError(f"{' '.join(cmd)} failed (exit {r.returncode}): {r.stderr.strip()[-300:]}")
+            if i >= warmup:
+                walls.append(wall)
+                loops.append(float(json.loads((out / "metrics.json").read_text())["wall_time_s"]))
+    fixed = [w - lp for w, lp in zip(walls, loops)]
+    return {**spread(fixed), "wall_s": spread(walls), "loop_s": spread(loops), "command": cmd}

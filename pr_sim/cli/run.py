@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import sys
 from collections.abc import Callable
@@ -14,6 +15,7 @@ from pr_sim.errors import InputError, one_line
 from pr_sim.experiment.verdict import default_out, steady_warning, verdict
 
 if TYPE_CHECKING:
+    from pr_sim.experiment.record_child import RecordingChild
     from pr_sim.experiment.run import Run
 
 
@@ -91,8 +93,12 @@ def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> tuple[Run, 
     from pr_sim.io.signals import hold_signals
 
     precheck(args.scenario, ov)  # bad values before any folder is made or user file imported
+    from pr_sim.experiment.record_child import RecordingChild
+
+    # Rerun is imported by a child while the run is prepared and simulated (it writes the recording).
+    child = RecordingChild() if not args.no_recording else None
     # The folder is this run's (locked) from before any user file is imported until its files are in place.
-    with lock_dir(out, args.overwrite), hold_signals(defer=False) as hold:
+    with _reaped(child), lock_dir(out, args.overwrite), hold_signals(defer=False) as hold:
         sc, params, sim = prepare(args.scenario, ov)  # every input error before anything is written
         if args.no_bounds:
             sc = dataclasses.replace(sc, bounds={})
@@ -100,6 +106,8 @@ def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> tuple[Run, 
         if warning and not args.quiet:
             print(f"pr-sim: warning: {warning}", file=sys.stderr)
         long = is_long(sim)
+        if long and child is not None:  # recorded in chunks, in this process
+            child.close()
         if long:  # recorded, derived and written in chunks: memory that does not grow with its length
             run = run_long(sc, ov, params, sim, out, after_loop=hold.defer)
         else:
@@ -108,9 +116,14 @@ def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> tuple[Run, 
                 run = finish(sc, ov, params, sim, after_loop=hold.defer, progress=bar.update if bar.enabled else None)
             finally:
                 bar.close()
-            write(run, out, overwrite=True, recording=not args.no_recording)
+            write(run, out, overwrite=True, recording=not args.no_recording, recorder=child)
         print_summary(run, out)
     return run, long
+
+
+def _reaped(child: RecordingChild | None) -> contextlib.AbstractContextManager[object]:
+    """The recording child started for the block and reaped after it (or nothing, without a recording)."""
+    return child if child is not None else contextlib.nullcontext()
 
 
 def print_summary(run: Run, out: Path) -> None:

@@ -242,10 +242,17 @@ def design_yaw(m: mujoco.MjModel, dt: float, w: YawWeights = YawWeights()) -> tu
 
 def design_wheel_gains(m: mujoco.MjModel, dt: float, wip: WipWeights = WipWeights(),
                        yaw: YawWeights = YawWeights()) -> WheelGains:
-    """Both designs, as used by the default controller."""
-    kp, kw, kd, ki = design_wip(m, dt, wip)
-    ky, kyi = design_yaw(m, dt, yaw)
-    return WheelGains(kp, kw, kd, ki, ky, kyi, wip_feedforward(m))
+    """Both designs, as used by the default controller; read from the gain cache when an earlier run
+    designed them for the same model, ``dt`` and weights (:mod:`pr_sim.design.gain_cache`: bit-identical)."""
+    from pr_sim.design import gain_cache
+
+    def compute() -> tuple[float | tuple[float, ...], ...]:
+        kp, kw, kd, ki = design_wip(m, dt, wip)
+        ky, kyi = design_yaw(m, dt, yaw)
+        return kp, kw, kd, ki, ky, kyi, wip_feedforward(m)
+
+    values = gain_cache.cached("wheel-gains", gain_cache.key(m, "design_wheel_gains", float(dt), wip, yaw), compute)
+    return WheelGains(*values)
 
 
 def wip_feedforward(m: mujoco.MjModel) -> tuple[float, float, float, float, float]:

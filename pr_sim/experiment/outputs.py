@@ -13,6 +13,7 @@ from pr_sim.io.trace import parquet_writer
 from pr_sim.io.signals import hold_signals
 
 if TYPE_CHECKING:
+    from pr_sim.experiment.record_child import RecordingChild
     from pr_sim.experiment.run import Run
 
 
@@ -21,19 +22,26 @@ def trace_metadata(run: Run) -> dict[str, str]:
 
 
 def write(run: Run, out: Path, *, overwrite: bool = False, recording: bool = True,
-          spawn: bool = False, connect: str | None = None) -> None:
+          spawn: bool = False, connect: str | None = None, recorder: RecordingChild | None = None) -> None:
     """Write metrics.json, trace.parquet and (unless disabled) recording.rrd into ``out``.
 
     Every file is staged under a temporary name first and the set is then
     renamed into place together, metrics.json last (:func:`pr_sim.io.atomic.commit`):
     a failure or a signal while writing leaves the earlier files as they
     were. A recording.rrd of an earlier run is removed when this run writes none.
+    ``recorder`` (``pr-sim run``): a child that imported Rerun during the run
+    writes the recording while trace.parquet is written here
+    (:mod:`pr_sim.experiment.record_child`); the files are the same.
     """
     staged: dict[str, Path] = {}
     with lock_dir(out, overwrite), hold_signals():  # the caller's lock if it holds one (pr-sim run)
+        by_child = False
         try:
+            by_child = recording and recorder is not None and recorder.begin(run, out / "recording.rrd")
             staged["trace.parquet"] = stage(out / "trace.parquet", parquet_writer(run.trace, trace_metadata(run)))
-            if recording:
+            if by_child:
+                staged["recording.rrd"] = recorder.finish(out / "recording.rrd")
+            elif recording:
                 from pr_sim.experiment.record import record_runs
 
                 staged["recording.rrd"] = stage(out / "recording.rrd", lambda p: record_runs([run], p))
@@ -49,6 +57,9 @@ def write(run: Run, out: Path, *, overwrite: bool = False, recording: bool = Tru
         except BaseException:
             discard(staged)
             raise
+        finally:
+            if by_child:
+                recorder.close()  # waits for the child if it is still writing; removes what it left
     if spawn or connect:
         stream_to_viewer(run, spawn, connect)
 

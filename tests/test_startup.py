@@ -98,7 +98,8 @@ def test_cli_run_outputs_match_the_python_api_and_rerun_stays_out_of_the_parent(
     import pr_sim
 
     cli_out = tmp_path / "cli"
-    code = ("import sys; from pr_sim.cli.main import main; rc = main(sys.argv[1:]); "
+    code = ("import sys; import pr_sim.cli.exit as e; e.STANDALONE = True; "
+            "from pr_sim.cli.main import main; rc = main(sys.argv[1:]); "
             "print('RERUN_IN_PARENT', 'rerun' in sys.modules); sys.stdout.flush(); "
             "from pr_sim.cli.exit import fast_exit; fast_exit(rc)")
     r = subprocess.run([sys.executable, "-c", code, "run", *SHORT, "--out", str(cli_out)], capture_output=True,
@@ -182,3 +183,25 @@ def test_fast_exit_runs_atexit_handlers_and_keeps_the_status(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, timeout=60)
     assert r.returncode == 3 and r.stdout == "buffered line"
     assert flag.read_text() == "yes"
+
+
+def test_a_recording_that_fails_in_the_child_is_reported_as_before(tmp_path):
+    """The child's write fails (disk full, say): the parent tries itself, fails the same way, says so in one line,
+    exit 1, and the folder keeps the earlier run's files untouched."""
+    out = tmp_path / "o"
+    first = subprocess.run([sys.executable, "-m", "pr_sim", "run", *SHORT, "--out", str(out)], capture_output=True,
+                           text=True, env=ENV, timeout=300)
+    assert first.returncode == 0, first.stderr
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    code = ("import sys; import pr_sim.io.recording as R\n"
+            "def fail(*a, **k):\n    raise RuntimeError('Rust error: No space left on device (os error 28)')\n"
+            "R.write_recording = fail\n"
+            "import pr_sim.cli.exit as e; e.STANDALONE = True\n"
+            "from pr_sim.cli.main import main; e.fast_exit(main(sys.argv[1:]))")
+    r = subprocess.run([sys.executable, "-c", code, "run", *SHORT, "--out", str(out), "--overwrite"],
+                       capture_output=True, text=True, env=ENV, timeout=300)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"pr-sim: error: cannot write the outputs to {out}: "), r.stderr
+    assert "No space left on device" in lines[0]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before

@@ -78,8 +78,16 @@ def fast_exit(status: int) -> NoReturn:
     os._exit(status)
 
 
+STANDALONE = False
+"""True in a ``pr-sim`` process (set by :func:`entry`): the process is the command's own, so it may fork a
+helper (:mod:`pr_sim.experiment.record_child`) and end without teardown. ``main()`` called in-process
+(tests, a program embedding the command line) leaves it false and does neither."""
+
+
 def entry() -> NoReturn:
     """The ``pr-sim`` console script: :func:`pr_sim.cli.main.main`, then :func:`fast_exit`."""
+    global STANDALONE
     from pr_sim.cli.main import main
 
+    STANDALONE = True
     fast_exit(main())

@@ -28,11 +28,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"pr-sim: error: {message}\n")
 
 
-def parser() -> argparse.ArgumentParser:
+def parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser: every subcommand, or only ``command`` when it names one.
+
+    A command line that starts with a subcommand's name parses the same with
+    that subcommand alone (the others are never consulted), and registering
+    it alone spares the import of the other twelve modules.
+    """
     ap = _Parser(prog="pr-sim", description="MuJoCo personal-robot simulator (lateral-acceleration roll control)")
     ap.add_argument("--version", action="version", version=f"pr-sim {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in COMMANDS:
+    for name in (command,) if command in COMMANDS else COMMANDS:
         importlib.import_module(f"pr_sim.cli.{name.replace('-', '_')}").register(sub)
     return ap
 
@@ -53,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         check_environment()
-        args = parser().parse_args(argv)
+        args = parser(argv[0] if argv else None).parse_args(argv)
         from pr_sim.cli.exit import headless_mujoco
 
         headless_mujoco(getattr(args, "command", None))

@@ -51,6 +51,17 @@ def _check_args(args: argparse.Namespace) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from pr_sim.cli import exit as cli_exit
+    from pr_sim.experiment.record_child import RecordingChild
+
+    # In a `pr-sim` process, a child imports Rerun from now on, on the other core, and writes the recording
+    # when the run is over (main() called in-process writes it itself).
+    child = RecordingChild() if cli_exit.STANDALONE and not (args.no_recording or args.compare) else None
+    with _reaped(child):
+        return _main(args, child)
+
+
+def _main(args: argparse.Namespace, child: RecordingChild | None) -> int:
     _check_args(args)
     ov = overrides(args)
     extra = " ".join(x for x in (f"--compare {args.compare}" if args.compare else "",
@@ -67,7 +78,7 @@ def main(args: argparse.Namespace) -> int:
         print(line)
         return code
     with quiet_stdout(args.quiet):
-        run, long = _run(args, ov, out)
+        run, long = _run(args, ov, out, child)
     if (args.spawn or args.connect) and not long:  # streaming may wait for a viewer: interruptible
         from pr_sim.experiment.outputs import stream_to_viewer
 
@@ -84,7 +95,8 @@ def _bar_factory(args: argparse.Namespace) -> Callable[[str], Progress] | None:
     return lambda label: Progress(label, True, unit="s simulated")
 
 
-def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> tuple[Run, bool]:
+def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path,
+         child: RecordingChild | None = None) -> tuple[Run, bool]:
     """The run and its files; (run, recorded in chunks)."""
     from pr_sim.experiment.longrun import is_long, run_long
     from pr_sim.experiment.outputs import write
@@ -93,12 +105,8 @@ def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> tuple[Run, 
     from pr_sim.io.signals import hold_signals
 
     precheck(args.scenario, ov)  # bad values before any folder is made or user file imported
-    from pr_sim.experiment.record_child import RecordingChild
-
-    # Rerun is imported by a child while the run is prepared and simulated (it writes the recording).
-    child = RecordingChild() if not args.no_recording else None
     # The folder is this run's (locked) from before any user file is imported until its files are in place.
-    with _reaped(child), lock_dir(out, args.overwrite), hold_signals(defer=False) as hold:
+    with lock_dir(out, args.overwrite), hold_signals(defer=False) as hold:
         sc, params, sim = prepare(args.scenario, ov)  # every input error before anything is written
         if args.no_bounds:
             sc = dataclasses.replace(sc, bounds={})

@@ -1,24 +1,27 @@
 """A run's recording.rrd written by a forked child that imported Rerun while the run was prepared and simulated.
 
 Importing Rerun costs about 0.35-0.4 s, as much as preparing and simulating
-a short run. ``pr-sim run`` therefore forks a child before it prepares the
-run (:meth:`RecordingChild.start`); the child imports
+a short run. ``pr-sim run`` therefore forks a child as soon as its command
+line is parsed and MuJoCo imported (:meth:`RecordingChild.start`), before it
+checks its input and prepares the run; the child imports
 :mod:`pr_sim.io.recording` at once, on the other core, and waits. When the
-loop has ended, :meth:`RecordingChild.writer` hands the child what the
+loop has ended, :meth:`RecordingChild.begin` hands the child what the
 recording needs (the arrays of :func:`pr_sim.experiment.record.run_record`
 and the staged temporary's path, pickled through a pipe); the parent writes
 trace.parquet and metrics.json meanwhile and then waits for the child's
-answer. The recording holds the same data as one written in-process (the
+answer (:meth:`RecordingChild.finish`). The recording holds the same data as one written in-process (the
 same :func:`~pr_sim.io.recording.write_recording` on the same arrays).
 
 Whatever goes wrong with the child (it could not be forked, died, was
 killed, or its write raised), the parent writes the recording itself, so a
 failure is reported exactly as before and nothing is lost. The child
 ignores SIGINT (the parent decides what a Ctrl-C means), never writes
-anywhere but the path it is given, and leaves with ``os._exit``; when the
-parent ends, however it ends, the child reads the end of its pipe and
-leaves. Used by the command line only (POSIX ``fork``); the Python API
-writes in-process.
+anywhere but the path it is given, and leaves with ``os._exit``. A child
+that is not needed after all (bad input, a long run, an error) is ended
+with SIGKILL and reaped: it has only been importing; and when the parent
+ends, however it ends, the child reads the end of its pipe and leaves.
+Used by the command line only (POSIX ``fork``); the Python API writes
+in-process.
 """
 from __future__ import annotations
 
@@ -225,9 +228,15 @@ class RecordingChild:
             self.pid = None
 
     def close(self) -> None:
-        """Tell the child it is not needed (if it was not asked) and reap it; remove a file it left unclaimed."""
+        """Reap the child: wait for it if it was asked to write, else end it at once (it holds nothing: it has
+        only been importing); remove a file it left unclaimed."""
         if self._feeder is not None:
             self.wait()
+        elif self.pid is not None:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except OSError:
+                pass
         self._reap()
         if self._tmp is not None:
             self._tmp.unlink(missing_ok=True)

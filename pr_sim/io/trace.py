@@ -39,7 +39,9 @@ class Trace(Mapping[str, np.ndarray]):
         """The trace as a :class:`pyarrow.Table` of float64 columns."""
         import pyarrow as pa
 
-        table = pa.table({k: np.asarray(v, dtype=np.float64) for k, v in self._cols.items()})
+        # Arrays made from the columns' buffers: the same table as pa.table(dict of ndarrays), without
+        # pyarrow's check for masked arrays, which imports numpy.ma (about 40 ms of a run's start-up).
+        table = pa.table({k: _float64_array(pa, v) for k, v in self._cols.items()})
         if metadata:
             table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in metadata.items()})
         return table
@@ -53,6 +55,14 @@ class Trace(Mapping[str, np.ndarray]):
 
             raise InputError("Trace.to_pandas needs pandas: pip install pandas") from None
         return self.to_arrow().to_pandas()
+
+
+def _float64_array(pa: Any, values: Any) -> Any:
+    """``values`` as a pyarrow float64 array without nulls (sharing the memory of a contiguous float64 column)."""
+    a = np.ascontiguousarray(values, dtype=np.float64)
+    if a.ndim != 1:
+        return pa.array(a)
+    return pa.Array.from_buffers(pa.float64(), len(a), [None, pa.py_buffer(a)])
 
 
 def parquet_writer(columns: Mapping[str, np.ndarray], metadata: Mapping[str, str] | None = None):

@@ -89,7 +89,8 @@ def pr_sim_command() -> list[str]:
 
 
 def run_fixed_cost(repeat: int = 5, scenario: str = "flat-turn", duration_s: float = 0.01,
-                   recording: bool = True, warmup: int = 1) -> dict[str, Any]:
+                   recording: bool = True, warmup: int = 1, command: list[str] | None = None,
+                   env: dict[str, str] | None = None) -> dict[str, Any]:
     """Fixed start-up cost [s] of ``pr-sim run`` with its outputs: the whole process's wall time minus its loop time.
 
     Each of ``repeat`` counted runs (after ``warmup`` uncounted ones, which
@@ -101,7 +102,9 @@ def run_fixed_cost(repeat: int = 5, scenario: str = "flat-turn", duration_s: flo
     ``{"median", "min", "max", "q1", "q3", "n"}`` of the fixed cost [s] (a
     :func:`~pr_sim.bench.timing.spread`), plus ``"wall_s"`` and ``"loop_s"``,
     the spreads of the two figures it is the difference of, and
-    ``"command"``, the command line of one run.
+    ``"command"``, the command line of one run. ``command`` replaces the
+    ``pr-sim`` program (default :func:`pr_sim_command`; e.g. another
+    checkout's ``python -m pr_sim``), ``env`` the environment.
     """
     import json
     import tempfile
@@ -110,12 +113,12 @@ def run_fixed_cost(repeat: int = 5, scenario: str = "flat-turn", duration_s: flo
         raise ValueError(f"repeat must be at least 1, got {repeat}")
     with tempfile.TemporaryDirectory(prefix="pr-sim-startup-") as tmp:
         out = Path(tmp) / "out"
-        cmd = pr_sim_command() + ["run", scenario, "--set", f"duration={duration_s!r}", "--out", str(out),
-                                  "--overwrite", "--quiet"] + ([] if recording else ["--no-recording"])
+        cmd = (command or pr_sim_command()) + ["run", scenario, "--set", f"duration={duration_s!r}", "--out",
+                                                str(out), "--overwrite"] + ([] if recording else ["--no-recording"])
         walls, loops = [], []
         for i in range(warmup + repeat):
             t0 = time.perf_counter()
-            r = subprocess.run(cmd, capture_output=True, text=True)
+            r = subprocess.run(cmd, capture_output=True, text=True, env=env)
             wall = time.perf_counter() - t0
             if r.returncode not in (0, 1) or not (out / "metrics.json").is_file():
                 raise RuntimeError(f"{' '.join(cmd)} failed (exit {r.returncode}): {r.stderr.strip()[-300:]}")

@@ -52,11 +52,12 @@ def _check_args(args: argparse.Namespace) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from pr_sim.cli import exit as cli_exit
-    from pr_sim.experiment.record_child import RecordingChild
+    from pr_sim.experiment.record_child import RecordingChild, worth_a_child
 
-    # In a `pr-sim` process, a child imports Rerun from now on, on the other core, and writes the recording
-    # when the run is over (main() called in-process writes it itself).
-    child = RecordingChild() if cli_exit.STANDALONE and not (args.no_recording or args.compare) else None
+    # In a `pr-sim` process with a core to spare, a child imports Rerun from now on and writes the recording
+    # when the run is over (main() called in-process, or a busy machine: written here).
+    wanted = cli_exit.STANDALONE and not (args.no_recording or args.compare)
+    child = RecordingChild() if wanted and worth_a_child() else None
     with _reaped(child):
         return _main(args, child)
 

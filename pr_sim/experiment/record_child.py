@@ -88,6 +88,32 @@ def record_fields(run: Run) -> dict[str, Any]:
                 extras=r.extras)
 
 
+def worth_a_child() -> bool:
+    """Whether a recording child would shorten the run: only with a core to spare for it.
+
+    ``PR_SIM_RECORDING_CHILD=1`` forces the child, ``0`` forbids it; by
+    default (``auto``) a child is used when the 1-minute load average leaves
+    at least one of this process's cores idle. On a loaded machine the child
+    would only take CPU time from the run itself (measured: slower than
+    writing in-process), so the recording is then written in-process. The
+    files are the same either way.
+    """
+    mode = os.environ.get("PR_SIM_RECORDING_CHILD", "auto").strip().lower()
+    if mode in ("1", "on", "yes", "true"):
+        return True
+    if mode in ("0", "off", "no", "false"):
+        return False
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return cores > 1
+    return cores > 1 and load <= cores - 1
+
+
 class RecordingChild:
     """A forked child that imports Rerun now and writes one recording later; a context manager that always reaps it."""
 

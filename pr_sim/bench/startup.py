@@ -27,8 +27,13 @@ RESET = "controller reset (C_roll discretisation, at loop start)"
 
 
 def startup_imports(repeat: int) -> list[dict[str, Any]]:
-    """Wall time of fresh ``python -c CODE`` subprocesses (interpreter start included)."""
+    """Wall time of fresh ``python -c CODE`` subprocesses (interpreter start included).
+
+    MuJoCo is imported as ``pr-sim run`` imports it: without its OpenGL probe
+    unless ``MUJOCO_GL`` is set (:func:`pr_sim.cli.exit.headless_mujoco`).
+    """
     env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "disable")
     rows = []
     for label, code in STARTUP_COMMANDS:
         walls = []

@@ -206,3 +206,16 @@ def test_a_recording_that_fails_in_the_child_is_reported_as_before(tmp_path):
     assert len(lines) == 1 and lines[0].startswith(f"pr-sim: error: cannot write the outputs to {out}: "), r.stderr
     assert "No space left on device" in lines[0]
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_a_run_imports_only_what_it_writes(tmp_path):
+    """`pr-sim run`: no SciPy, matplotlib, python-control, pandas or numba at all; Rerun only with a recording."""
+    rest = ["scipy", "matplotlib", "control", "pandas", "numba"]
+    plain = _probe("run", *SHORT, "--out", str(tmp_path / "a"), "--no-recording")
+    assert plain["rc"] == 0 and (tmp_path / "a" / "trace.parquet").is_file()
+    tops = {m.split(".")[0] for m in plain["heavy"]}
+    assert {"mujoco", "numpy", "pyarrow"} <= tops and not tops & {"rerun", *rest}, tops
+    recorded = _probe("run", *SHORT, "--out", str(tmp_path / "b"))  # in-process main(): written here, with Rerun
+    assert recorded["rc"] == 0 and (tmp_path / "b" / "recording.rrd").is_file()
+    tops = {m.split(".")[0] for m in recorded["heavy"]}
+    assert "rerun" in tops and not tops & set(rest), tops

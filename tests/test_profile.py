@@ -6,9 +6,9 @@ from __future__ import annotations
 import ast
 import collections
 import inspect
-import sys
 
 import pytest
+from test_bench import _mujoco_calls_of_a_run  # what the interpreter sees the loop call (sys.setprofile)
 
 import pr_sim.sim.loop as loop_mod
 from pr_sim.bench.profile import PHYSICS, PHYSICS_TOTAL, profile_loop
@@ -46,31 +46,10 @@ def test_the_source_names_the_split_step():
     assert {"mj_step1", "mj_step2", "mj_forwardSkip"} <= names, names
 
 
-def _called(scenario: str, overrides: dict) -> tuple[int, collections.Counter]:
-    import mujoco
-
-    from pr_sim.experiment.runner import prepare
-
-    by_id = {id(f): n for n, f in vars(mujoco).items() if callable(f) and n.startswith("mj")}
-    _, _, sim = prepare(scenario, overrides)
-    seen: collections.Counter = collections.Counter()
-
-    def hook(frame, event, arg):
-        if event == "c_call" and id(arg) in by_id:
-            seen[by_id[id(arg)]] += 1
-
-    sys.setprofile(hook)
-    try:
-        res = sim.run()
-    finally:
-        sys.setprofile(None)
-    return res.n, seen
-
-
 @pytest.mark.parametrize("scenario", ["flat-turn", "bump"])
 def test_profile_physics_share_holds_every_mujoco_call_of_the_loop(scenario):
     ov = {"duration": 0.3}
-    steps, called = _called(scenario, ov)
+    steps, called = _mujoco_calls_of_a_run(scenario, ov)
     source = loop_mujoco_functions()
     pf = profile_loop(scenario, ov, 1)
     assert pf["steps"] == steps
@@ -81,6 +60,7 @@ def test_profile_physics_share_holds_every_mujoco_call_of_the_loop(scenario):
         if part.startswith(PHYSICS):
             timed[part[len(PHYSICS):]] += round(cps * steps)
             physics_us += us
+    called = collections.Counter({n: c for n, c in called.items() if n.startswith("mj")})
     for name in source & set(called):  # what the loop's source calls, and this run reached
         assert timed[name] == called[name], f"{name}: called {called[name]} times, profiled {timed[name]}"
     assert {"mj_step1", "mj_step2", "mj_forwardSkip"} <= set(timed)

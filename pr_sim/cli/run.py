@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import sys
 from collections.abc import Callable
@@ -14,6 +15,7 @@ from pr_sim.errors import InputError, one_line
 from pr_sim.experiment.verdict import default_out, steady_warning, verdict
 
 if TYPE_CHECKING:
+    from pr_sim.experiment.record_child import RecordingChild
     from pr_sim.experiment.run import Run
 
 
@@ -49,6 +51,18 @@ def _check_args(args: argparse.Namespace) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from pr_sim.cli import exit as cli_exit
+    from pr_sim.experiment.record_child import RecordingChild, worth_a_child
+
+    # In a `pr-sim` process with a core to spare, a child imports Rerun from now on and writes the recording
+    # when the run is over (main() called in-process, or a busy machine: written here).
+    wanted = cli_exit.STANDALONE and not (args.no_recording or args.compare)
+    child = RecordingChild() if wanted and worth_a_child() else None
+    with _reaped(child):
+        return _main(args, child)
+
+
+def _main(args: argparse.Namespace, child: RecordingChild | None) -> int:
     _check_args(args)
     ov = overrides(args)
     extra = " ".join(x for x in (f"--compare {args.compare}" if args.compare else "",
@@ -65,7 +79,7 @@ def main(args: argparse.Namespace) -> int:
         print(line)
         return code
     with quiet_stdout(args.quiet):
-        run, long = _run(args, ov, out)
+        run, long = _run(args, ov, out, child)
     if (args.spawn or args.connect) and not long:  # streaming may wait for a viewer: interruptible
         from pr_sim.experiment.outputs import stream_to_viewer
 
@@ -82,7 +96,8 @@ def _bar_factory(args: argparse.Namespace) -> Callable[[str], Progress] | None:
     return lambda label: Progress(label, True, unit="s simulated")
 
 
-def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> tuple[Run, bool]:
+def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path,
+         child: RecordingChild | None = None) -> tuple[Run, bool]:
     """The run and its files; (run, recorded in chunks)."""
     from pr_sim.experiment.longrun import is_long, run_long
     from pr_sim.experiment.outputs import write
@@ -100,6 +115,8 @@ def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> tuple[Run, 
         if warning and not args.quiet:
             print(f"pr-sim: warning: {warning}", file=sys.stderr)
         long = is_long(sim)
+        if long and child is not None:  # recorded in chunks, in this process
+            child.close()
         if long:  # recorded, derived and written in chunks: memory that does not grow with its length
             run = run_long(sc, ov, params, sim, out, after_loop=hold.defer, recording=not args.no_recording)
         else:
@@ -108,9 +125,14 @@ def _run(args: argparse.Namespace, ov: dict[str, Any], out: Path) -> tuple[Run, 
                 run = finish(sc, ov, params, sim, after_loop=hold.defer, progress=bar.update if bar.enabled else None)
             finally:
                 bar.close()
-            write(run, out, overwrite=True, recording=not args.no_recording)
+            write(run, out, overwrite=True, recording=not args.no_recording, recorder=child)
         print_summary(run, out)
     return run, long
+
+
+def _reaped(child: RecordingChild | None) -> contextlib.AbstractContextManager[object]:
+    """The recording child started for the block and reaped after it (or nothing, without a recording)."""
+    return child if child is not None else contextlib.nullcontext()
 
 
 def print_summary(run: Run, out: Path) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from pr_sim.status import Status
 
-MEANS = ("roll", "roll_ref", "a_cg_lat", "a_y", "a_y_true", "v", "omega", "v_ref", "omega_ref")
+MEANS = ("roll", "roll_ref", "a_cg_lat", "a_y", "a_y_true", "a_y_cg_true", "v", "omega", "v_ref", "omega_ref")
 """Columns averaged over the steady window."""
 STOP_MARGIN = 0.01
 """The roll joint counts as on its stop within this of the limit [rad]."""
@@ -174,6 +174,7 @@ def base_metrics(st: BaseStats, p: Mapping[str, Any], status: str, tread: float,
     out["steady_roll_error"] = out["steady_roll"] - out["steady_roll_balance"]
     out["steady_roll_ref_error"] = out["steady_roll"] - out["steady_roll_ref"]
     out["steady_a_y"], out["steady_a_y_true"] = mean["a_y"], mean["a_y_true"]
+    out["steady_a_y_cg_true"] = mean["a_y_cg_true"]
     out["steady_v"], out["steady_omega"] = mean["v"], mean["omega"]
     vr, wr = mean["v_ref"], mean["omega_ref"]
     out["steady_v_error"] = (out["steady_v"] - vr) / abs(vr) if vr else nan

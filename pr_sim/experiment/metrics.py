@@ -39,7 +39,9 @@ METRICS: dict[str, str] = {
     "steady_roll_error": "steady_roll - steady_roll_balance [rad]",
     "steady_roll_ref_error": "steady_roll - steady_roll_ref [rad]",
     "steady_a_y": "mean lateral acceleration as the controller measured it, steady window [m/s^2]",
-    "steady_a_y_true": "mean true lateral specific force at the centre of gravity, steady window [m/s^2]",
+    "steady_a_y_true": "mean true lateral specific force at the IMU (the unloaded cg's height), steady window [m/s^2]",
+    "steady_a_y_cg_true": "mean true lateral specific force at the loaded upper body's centre of gravity "
+                          "(what the baggage feels), steady window [m/s^2]",
     "steady_a_cg": "mean centripetal acceleration of the centre of gravity, steady window [m/s^2]",
     "steady_v": "mean true forward speed, steady window [m/s]",
     "steady_omega": "mean true yaw rate, steady window [rad/s]",

@@ -8,8 +8,13 @@ z up; "heading" = the axle housing's x axis projected on the floor):
 * ``v``: the axle centre's velocity along the heading; ``omega``: the axle
   housing's yaw rate about world z.
 * ``a_y_true``: noise-free specific force at the IMU along the upper body's
-  y' axis; the IMU sits at the centre of gravity's height, so this is the
-  lateral specific force at the centre of gravity.
+  y' axis. The IMU sits at the unloaded upper body's cg height (0.40 m), so
+  without baggage this is the lateral specific force at the centre of gravity;
+  with baggage the cg rises above the IMU and the two differ in a turn (the cg
+  runs on a smaller radius when the body leans in): see ``a_y_cg_true``.
+* ``a_y_cg_true``: noise-free specific force at the (loaded) upper body's
+  centre of gravity along its y' axis, from MuJoCo's kinematics of that point
+  (what the baggage feels; 0 exactly when the roll is the balance angle).
 * ``cg_x``, ``cg_y``, ``cg_z``: the upper body's centre of gravity as built
   (``xipos`` recorded by the loop: with a payload loaded, the loaded body's).
   ``cg_height``: its distance from the roll axis (the axle line) [m].
@@ -85,10 +90,13 @@ def trace_columns(r: RunResult, h: Handles, cg_height: float, imu_height: float,
     f_imu = r.sensordata[:, sa["imu_acc"]:sa["imu_acc"] + 3]
     base_pos = r.qpos[:, qa:qa + 3]
     if len(r.cg) == r.n:
-        cg, a_world = r.cg[:, :3], r.cg[:, 3:]
-    else:  # an old record: the nominal cg, acceleration from the accelerometer
+        # mj_objectAcceleration's linear part carries MuJoCo's gravity offset (+g on world z): it is the
+        # specific force; the horizontal components are the acceleration itself
+        cg, f_cg = r.cg[:, :3], r.cg[:, 3:]
+    else:  # an old record: the nominal cg, specific force from the accelerometer
         cg = base_pos + Ru[:, :, 2] * cg_height
-        a_world = np.einsum("nij,nj->ni", Ru, f_imu) - np.array([0.0, 0.0, g])
+        f_cg = np.einsum("nij,nj->ni", Ru, f_imu)
+    a_world = f_cg - np.array([0.0, 0.0, g])
     a_cg_lat = np.einsum("ij,ij->i", a_world[:, :2], left)
     rel = cg - base_pos
     ax = Ru[:, :, 0]
@@ -106,6 +114,7 @@ def trace_columns(r: RunResult, h: Handles, cg_height: float, imu_height: float,
         "omega_ref": r.refs[:, 1],
         "a_y": r.meas[:, MEAS_FIELDS.index("acc_y")],
         "a_y_true": f_imu[:, 1],
+        "a_y_cg_true": np.einsum("ij,ij->i", Ru[:, :, 1], f_cg),
         "a_cg_x": a_world[:, 0],
         "a_cg_y": a_world[:, 1],
         "a_cg_lat": a_cg_lat,

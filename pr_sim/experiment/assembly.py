@@ -325,7 +325,7 @@ def build(p: dict[str, Any], disturbances: tuple[dict[str, Any], ...] = (),
 
     n = max(1, control_steps(p["duration"], CONTROL_DT))
     cfg = LoopConfig(n_steps=n, control_dt=CONTROL_DT, pose_stride=p["pose_stride"], fall_angle=p["fall_angle"],
-                     seed=p["seed"])
+                     seed=p["seed"], engine=p.get("engine", "auto"))
     path, world = build_world(p, person_spec, m, h, n)
     refs = references(p, n) if n <= LAZY_REFERENCES else ReferenceProfile(p, n)
     return Simulation(p, m, d, h, robot, facts, controller, refs, cfg, sensor_params(p), limits, events,

@@ -56,6 +56,8 @@ PARAMS: dict[str, Param] = {
     "timestep": P(float, 0.001, "physics timestep [s]; must divide the 1 ms control period (at most 1000 "
                   "substeps)", 1e-6, 0.001),
     "pose_stride": P(int, 10, "record body poses every N control steps (3D playback)", 1, 1000),
+    "engine": P(str, "auto", "loop engine: auto (compiled when every block has a compiled twin), python, compiled; "
+                "the same result bit for bit (docs/performance.md)", choices=("auto", "python", "compiled")),
     "fall_angle": P(float, 0.7, "tilt from vertical that counts as a fall [rad]", 0.05, 1.5),
     # references (Fig. 4 inputs)
     "v_ref": P(float, 0.0, "forward-speed reference after the ramp [m/s]", -2.5, 2.5),

@@ -121,6 +121,8 @@ def derive(sim: Simulation, params: Mapping[str, Any], res: Any) -> tuple[dict[s
     as_built = model_facts(sim.model, sim.handles)  # after the run: with any payload loaded
     metrics.update(upper_mass=as_built.upper_mass, cg_height=as_built.cg_height,
                    roll_inertia=as_built.roll_inertia_axis)
+    loop = sim.loop  # which engine ran the steps, and why (pr_sim.sim.compiled): the same numbers either way
+    metrics.update(engine=getattr(loop, "engine", "python"), engine_note=getattr(loop, "engine_note", ""))
     return cols, metrics
 
 

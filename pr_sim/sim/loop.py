@@ -117,6 +117,9 @@ class LoopConfig:
     the ground is a scrape (recorded in :attr:`RunResult.scrape`), not a fall."""
     seed: int = 0
     """Seed of the sensor noise."""
+    engine: str = "auto"
+    """Which loop runs the steps: ``auto`` (the compiled path when it supports the run), ``python``, or
+    ``compiled`` (say so on stderr when it cannot); see :mod:`pr_sim.sim.compiled`. The result is the same, bit for bit."""
 
 
 @dataclass
@@ -225,6 +228,9 @@ class ClosedLoop:
             self.meas.scan = world.lidar.scan
         self.signal_names: tuple[str, ...] = ()
         self._started = False
+        self._fast = None
+        self.engine, self.engine_note = "python", "not started"
+        """Which engine runs the steps (``python`` or ``compiled``) and why (see :mod:`pr_sim.sim.compiled`)."""
 
     def _allocate(self) -> None:
         m, n = self.m, self.cap
@@ -263,6 +269,19 @@ class ClosedLoop:
         self.sensors.reset_counts(d.sensordata)
         if self.cfg.n_steps <= 0:
             self.done = True
+        self._select_engine()
+
+    def _select_engine(self) -> None:
+        """The compiled path when it supports this run (:func:`pr_sim.sim.compiled.select`), else this Python loop."""
+        if self.cfg.engine == "python":
+            self.engine, self.engine_note = "python", "engine = python"
+            return
+        try:
+            from pr_sim.sim.compiled import select
+        except ImportError as exc:
+            self.engine, self.engine_note = "python", f"compiled path unavailable ({exc})"
+            return
+        self._fast, self.engine, self.engine_note = select(self)
 
     def _end(self, status: Status, reason: str) -> None:
         self.status, self.reason, self.done = status, reason, True
@@ -279,6 +298,8 @@ class ClosedLoop:
             self.start()
         if self.done:
             return 0
+        if self._fast is not None:
+            return self._fast.advance(n_steps)
         m, d, h, cfg, lim = self.m, self.d, self.h, self.cfg, self.limits
         n = cfg.n_steps
         k = self.k

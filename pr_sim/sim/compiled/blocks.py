@@ -1,0 +1,201 @@
+"""The compiled twins of the built-in blocks, as numba functions on flat parameter and state arrays.
+
+Each function repeats its Python block's arithmetic operation for operation,
+in the same order (so the same rounding): R (``controllers/reference.py``),
+C_WIP without feed-forward (``wip.py``), C_omega (``yaw_rate.py``), Q
+(``mixer.py``), the paper's C_roll (``roll_lateral_accel.py``, its state
+space stepped by numpy's own BLAS ``dgemv``), the roll-angle loop
+(``roll_angle.py``) and ``none``. Python's ``min(a, b)`` / ``max(a, b)`` are
+written out as they evaluate (``b if b < a else a``), NaN included.
+
+The parameter vector ``cp`` and state vector ``cs`` hold every block's
+numbers at the fixed indices below; :mod:`pr_sim.sim.compiled.twins` fills them from
+the Python blocks (after their ``reset``) and writes the state back.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from pr_sim.sim.compiled.capi import CBLAS_NO_TRANS, CBLAS_ROW_MAJOR, cblas_dgemv
+
+# --- parameter vector cp ---
+R_G = 0
+W_ALPHA, W_DT, W_R, W_KP, W_KW, W_KPR, W_KI, W_ILIM = 1, 2, 3, 4, 5, 6, 7, 8
+Y_K, Y_SLIP, Y_THR, Y_HOLD, Y_KR, Y_KI, Y_DT, Y_ILIM = 9, 10, 11, 12, 13, 14, 15, 16
+Q_K = 17
+ROLL_KIND = 18
+L_N, L_LIM, L_GUARD, L_GRATE, L_GALPHA, L_GHOLD = 19, 20, 21, 22, 23, 24
+A_KP, A_KI, A_KD, A_LIM, A_DT, A_ILIM = 19, 20, 21, 22, 23, 24
+NCP = 25
+# --- state vector cs ---
+W_PITCH, W_V, W_INT, W_INIT, W_ROLL, W_COS, W_SIN = 0, 1, 2, 3, 4, 5, 6
+Y_OMEGA, Y_INT, Y_SLIPPING, Y_TRUST, Y_ATT_OK, Y_ATT_R, Y_ATT_P, Y_W0, Y_W1, Y_W2 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
+L_CUR, L_TAU, L_HRATE, L_GUNTIL, L_REJ, L_GSTEPS = 17, 18, 19, 20, 21, 22
+A_INT, A_LAST = 17, 18
+NCS = 23
+
+ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER = 0, 1, 2, 3
+"""C_roll twins (``cp[ROLL_KIND]``); ROLL_USER: a user's kernel (see docs/performance.md)."""
+
+# measurement vector mv: t, then MEAS_FIELDS
+M_T, M_AX, M_AY, M_AZ, M_GX, M_GY, M_GZ, M_ROLL, M_PITCH = 0, 1, 2, 3, 4, 5, 6, 7, 8
+M_WAL, M_WAR, M_RJA, M_WSL, M_WSR, M_RJS = 9, 10, 11, 12, 13, 14
+NMV = 15
+
+
+@njit(cache=True, nogil=True)
+def reference(cp, v_ref, omega_ref):
+    """R, eq. (2)."""
+    return -math.atan(v_ref * omega_ref / cp[R_G])
+
+
+@njit(cache=True, nogil=True)
+def wip(cp, cs, mv, v_ref, pr):
+    """C_WIP without feed-forward; probe: v_est, pitch_est into pr[0], pr[1]."""
+    if cs[W_INIT] == 0.0:
+        cs[W_PITCH] = mv[M_PITCH]
+        cs[W_INIT] = 1.0
+    a = cp[W_ALPHA]
+    roll = mv[M_ROLL]
+    if roll != cs[W_ROLL]:
+        cs[W_ROLL] = roll
+        cs[W_COS] = math.cos(roll)
+        cs[W_SIN] = math.sin(roll)
+    dt = cp[W_DT]
+    pitch_rate = mv[M_GY] * cs[W_COS] - mv[M_GZ] * cs[W_SIN]
+    pitch = a * (cs[W_PITCH] + pitch_rate * dt) + (1.0 - a) * mv[M_PITCH]
+    cs[W_PITCH] = pitch
+    wheel_rate = 0.5 * (mv[M_WSL] + mv[M_WSR]) + pitch_rate
+    r = cp[W_R]
+    v = r * wheel_rate
+    cs[W_V] = v
+    pr[0] = v
+    pr[1] = pitch
+    i = cs[W_INT] + (v - v_ref) * dt
+    lim = cp[W_ILIM]
+    i = i if i < lim else lim
+    i = i if i > -lim else -lim
+    cs[W_INT] = i
+    return -(cp[W_KP] * pitch + cp[W_KW] * (wheel_rate - v_ref / r) + cp[W_KPR] * pitch_rate + cp[W_KI] * i)
+
+
+@njit(cache=True, nogil=True)
+def yaw(cp, cs, mv, omega_ref, pr):
+    """C_omega with the encoder-vs-gyro slip check; probe: omega_est into pr[0]."""
+    omega = cp[Y_K] * (mv[M_WSR] - mv[M_WSL])
+    if cp[Y_SLIP] != 0.0:
+        ar, ap = mv[M_ROLL], mv[M_PITCH]
+        if cs[Y_ATT_OK] == 0.0 or ar != cs[Y_ATT_R] or ap != cs[Y_ATT_P]:
+            cs[Y_ATT_OK] = 1.0
+            cs[Y_ATT_R] = ar
+            cs[Y_ATT_P] = ap
+            cr, sr = math.cos(ar), math.sin(ar)
+            cq, sq = math.cos(ap), math.sin(ap)
+            cs[Y_W0] = -sq
+            cs[Y_W1] = sr * cq
+            cs[Y_W2] = cr * cq
+        omega_gyro = cs[Y_W0] * mv[M_GX] + cs[Y_W1] * mv[M_GY] + cs[Y_W2] * mv[M_GZ]
+        t = mv[M_T]
+        if abs(omega - omega_gyro) > cp[Y_THR]:
+            cs[Y_SLIPPING] = 1.0
+            cs[Y_TRUST] = t + cp[Y_HOLD]
+        elif cs[Y_SLIPPING] != 0.0 and t >= cs[Y_TRUST]:
+            cs[Y_SLIPPING] = 0.0
+        if cs[Y_SLIPPING] != 0.0:
+            cs[Y_OMEGA] = omega_gyro
+            pr[0] = omega_gyro
+            return -(cp[Y_KR] * (omega - omega_gyro) + cp[Y_KI] * cs[Y_INT])
+    cs[Y_OMEGA] = omega
+    pr[0] = omega
+    e = omega - omega_ref
+    lim = cp[Y_ILIM]
+    i = cs[Y_INT] + e * cp[Y_DT]
+    i = i if i < lim else lim
+    i = i if i > -lim else -lim
+    cs[Y_INT] = i
+    return -(cp[Y_KR] * e + cp[Y_KI] * i)
+
+
+@njit(cache=True, nogil=True)
+def mixer(cp, tau_v, tau_w):
+    """Q, eq. (1): (tau_L, tau_R)."""
+    k = cp[Q_K]
+    return 0.5 * tau_v - k * tau_w, 0.5 * tau_v + k * tau_w
+
+
+@njit(cache=True, nogil=True)
+def _all_finite(z, n):
+    for i in range(n):
+        if not math.isfinite(z[i]):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def lateral_accel(cp, cs, M, buf, mv, theta_ref, pr):
+    """The paper's C_roll: one state-space step z -> M z (numpy's dgemv), the wheel-lift guard, saturation."""
+    ay = mv[M_AY]
+    gx = mv[M_GX]
+    if not (math.isfinite(ay) and math.isfinite(gx) and math.isfinite(theta_ref)):
+        cs[L_REJ] += 1.0
+        return cs[L_TAU]
+    n = int(cp[L_N])
+    cur = int(cs[L_CUR])
+    if cp[L_GUARD] != 0.0:
+        t = mv[M_T]
+        w = cs[L_HRATE]
+        w += cp[L_GALPHA] * (gx - mv[M_RJS] - w)
+        cs[L_HRATE] = w
+        if abs(w) > cp[L_GRATE]:
+            cs[L_GUNTIL] = t + cp[L_GHOLD]
+        if t <= cs[L_GUNTIL]:
+            buf[cur, 0] = gx
+            cs[L_GSTEPS] += 1.0
+            cs[L_TAU] = 0.0
+            return 0.0
+    z = buf[cur]
+    z[n] = ay
+    z[n + 1] = gx
+    z[n + 2] = theta_ref
+    z[n + 3] = cs[L_TAU]
+    out = buf[1 - cur]
+    k = M.shape[0]
+    cblas_dgemv(CBLAS_ROW_MAJOR, CBLAS_NO_TRANS, k, k, 1.0, M.ctypes.data, k, z.ctypes.data, 1, 0.0,
+                out.ctypes.data, 1)
+    tau = out[n]
+    if not math.isfinite(tau):
+        cs[L_REJ] += 1.0
+        if not _all_finite(z, n):
+            for i in range(n):
+                z[i] = 0.0
+        return cs[L_TAU]
+    lim = cp[L_LIM]
+    tau = lim if tau > lim else (-lim if tau < -lim else tau)
+    cs[L_CUR] = 1.0 - cur
+    cs[L_TAU] = tau
+    pr[0] = out[n + 1]
+    pr[1] = out[n + 2]
+    pr[2] = out[n + 3]
+    return tau
+
+
+@njit(cache=True, nogil=True)
+def roll_angle(cp, cs, mv, theta_ref):
+    """The roll-angle PID (the baseline)."""
+    e = theta_ref - mv[M_ROLL]
+    gx = mv[M_GX]
+    if not (math.isfinite(e) and math.isfinite(gx)):
+        return cs[A_LAST]
+    il = cp[A_ILIM]
+    i = cs[A_INT] + e * cp[A_DT]
+    i = i if i < il else il
+    i = i if i > -il else -il
+    cs[A_INT] = i
+    tau = cp[A_KP] * e + cp[A_KI] * i - cp[A_KD] * gx
+    lim = cp[A_LIM]
+    tau = tau if tau < lim else lim
+    tau = tau if tau > -lim else -lim
+    cs[A_LAST] = tau
+    return tau

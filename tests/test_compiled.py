@@ -1,0 +1,150 @@
+"""The compiled fast path is bit-identical to the Python loop: the same trace.parquet bytes, the same metrics.
+
+On the paper's turn 1 (flat-turn), the bump, a baggage run with [[payload]] events, a course with a lateral
+push and a kerb course, and the roll-angle and locked robots; a following run (the leg tracker has no
+compiled twin) and a sensor delay fall back to the Python path and say so; the same seed twice gives the
+same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from pr_sim.experiment.runner import execute
+from pr_sim.status import Status
+
+pytest.importorskip("numba")
+
+ENGINE_KEYS = ("engine", "engine_note")
+RECORD = ("qpos", "qvel", "sensordata", "tau", "meas", "probe", "body_pos", "body_quat", "cg", "scrape")
+
+
+def _run(scenario: Any, ov: dict[str, Any], engine: str, out: Path) -> tuple[Any, bytes]:
+    """A run with the engine chosen by PR_SIM_ENGINE (python) or the default (auto): the same parameters,
+    so trace.parquet's metadata (which holds them) is the same too."""
+    import os
+
+    old = os.environ.pop("PR_SIM_ENGINE", None)
+    if engine == "python":
+        os.environ["PR_SIM_ENGINE"] = "python"
+    try:
+        run = execute(scenario, dict(ov), from_text=False)
+    finally:
+        os.environ.pop("PR_SIM_ENGINE", None)
+        if old is not None:
+            os.environ["PR_SIM_ENGINE"] = old
+    run.write(out, recording=False)
+    return run, (out / "trace.parquet").read_bytes()
+
+
+def _same(scenario: Any, ov: dict[str, Any], tmp_path: Path, engine: str = "compiled") -> tuple[Any, Any]:
+    """Run both engines; assert the same trace bytes, raw record, metrics, status and reason."""
+    py, py_bytes = _run(scenario, ov, "python", tmp_path / "py")
+    fa, fa_bytes = _run(scenario, ov, "auto", tmp_path / "fast")
+    assert py.metrics["engine"] == "python"
+    assert fa.result.n == py.result.n
+    for f in RECORD:
+        x, y = (np.ascontiguousarray(getattr(r.result, f)) for r in (fa, py))
+        assert x.shape == y.shape and np.array_equal(x.view(np.uint8), y.view(np.uint8)), f  # bits: -0.0, NaN
+    assert fa_bytes == py_bytes
+    strip = lambda m: {k: v for k, v in m.items() if k not in ENGINE_KEYS}  # noqa: E731
+    a, b = strip(fa.metrics), strip(py.metrics)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k] == b[k] or (isinstance(a[k], float) and np.isnan(a[k]) and np.isnan(b[k])), k
+    assert (fa.result.status, fa.result.reason) == (py.result.status, py.result.reason)
+    return py, fa
+
+
+def test_flat_turn_is_bit_identical(tmp_path: Path) -> None:
+    py, fa = _same("flat-turn", {}, tmp_path)
+    assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert fa.status == Status.OK and fa.result.n == 16_000
+    assert abs(fa.metrics["steady_a_y_true"]) < 0.05  # the paper's turn, not a trivial run
+
+
+def test_bump_is_bit_identical(tmp_path: Path) -> None:
+    py, fa = _same("bump", {}, tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+    assert fa.metrics["max_abs_roll"] > 0.001  # the bump moved the body
+
+
+def test_payload_events_are_bit_identical(tmp_path: Path) -> None:
+    """Baggage loaded at 9 s and unloaded at 13 s (mass, cg, inertia, mj_setConst between kernel calls)."""
+    py, fa = _same("flat-turn-load", {"roll_controller": "lateral-accel", "duration": 14.0}, tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+    assert fa.sim.loop.events and all(e.label.startswith("payload") for e in fa.sim.loop.events)
+
+
+def _course(name: str) -> Any:
+    from pr_sim.experiment.courses import CONTROLLERS, expand
+
+    return next(c for c in expand() if c.name == name), CONTROLLERS
+
+
+def test_push_course_is_bit_identical(tmp_path: Path) -> None:
+    course, ctl = _course("push-stand-100N-left")
+    py, fa = _same(course.scenario, dict(ctl["guard"]), tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+    assert [e.label for e in fa.sim.loop.events] == ["push on", "push off"]
+
+
+def test_kerb_course_is_bit_identical(tmp_path: Path) -> None:
+    course, ctl = _course("kerb-2cm-1.11-left")
+    py, fa = _same(course.scenario, dict(ctl["printed"]), tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+
+
+@pytest.mark.parametrize("scenario, ov", [("flat-turn-roll-angle", {"duration": 5.0}),
+                                          ("bump-locked", {"duration": 3.0}),
+                                          ("flat-turn", {"duration": 3.0, "imu_bandwidth": 40.0}),
+                                          ("flat-turn", {"duration": 2.0, "noise": False})])
+def test_other_builtin_blocks_are_bit_identical(tmp_path: Path, scenario: str, ov: dict[str, Any]) -> None:
+    py, fa = _same(scenario, ov, tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+
+
+@pytest.mark.parametrize("scenario, ov, why", [
+    ("follow-street", {"duration": 1.0}, "follower FollowerBlock has no compiled twin"),
+    ("flat-turn", {"duration": 1.0, "imu_delay_steps": 2}, "general sensor path"),
+    ("flat-turn", {"duration": 1.0, "roll_controller": "lateral-accel-robust"}, "has no compiled twin"),
+])
+def test_unsupported_runs_fall_back_and_say_why(tmp_path: Path, scenario: str, ov: dict[str, Any], why: str) -> None:
+    py, fa = _same(scenario, ov, tmp_path)
+    assert fa.metrics["engine"] == "python"
+    assert why in fa.metrics["engine_note"]
+
+
+def test_compiled_requested_but_unsupported_says_so(capsys: pytest.CaptureFixture[str]) -> None:
+    run = execute("follow-street", {"duration": 0.5, "engine": "compiled"}, from_text=False)
+    assert run.metrics["engine"] == "python"
+    assert "engine = compiled: running the Python path" in capsys.readouterr().err
+
+
+def test_compiled_is_deterministic(tmp_path: Path) -> None:
+    ov = {"duration": 3.0, "seed": 7, "engine": "compiled"}
+    a, ab = _run("flat-turn", ov, "auto", tmp_path / "a")
+    b, bb = _run("flat-turn", ov, "auto", tmp_path / "b")
+    c, cb = _run("flat-turn", {**ov, "seed": 8}, "auto", tmp_path / "c")
+    assert a.metrics["engine"] == "compiled"
+    assert ab == bb
+    assert cb != ab  # the seed reaches the compiled sensors' noise
+
+
+def test_stepping_a_compiled_simulation_matches_one_run() -> None:
+    """Simulation.step(n) in uneven pieces (pr_sim.load) gives the rows and measurements of one run."""
+    import pr_sim
+
+    whole = pr_sim.load("flat-turn", duration=2.0)
+    res = whole.run()
+    sim = pr_sim.load("flat-turn", duration=2.0)
+    for n in (1, 7, 993, 5000):
+        sim.step(n)
+    assert sim.loop.engine == "compiled"
+    part = sim.loop.result()
+    assert np.array_equal(part.meas, res.meas) and np.array_equal(part.qpos, res.qpos)
+    m = sim.measurements
+    assert m.acc_y == res.meas[-1, 1] and m.t == res.t[-1]

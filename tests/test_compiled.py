@@ -148,3 +148,45 @@ def test_stepping_a_compiled_simulation_matches_one_run() -> None:
     assert np.array_equal(part.meas, res.meas) and np.array_equal(part.qpos, res.qpos)
     m = sim.measurements
     assert m.acc_y == res.meas[-1, 1] and m.t == res.t[-1]
+
+
+def test_a_user_roll_controller_opts_into_the_compiled_path(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """A user's C_roll with a numba ``fast_kernel`` and a ``fast_state`` array runs compiled, bit-identical."""
+    from numba import njit
+
+    from pr_sim.sim.compiled.blocks import M_GX, M_ROLL
+
+    @njit
+    def pd_kernel(state, mv, theta_ref):  # noqa: ANN001, ANN202  (state: the signal pd_tau first, then kp, kd, limit)
+        tau = state[1] * (theta_ref - mv[M_ROLL]) - state[2] * mv[M_GX]
+        tau = min(state[3], max(-state[3], tau))
+        state[0] = tau
+        return tau
+
+    class PDRoll:
+        signals = ("pd_tau",)
+
+        def __init__(self) -> None:
+            self.fast_state = np.zeros(4)
+            self.probe = [0.0]
+
+        fast_kernel = staticmethod(pd_kernel)
+
+        def reset(self, robot: Any) -> None:
+            self.fast_state[:] = (0.0, 120.0, 12.0, robot.roll_torque_limit)
+
+        def update(self, meas: Any, theta_ref: float) -> float:
+            mv = np.array([meas.t, meas.acc_x, meas.acc_y, meas.acc_z, meas.gyro_x, meas.gyro_y, meas.gyro_z,
+                           meas.att_roll, meas.att_pitch])
+            tau = float(pd_kernel(self.fast_state, mv, theta_ref))
+            self.probe[0] = tau
+            return tau
+
+        def fast_sync(self) -> None:  # after compiled steps: the probe from the state the kernel kept
+            self.probe[0] = float(self.fast_state[0])
+
+    ov = {"duration": 2.0, "roll_controller": PDRoll}
+    py, fa = _same("flat-turn", ov, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and "PDRoll" in capsys.readouterr().err
+    assert fa.status == Status.OK and "pd_tau" in fa.result.probe_names

@@ -91,6 +91,6 @@ def segment_for(blocks: list[Any]) -> Any:
     fn = type(user).fast_kernel if hasattr(type(user), "fast_kernel") else user.fast_kernel
     key = getattr(fn, "py_func", fn)
     if key not in _USER_SEGMENTS:
-        cache.report_compile(f"user C_roll {type(user).__name__}, compiled in this process")
+        cache.report_compile(f"user C_roll {type(user).__name__}", cached=False)
         _USER_SEGMENTS[key] = kernel.make_segment(fn)
     return _USER_SEGMENTS[key]

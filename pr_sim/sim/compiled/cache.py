@@ -37,9 +37,10 @@ def is_cached(module_file: str, func: str) -> bool:
     return any(cache_dir().rglob(f"{stem}.{func}-*.nbi"))
 
 
-def report_compile(what: str) -> None:
+def report_compile(what: str, cached: bool = True) -> None:
     """One line on stderr, once per process: a kernel is being compiled (and where it will be cached)."""
     if what in _REPORTED:
         return
     _REPORTED.add(what)
-    print(f"pr-sim: compiling the fast path ({what}; once, cached in {cache_dir()})", file=sys.stderr, flush=True)
+    where = f"once, cached in {cache_dir()}" if cached else "once per process, not cached"
+    print(f"pr-sim: compiling the fast path ({what}; {where})", file=sys.stderr, flush=True)

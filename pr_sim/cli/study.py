@@ -11,8 +11,9 @@ MAX_FAILURES_SHOWN = 20
 
 def add_engine_args(p: argparse.ArgumentParser) -> None:
     """--engine, --workers, --scheduler, --cluster, --out, --overwrite, --recording, --no-report."""
-    p.add_argument("--engine", choices=("local", "dask"), default=None,
-                   help="where the runs run: local (a process pool, the default) or dask")
+    p.add_argument("--engine", choices=("local", "dask", "batch"), default=None,
+                   help="where the runs run: local (a process pool, the default), dask, or batch (many robots "
+                        "on --workers threads of one process, compiled loop; docs/performance.md)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local pool: worker processes (default: the number of CPUs)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
@@ -31,6 +32,12 @@ def make_engine(args: argparse.Namespace) -> Any:
     from pr_sim.experiment.study.engines import DaskEngine, LocalPool, parse_cluster
 
     engine = args.engine or ("dask" if (args.scheduler or args.cluster) else "local")
+    if engine == "batch":
+        from pr_sim.experiment.study.engines import batch_engine
+
+        if args.scheduler or args.cluster:
+            raise InputError("--scheduler and --cluster need --engine dask")
+        return batch_engine(args.workers)
     if engine == "local":
         if args.scheduler or args.cluster:
             raise InputError("--scheduler and --cluster need --engine dask")

@@ -350,3 +350,10 @@ class DaskEngine:
         exc = fut.exception()
         status = Status.WORKER_DIED if type(exc).__name__ == "KilledWorker" else Status.ERROR
         return result_row(task["index"], status.value, f"{type(exc).__name__}: {exc}")
+
+
+def batch_engine(threads: int | None = None) -> Any:
+    """Batch mode: the runs' compiled loops on ``threads`` threads of this process (:mod:`.batch`)."""
+    from pr_sim.experiment.study.batch import BatchEngine
+
+    return BatchEngine(threads)

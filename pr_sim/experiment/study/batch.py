@@ -1,0 +1,123 @@
+"""Batch mode: many robots of one study stepped together in this process, on threads, by the compiled loop.
+
+Each run is built here (one nominal design for all, as in a pool worker) and
+its closed loop runs through the compiled kernel (:mod:`pr_sim.sim.compiled`),
+which releases the GIL (numba ``nogil``) for the steps between two Python
+instants: ``threads`` robots then advance at once, each in its own MjData,
+with no process start-up, no pickling and no copy of the model per worker.
+What a run computes is exactly what it computes alone (the same code: the
+pool worker's :func:`~pr_sim.experiment.study.worker.run_task`), so results
+are identical per seed to single runs (tests/test_batch.py). Runs the
+compiled path does not support still run (the Python loop, holding the GIL).
+
+:class:`BatchEngine` has the study engines' interface
+(:mod:`pr_sim.experiment.study.engines`): ``pr-sim study --engine batch``.
+:func:`shares_model` tells whether a study's runs share one plant (the
+condition under which a study picks batch mode on its own:
+:func:`preferred_engine`).
+"""
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from typing import Any
+
+from pr_sim.errors import InputError
+
+PLANT_FREE = frozenset({
+    "seed", "duration", "engine", "controller", "roll_controller", "follower", "preview", "preview_horizon",
+    "wip_feedforward", "noise", "accel_noise", "gyro_noise", "attitude_noise", "accel_bias", "accel_bias_sigma",
+    "gyro_bias_sigma", "imu_bandwidth", "encoder_counts", "Kp", "Kd", "k", "J_nominal", "omega_ob", "zeta_ob",
+    "omega_a", "omega_b", "zeta_b", "omega_r", "zeta_r", "lift_guard_rate", "roll_angle_omega_c",
+    "steady_start", "window_start", "window_end", "transient_start", "transient_end", "v_ref", "omega_ref",
+    "v_ramp_start", "v_ramp_end", "omega_ramp_start", "omega_ramp_end", "pose_stride",
+})
+"""Parameters that change the controller, the sensors, the references or the metrics, not the plant's model."""
+
+
+def shares_model(tasks: Sequence[dict[str, Any]]) -> bool:
+    """True if the runs differ only in :data:`PLANT_FREE` parameters (one model, many robots)."""
+    keys = {k for t in tasks for k in t.get("overrides", {})}
+    return len({t.get("scenario") if isinstance(t.get("scenario"), str) else id(t.get("scenario"))
+                for t in tasks}) <= 1 and keys <= PLANT_FREE
+
+
+class BatchEngine:
+    """The study's runs on ``threads`` threads of this process (default: the number of CPUs)."""
+
+    name = "batch"
+
+    def __init__(self, threads: int | None = None) -> None:
+        n = threads if threads is not None else (os.cpu_count() or 1)
+        if n < 1:
+            raise InputError(f"--workers must be >= 1, got {n}")
+        self.workers = n
+
+    def describe(self) -> str:
+        return f"batch of robots on {self.workers} thread(s) (compiled loop)"
+
+    def start(self) -> None:
+        """Import the simulator (and register the built-in blocks) before any thread builds a run."""
+        from pr_sim.controllers import registry
+        from pr_sim.experiment.study.worker import warm
+
+        warm()
+        registry.names()  # the registry loads the built-ins lazily, which is not thread-safe
+
+    def ready(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def run(self, tasks: list[dict[str, Any]], on_result: Callable[[dict[str, Any]], None], stop: Any) -> None:
+        """Run every task (until ``stop``), calling ``on_result`` in this thread as each one returns."""
+        from pr_sim.experiment.study.worker import run_task
+
+        self.start()
+        queue = list(reversed(tasks))
+        pending: set[Future] = set()
+        with ThreadPoolExecutor(self.workers, thread_name_prefix="pr-sim-batch") as pool:
+            while queue or pending:
+                while queue and len(pending) < self.workers and not stop:
+                    pending.add(pool.submit(run_task, queue.pop()))
+                if not pending:
+                    return
+                done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                for f in done:
+                    on_result(f.result())
+
+
+def preferred_engine(tasks: Sequence[dict[str, Any]], workers: int | None = None) -> BatchEngine | None:
+    """Batch mode for runs that share a model (None: keep the pool); ``PR_SIM_BATCH=0`` turns it off."""
+    if os.environ.get("PR_SIM_BATCH", "1") == "0" or len(tasks) < 2 or not shares_model(tasks):
+        return None
+    return BatchEngine(workers)
+
+
+def run_robots(sims: Sequence[Any], threads: int) -> float:
+    """Run built simulations' loops (``Simulation.run``) on ``threads`` threads; the wall time [s].
+
+    What the bench's batch row times: the closed loops alone, many robots at once.
+    """
+    lock = threading.Lock()
+    queue = list(sims)
+
+    def worker() -> None:
+        while True:
+            with lock:
+                if not queue:
+                    return
+                sim = queue.pop()
+            sim.run()
+
+    ts = [threading.Thread(target=worker, name="pr-sim-batch") for _ in range(max(1, threads))]
+    t0 = time.perf_counter()
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    return time.perf_counter() - t0

@@ -64,7 +64,8 @@ def test_robots_on_two_threads_equal_robots_one_by_one() -> None:
 
     from pr_sim.experiment.runner import prepare
 
-    sims = [prepare("flat-turn", {"seed": s, "duration": 1.0}, from_text=False)[2] for s in range(4)]
+    sims = [prepare("flat-turn", {"seed": s, "duration": 1.0, "engine": "compiled"}, from_text=False)[2]
+            for s in range(4)]
     assert run_robots(sims, 2) > 0
     for s, sim in enumerate(sims):
         alone = prepare("flat-turn", {"seed": s, "duration": 1.0}, from_text=False)[2].run()

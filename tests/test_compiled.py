@@ -23,15 +23,14 @@ RECORD = ("qpos", "qvel", "sensordata", "tau", "meas", "probe", "body_pos", "bod
 
 
 def _run(scenario: Any, ov: dict[str, Any], engine: str, out: Path) -> tuple[Any, bytes]:
-    """A run with the engine chosen by PR_SIM_ENGINE (python) or the default (auto): the same parameters,
-    so trace.parquet's metadata (which holds them) is the same too."""
+    """A run on the Python path (PR_SIM_ENGINE=python) or with ``engine = compiled``."""
     import os
 
     old = os.environ.pop("PR_SIM_ENGINE", None)
     if engine == "python":
         os.environ["PR_SIM_ENGINE"] = "python"
     try:
-        run = execute(scenario, dict(ov), from_text=False)
+        run = execute(scenario, {"engine": "compiled", **ov} if engine == "compiled" else dict(ov), from_text=False)
     finally:
         os.environ.pop("PR_SIM_ENGINE", None)
         if old is not None:
@@ -43,7 +42,7 @@ def _run(scenario: Any, ov: dict[str, Any], engine: str, out: Path) -> tuple[Any
 def _same(scenario: Any, ov: dict[str, Any], tmp_path: Path, engine: str = "compiled") -> tuple[Any, Any]:
     """Run both engines; assert the same trace bytes, raw record, metrics, status and reason."""
     py, py_bytes = _run(scenario, ov, "python", tmp_path / "py")
-    fa, fa_bytes = _run(scenario, ov, "auto", tmp_path / "fast")
+    fa, fa_bytes = _run(scenario, ov, engine, tmp_path / "fast")
     assert py.metrics["engine"] == "python"
     assert fa.result.n == py.result.n
     for f in RECORD:
@@ -52,6 +51,7 @@ def _same(scenario: Any, ov: dict[str, Any], tmp_path: Path, engine: str = "comp
     assert fa_bytes == py_bytes
     strip = lambda m: {k: v for k, v in m.items() if k not in ENGINE_KEYS}  # noqa: E731
     a, b = strip(fa.metrics), strip(py.metrics)
+    a.pop("params", None), b.pop("params", None)
     assert a.keys() == b.keys()
     for k in a:
         assert a[k] == b[k] or (isinstance(a[k], float) and np.isnan(a[k]) and np.isnan(b[k])), k
@@ -190,3 +190,16 @@ def test_a_user_roll_controller_opts_into_the_compiled_path(tmp_path: Path,
     py, fa = _same("flat-turn", ov, tmp_path)
     assert fa.metrics["engine"] == "compiled" and "PDRoll" in capsys.readouterr().err
     assert fa.status == Status.OK and "pd_tau" in fa.result.probe_names
+
+
+def test_auto_keeps_short_runs_on_python_until_the_kernel_is_loaded(monkeypatch: pytest.MonkeyPatch) -> None:
+    """In a fresh process a short run would spend more loading numba than the kernel saves; a long one not."""
+    import pr_sim.sim.compiled as compiled
+
+    monkeypatch.setattr(compiled, "kernel_loaded", lambda: False)
+    short = execute("flat-turn", {"duration": 0.5}, from_text=False)
+    assert short.metrics["engine"] == "python" and short.metrics["engine_note"].startswith("auto:")
+    forced = execute("flat-turn", {"duration": 0.5, "engine": "compiled"}, from_text=False)
+    assert forced.metrics["engine"] == "compiled"
+    monkeypatch.setattr(compiled, "AUTO_MIN_STEPS", 400)
+    assert execute("flat-turn", {"duration": 0.5}, from_text=False).metrics["engine"] == "compiled"

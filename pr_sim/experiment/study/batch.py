@@ -66,6 +66,7 @@ class BatchEngine:
 
         warm()
         registry.names()  # the registry loads the built-ins lazily, which is not thread-safe
+        load_kernel()
 
     def ready(self) -> None:
         pass
@@ -89,6 +90,16 @@ class BatchEngine:
                 done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
                 for f in done:
                     on_result(f.result())
+
+
+def load_kernel() -> None:
+    """Load the compiled kernel in this process (from numba's cache; compiled on the very first use), so that
+    ``engine = auto`` runs take it whatever their length."""
+    from pr_sim.experiment.runner import prepare
+    from pr_sim.sim.compiled import kernel_loaded
+
+    if not kernel_loaded():
+        prepare("stand-still", {"duration": 0.002, "engine": "compiled"}, from_text=False)[2].run()
 
 
 def preferred_engine(tasks: Sequence[dict[str, Any]], workers: int | None = None) -> BatchEngine | None:

@@ -29,6 +29,18 @@ if TYPE_CHECKING:
 ENGINES = ("auto", "python", "compiled")
 """Values of the scenario parameter ``engine``."""
 
+AUTO_MIN_STEPS = 40_000
+"""``auto`` in a process that has not loaded the kernel yet takes the compiled path from this many control
+steps on. Loading it costs numba's import and set-up, about 0.5 s on a quiet 2-core machine (1 s under load),
+once per process; it saves about 12 us per step (Python loop about 24 us, compiled about 12 us): it pays
+from about 40 s of simulated time. Once loaded (a study, a batch, the bench, a notebook) every run takes it."""
+
+
+def kernel_loaded() -> bool:
+    """True once this process has the built-in kernel (compiled or loaded from the cache)."""
+    k = sys.modules.get("pr_sim.sim.compiled.kernel")
+    return bool(k is not None and getattr(k, "segment", None) is not None and k.segment.signatures)
+
 
 def _unsupported(loop: ClosedLoop) -> str:
     """Why the compiled path cannot run this loop ('' if it can)."""
@@ -48,6 +60,10 @@ def select(loop: ClosedLoop) -> tuple[Any | None, str, str]:
     if os.environ.get("PR_SIM_ENGINE") == "python":
         return None, "python", "PR_SIM_ENGINE=python"
     why = _unsupported(loop)
+    if not why and want == "auto" and not kernel_loaded() and loop.cfg.n_steps < AUTO_MIN_STEPS:
+        why = (f"auto: a {loop.cfg.n_steps * loop.cfg.control_dt:g} s run in a process without the kernel loaded: "
+               f"loading it (numba, about 0.5 s) costs more than it saves below {AUTO_MIN_STEPS // 1000} s "
+               "(engine = compiled forces it)")
     blocks: list[Any] = []
     if not why:
         try:
@@ -80,8 +96,9 @@ _USER_SEGMENTS: dict[Any, Any] = {}
 
 def segment_for(blocks: list[Any]) -> Any:
     """The kernel for these blocks: the built-in one (cached on disk) or one made for a user's C_roll."""
-    from pr_sim.sim.compiled import cache, kernel, twins
+    from pr_sim.sim.compiled import cache, capi, kernel, twins
 
+    capi.load_numba_registries()
     user = twins.user_roll(blocks[4]) if twins.twin_of(blocks[4]) is None else None
     if user is None:
         seg = kernel.segment

@@ -73,6 +73,29 @@ cblas_dgemv = types.ExternalFunction(DGEMV, types.void(types.int32, types.int32,
                                                        _P, _BI, types.float64, _P, _BI))
 
 
+def load_numba_registries() -> None:
+    """Load numba's CPU implementations without its start-up import of SciPy (about 0.4 s).
+
+    numba imports ``scipy.linalg.cython_blas`` once, only to set a flag that picks a plain loop over BLAS in
+    ``np.correlate`` / ``np.convolve``; our kernels call numpy's own ``dgemv`` instead. While the registries
+    load, that import fails fast; afterwards it works as usual (a user's kernel calling ``np.dot`` still gets
+    SciPy's BLAS when it compiles). When SciPy is already imported nothing is changed.
+    """
+    import sys
+
+    from numba.core.registry import cpu_target
+
+    key = "scipy.linalg.cython_blas"
+    stub = key not in sys.modules and "scipy.linalg" not in sys.modules
+    if stub:
+        sys.modules[key] = None  # type: ignore[assignment]
+    try:
+        cpu_target.target_context.refresh()
+    finally:
+        if stub and sys.modules.get(key, 0) is None:
+            del sys.modules[key]
+
+
 @dataclass(frozen=True)
 class Layout:
     """Byte offsets in ``mjData`` and ``mjContact`` (this MuJoCo build)."""

@@ -7,7 +7,7 @@ import math
 import sys
 import types
 
-from pr_sim.bench.timing import ROWS
+from pr_sim.bench.timing import JSON_KEYS, ROWS
 from pr_sim.cli.main import main
 
 
@@ -17,7 +17,7 @@ def _positive(x) -> bool:
 
 def test_bench_rows_startup_profile(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    rc = main(["bench", "--repeat", "1", "--set", "duration=0.5", "--profile", "--json", str(out)])
+    rc = main(["bench", "--repeat", "2", "--set", "duration=0.5", "--profile", "--json", str(out)])
     text = capsys.readouterr().out
     assert rc == 0
     res = json.loads(out.read_text())
@@ -27,9 +27,24 @@ def test_bench_rows_startup_profile(tmp_path, capsys):
         assert _positive(r["us_per_step"]["median"]) and _positive(r["real_time_factor"]["median"])
         assert _positive(r["ratio_to_bare"])
         assert r["us_per_step"]["min"] <= r["us_per_step"]["median"] <= r["us_per_step"]["max"]
+        rtf = r["real_time_factor"]
+        assert rtf["min"] <= rtf["median"] <= rtf["max"]
+        # consistent: real-time factor = 1e6 us / (us per step) / 1000 steps per simulated second
+        assert math.isclose(rtf["median"] * r["us_per_step"]["median"], 1e3, rel_tol=1e-9)
         assert r["name"] in text
     assert res["rows"][0]["ratio_to_bare"] == 1.0
     assert res["rows"][0]["replay_max_qpos_deviation"] == 0.0  # the replay retraces the closed loop exactly
+    assert res["rows"][2]["engine"] == "compiled" and res["rows"][3]["engine"] == "compiled"
+    assert [r["threads"] for r in res["rows"][4:]] == [1, 2]
+    # the --json keys: each row's median
+    med = [r["us_per_step"]["median"] for r in res["rows"]]
+    assert [res[k] for k in JSON_KEYS[:4]] == med[:4]
+    assert res["batch_us_per_robot_step"] == {"1": med[4], "2": med[5]}
+    assert res["loop_full_us"] > res["loop_compiled_us"]  # the full row adds truth, metrics, recording to the loop
+    assert _positive(res["startup_s"]) and res["startup_s"] == res["startup"]["fixed_run_s"]["median"]
+    assert _positive(res["startup"]["end_to_end_s"]["median"])
+    assert res["startup"]["end_to_end_s"]["median"] > res["startup"]["end_to_end_s"]["loop_s"]["median"]
+    assert "fixed start-up of pr-sim run" in text and "targets (issue 17" in text
     assert all(_positive(s["wall_s"]["median"]) for s in res["startup"]["subprocess"])
     assert _positive(res["startup"]["prepare"]["total prepare()"]["median"])
     parts = {p["part"].strip(): p["us_per_step"] for p in res["profile"]["parts"]}
@@ -37,6 +52,18 @@ def test_bench_rows_startup_profile(tmp_path, capsys):
     assert _positive(parts["sensors (SensorSuite.sample)"])
     assert any(k.startswith("C_roll") and _positive(v) for k, v in parts.items())
     assert {"cpu_count", "platform", "python", "mujoco", "date"} <= set(res["machine"])
+
+
+def test_bench_reports_a_python_controller_on_the_python_path(tmp_path, capsys):
+    """A controller without a compiled twin: the compiled rows run the Python path and say why."""
+    out = tmp_path / "bench.json"
+    rc = main(["bench", "--repeat", "1", "--no-startup", "--set", "duration=0.2", "--set",
+               "roll_controller=lateral-accel-robust", "--json", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0
+    res = json.loads(out.read_text())
+    assert res["rows"][2]["engine"] == "python" and "no compiled twin" in res["rows"][2]["engine_note"]
+    assert "ran the Python path" in text and res["startup_s"] is None
 
 
 def test_bench_bad_repeat(capsys):
@@ -69,7 +96,7 @@ def _mujoco_calls_of_a_run(scenario: str, overrides: dict) -> tuple[int, collect
 def test_profile_times_every_mujoco_call_of_the_loop():
     from pr_sim.bench.profile import PHYSICS, profile_loop
 
-    ov = {"duration": 0.2}
+    ov = {"duration": 0.2, "engine": "python"}  # the profile instruments the Python loop
     steps, seen = _mujoco_calls_of_a_run("flat-turn", ov)
     physics = {n: c for n, c in seen.items() if not n.startswith(("get_", "set_"))}  # not the warning hook
     assert {"mj_step1", "mj_step2", "mj_forwardSkip"} <= set(physics)

@@ -31,34 +31,50 @@ def _header(res: dict[str, Any]) -> list[str]:
 
 
 def _rows(res: dict[str, Any]) -> list[str]:
-    """The three rows, then the loop alone, the recording alone, the rollout and the replay check."""
+    """The rows, then what they ran on, the parts of the full row, the rollout and the replay check."""
     body = []
     for r in res["rows"]:
         us, rtf = r["us_per_step"], r["real_time_factor"]
-        body.append([r["name"], f"{us['median']:.1f}", f"{us['min']:.1f}-{us['max']:.1f}",
-                     f"{us['q1']:.1f}-{us['q3']:.1f}", f"{rtf['median']:.1f}", f"{rtf['min']:.1f}-{rtf['max']:.1f}",
-                     f"{r['ratio_to_bare']:.2f}"])
-    lines = [table(["row", "us/step", "min-max", "IQR", "real-time x", "min-max", "x bare"], body)]
-    cl = res["rows"][1].get("loop_only_us_per_step")
-    if cl:
-        lines.append(f"\nclosed loop alone (Simulation.run, without trace and metrics): {cl['median']:.1f} us/step")
-    rec = res["rows"][2].get("recording_only_s")
-    if rec:
-        lines.append(f"recording alone (record_runs): {rec['median']:.3f} s per run "
-                     f"({rec['median'] * 1e6 / res['control_steps']:.1f} us/step)")
+        body.append([r["name"], f"{us['median']:.2f}", f"{us['min']:.2f}-{us['max']:.2f}",
+                     f"{rtf['median']:.1f}", f"{rtf['min']:.1f}-{rtf['max']:.1f}", f"{r['ratio_to_bare']:.2f}"])
+    lines = [table(["row", "us/step", "min-max", "real-time x", "min-max", "x bare"], body)]
+    fast = res["rows"][2]
+    if fast.get("engine") != "compiled":
+        lines.append(f"\nthe compiled rows ran the Python path: {fast.get('engine_note', '')} "
+                     "(the Python loop row is this controller's cost)")
+    else:
+        lines.append(f"\ncompiled rows: {fast.get('engine_note', '')}")
+    full = res["rows"][3]
+    tm, rec = full.get("truth_metrics_s"), full.get("recording_only_s")
+    if tm and rec:
+        steps = res["control_steps"]
+        lines.append(f"of the full row: truth, metrics and checks {tm['median'] * 1e6 / steps:.2f} us/step, "
+                     f"recording (record_runs) {rec['median'] * 1e6 / steps:.2f} us/step")
+    b = [r for r in res["rows"] if r.get("threads")]
+    if b:
+        lines.append(f"batch rows: {b[0]['robots']} robots (seeds 0-{b[0]['robots'] - 1}) stepped together on "
+                     "1 and 2 threads; per robot-step")
     ro = res.get("bare_rollout")
     if ro:
         lines.append(f"bare physics in C (mujoco.rollout, no Python per step): {ro['us_per_step']['median']:.1f} "
                      f"us/step, {ro['real_time_factor']['median']:.0f}x real time")
-    b = res["rows"][0]
-    lines.append(f"bare physics replays the closed loop's controls ({b['replay']}); final qpos deviation "
-                 f"{b['replay_max_qpos_deviation']:.3g}")
+    b0 = res["rows"][0]
+    lines.append(f"bare physics replays the closed loop's controls ({b0['replay']}); final qpos deviation "
+                 f"{b0['replay_max_qpos_deviation']:.3g}")
     return lines
 
 
 def _startup(su: dict[str, Any]) -> list[str]:
-    """Fresh interpreters, the first prepare() and the parts of a warm one [ms]."""
+    """Fixed start-up of pr-sim run, a whole run, fresh interpreters, the first prepare() and its parts [ms]."""
     body = []
+    fx = su.get("fixed_run_s")
+    if fx:
+        body.append(["fixed start-up of pr-sim run (wall - loop, with outputs)", f"{fx['median'] * 1e3:.0f}",
+                     f"{fx['min'] * 1e3:.0f}-{fx['max'] * 1e3:.0f}"])
+    e2e = su.get("end_to_end_s")
+    if e2e:
+        body.append(["whole pr-sim run of the scenario (end to end)", f"{e2e['median'] * 1e3:.0f}",
+                     f"{e2e['min'] * 1e3:.0f}-{e2e['max'] * 1e3:.0f}"])
     for r in su.get("subprocess", []):
         w = r["wall_s"]
         body.append([f"fresh python: {r['name']}", f"{w['median'] * 1e3:.0f}", f"{w['min'] * 1e3:.0f}-{w['max'] * 1e3:.0f}"])
@@ -87,9 +103,7 @@ def _profile(res: dict[str, Any]) -> list[str]:
     if est:
         lines.append("of the bookkeeping, by a micro-benchmark of the same assignments: "
                      + "; ".join(f"{k} {v:.2f} us" for k, v in est.items()))
-    cl = res["rows"][1].get("loop_only_us_per_step")
-    if cl:
-        lines.append(f"(the uninstrumented loop: {cl['median']:.1f} us/step)")
+    lines.append(f"(the uninstrumented Python loop: {res['rows'][1]['us_per_step']['median']:.1f} us/step)")
     return lines
 
 
@@ -101,9 +115,29 @@ def _cprofile(rows: list[dict[str, Any]]) -> list[str]:
             table(["function", "own us/step", "cum us/step", "calls/step"], body)]
 
 
+def _targets(res: dict[str, Any]) -> list[str]:
+    """Issue 17's targets against this machine's medians (min-max), met or not (a machine under load is slower)."""
+    full, two = res["rows"][3], res["rows"][5]
+    out = ["", "targets (issue 17; the final figures are taken on a quiet machine)"]
+
+    def line(what: str, value: str, ok: bool) -> None:
+        out.append(f"  {'met    ' if ok else 'not met'}  {what}: {value}")
+
+    ratio = full["ratio_to_bare"]
+    rtf = full["real_time_factor"]
+    line("compiled loop + truth, metrics, recording <= 1.8 x bare", f"{ratio:.2f} x", ratio <= 1.8)
+    line("... and >= 80 x real time", f"{rtf['median']:.0f} x ({rtf['min']:.0f}-{rtf['max']:.0f})", rtf["median"] >= 80)
+    line("batch <= 1.0 x bare per robot-step on 2 threads", f"{two['ratio_to_bare']:.2f} x", two["ratio_to_bare"] <= 1.0)
+    e2e = res["startup"].get("end_to_end_s")
+    if e2e:
+        line(f"a {res['sim_time_s']:g} s pr-sim run {res['scenario']} <= 1.0 s end to end",
+             f"{e2e['median']:.2f} s ({e2e['min']:.2f}-{e2e['max']:.2f})", e2e["median"] <= 1.0)
+    return out
+
+
 def format_report(res: dict[str, Any]) -> str:
     """The benchmark as text tables."""
-    lines = _header(res) + _rows(res) + _startup(res["startup"])
+    lines = _header(res) + _rows(res) + _startup(res["startup"]) + _targets(res)
     if res.get("profile"):
         lines += _profile(res)
     if res.get("cprofile"):

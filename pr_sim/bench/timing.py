@@ -16,8 +16,11 @@ import numpy as np
 
 from pr_sim import __version__
 
-ROWS = ("bare physics", "closed loop", "closed loop + recording")
+ROWS = ("bare physics", "Python loop", "compiled loop", "compiled loop + truth, metrics, recording",
+        "batch, 1 thread, per robot-step", "batch, 2 threads, per robot-step")
 """The rows of the benchmark, in the order they are measured and reported."""
+JSON_KEYS = ("bare_us", "loop_python_us", "loop_compiled_us", "loop_full_us", "batch_us_per_robot_step")
+"""Top-level keys of ``pr-sim bench --json`` with each row's median µs per (robot-)step (then ``startup_s``)."""
 
 T = TypeVar("T")
 

@@ -12,8 +12,12 @@ from pr_sim.cli.progress import add_output_args, progress_enabled
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="measure the closed loop against bare physics (and start-up, profile)",
-                       description="Time bare MuJoCo physics, the closed loop, and the closed loop with the "
-                                   "Rerun recording on one scenario, in this process; median of --repeat runs.")
+                       description="Time bare MuJoCo physics, the Python loop, the compiled loop, the compiled "
+                                   "loop with truth, metrics and the recording, batch mode (robots per step on 1 "
+                                   "and 2 threads) and the fixed start-up of pr-sim run; "
+                                   "--json keys bare_us, loop_python_us, loop_compiled_us, loop_full_us, "
+                                   "batch_us_per_robot_step, startup_s. Every row in this process, median and "
+                                   "min-max of --repeat runs.")
     p.add_argument("--scenario", default="flat-turn", help="scenario to measure (default flat-turn)")
     add_set_args(p)
     p.add_argument("--repeat", type=int, default=5, metavar="N", help="repetitions per row (default 5)")
@@ -23,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--engines", type=int, default=None, metavar="N",
                    help="instead: time an N-run study (e.g. 32) on the local pool (1, 2 workers) and Dask")
     p.add_argument("--json", type=Path, default=None, metavar="FILE", help="write every figure to FILE")
+    p.add_argument("--no-startup", dest="startup", action="store_false",
+                   help="skip the fresh-process start-up figures (fixed cost, a whole pr-sim run)")
     add_output_args(p)
     p.set_defaults(func=main)
 
@@ -52,6 +58,7 @@ def main(args: argparse.Namespace) -> int:
 
     show = progress_enabled(args)
     res = run_bench(args.scenario, args.repeat, overrides=overrides(args), profile=args.profile,
+                    startup=args.startup,
                     log=lambda s: print(f"bench: {s}", file=sys.stderr, flush=True) if show else None)
     print(format_report(res))
     if args.json is not None:

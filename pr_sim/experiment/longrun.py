@@ -252,6 +252,7 @@ def run_long(sc: Scenario, overrides: dict[str, Any], params: dict[str, Any], si
         as_built = model_facts(sim.model, sim.handles)  # after the run: with any payload loaded
         metrics.update(upper_mass=as_built.upper_mass, cg_height=as_built.cg_height,
                        roll_inertia=as_built.roll_inertia_axis)
+        metrics.update(engine=loop.engine, engine_note=loop.engine_note)  # which loop ran (pr_sim.sim.compiled)
         bounds = {**implicit_bounds(params), **sc.bounds}
         res = loop.result()
         run = Run(sc, overrides, params, sim, res, _FileTrace(out / "trace.parquet"), metrics,

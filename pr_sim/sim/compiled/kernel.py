@@ -124,6 +124,63 @@ def _touching(ncon, C, csize, g1o, g2o, mask, carried):
 
 
 @njit(cache=True, nogil=True)
+def _limits(tl, tr, tq, qvel, li, lf, fidx, fkind, fval):
+    """The wheel torque-speed envelope, the roll clamp and the actuator faults in force (loop.py, inlined there)."""
+    sl, sr = qvel[li[L_VWL]], qvel[li[L_VWR]]
+    peak, knee_speed = lf[F_PEAK], lf[F_KNEE_SPEED]
+    if -knee_speed < sl < knee_speed:
+        tl = peak if tl > peak else (-peak if tl < -peak else tl)
+    else:
+        tl = _wheel_limit(tl, sl, peak, lf[F_NOLOAD], lf[F_KNEE])
+    if -knee_speed < sr < knee_speed:
+        tr = peak if tr > peak else (-peak if tr < -peak else tr)
+    else:
+        tr = _wheel_limit(tr, sr, peak, lf[F_NOLOAD], lf[F_KNEE])
+    roll_lim = lf[F_ROLL_LIM]
+    tq = roll_lim if tq > roll_lim else (-roll_lim if tq < -roll_lim else tq)
+    for f in range(fidx.shape[0]):
+        i, v = fidx[f], fval[f]
+        cur = tl if i == 0 else (tr if i == 1 else tq)
+        if fkind[f] == 0:
+            cur = cur if cur < v else v
+            cur = cur if cur > -v else -v
+        else:
+            cur = v
+        if i == 0:
+            tl = cur
+        elif i == 1:
+            tr = cur
+        else:
+            tq = cur
+    return tl, tr, tq
+
+
+@njit(cache=True, nogil=True)
+def _record(j, k, stride, qpos, qvel, sd, values, tl, tr, tq, pr, cg_pos, acc6, xpos, xquat,
+            Q, V, S, UM, P, CG, XP, XQ):
+    """Row j of the record: state, sensordata, measurements and applied torques, probe, cg; poses every stride."""
+    Q[j, :] = qpos
+    V[j, :] = qvel
+    S[j, :] = sd
+    for i in range(14):
+        UM[j, i] = values[i]
+    UM[j, 14] = tl
+    UM[j, 15] = tr
+    UM[j, 16] = tq
+    for i in range(pr.shape[0]):
+        P[j, i] = pr[i]
+    CG[j, 0] = cg_pos[0]
+    CG[j, 1] = cg_pos[1]
+    CG[j, 2] = cg_pos[2]
+    CG[j, 3] = acc6[3]
+    CG[j, 4] = acc6[4]
+    CG[j, 5] = acc6[5]
+    if k % stride == 0:
+        XP[j // stride, :, :] = xpos
+        XQ[j // stride, :, :] = xquat
+
+
+@njit(cache=True, nogil=True)
 def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos, xquat, xipos, wn,
             ncon, C, body_mask, housing_mask, carried, no_carried, refs, noise, b0,
             si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, mv, x,
@@ -135,7 +192,6 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
     cos_fall = lf[F_COS_FALL]
     kind = int(cp[B.ROLL_KIND])
     npr = pr.shape[0]
-    nf = fidx.shape[0]
     while k < k1:
         t = k * dt
         _sample(sd, k, noise[k - b0], si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, x)
@@ -163,58 +219,14 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
             tq = 0.0
         if not math.isfinite(tl + tr + tq):
             return k, NONFINITE_COMMAND, 0
-        # wheel torque-speed envelope, roll clamp, actuator faults
-        sl, sr = qvel[li[L_VWL]], qvel[li[L_VWR]]
-        peak, knee_speed = lf[F_PEAK], lf[F_KNEE_SPEED]
-        if -knee_speed < sl < knee_speed:
-            tl = peak if tl > peak else (-peak if tl < -peak else tl)
-        else:
-            tl = _wheel_limit(tl, sl, peak, lf[F_NOLOAD], lf[F_KNEE])
-        if -knee_speed < sr < knee_speed:
-            tr = peak if tr > peak else (-peak if tr < -peak else tr)
-        else:
-            tr = _wheel_limit(tr, sr, peak, lf[F_NOLOAD], lf[F_KNEE])
-        roll_lim = lf[F_ROLL_LIM]
-        tq = roll_lim if tq > roll_lim else (-roll_lim if tq < -roll_lim else tq)
-        for f in range(nf):
-            i, v = fidx[f], fval[f]
-            cur = tl if i == 0 else (tr if i == 1 else tq)
-            if fkind[f] == 0:
-                cur = cur if cur < v else v
-                cur = cur if cur > -v else -v
-            else:
-                cur = v
-            if i == 0:
-                tl = cur
-            elif i == 1:
-                tr = cur
-            else:
-                tq = cur
+        tl, tr, tq = _limits(tl, tr, tq, qvel, li, lf, fidx, fkind, fval)
         ctrl[li[L_WL]] = tl * lf[F_INV_GW]
         ctrl[li[L_WR]] = tr * lf[F_INV_GW]
         ctrl[li[L_ROLL]] = tq * lf[F_INV_GR]
-        # record row j
         j = k - row0
-        Q[j, :] = qpos
-        V[j, :] = qvel
-        S[j, :] = sd
-        for i in range(14):
-            UM[j, i] = values[i]
-        UM[j, 14] = tl
-        UM[j, 15] = tr
-        UM[j, 16] = tq
-        for i in range(npr):
-            P[j, i] = pr[i]
         mj_objectAcceleration(mp, dp, OBJ_BODY, upper, acc6.ctypes.data, 0)
-        CG[j, 0] = xipos[upper, 0]
-        CG[j, 1] = xipos[upper, 1]
-        CG[j, 2] = xipos[upper, 2]
-        CG[j, 3] = acc6[3]
-        CG[j, 4] = acc6[4]
-        CG[j, 5] = acc6[5]
-        if k % stride == 0:
-            XP[j // stride, :, :] = xpos
-            XQ[j // stride, :, :] = xquat
+        _record(j, k, stride, qpos, qvel, sd, values, tl, tr, tq, pr, xipos[upper], acc6, xpos, xquat,
+                Q, V, S, UM, P, CG, XP, XQ)
         # hold u_k over the period and integrate
         mj_step2(mp, dp)
         for _ in range(n_sub - 1):

@@ -203,3 +203,26 @@ def test_auto_keeps_short_runs_on_python_until_the_kernel_is_loaded(monkeypatch:
     assert forced.metrics["engine"] == "compiled"
     monkeypatch.setattr(compiled, "AUTO_MIN_STEPS", 400)
     assert execute("flat-turn", {"duration": 0.5}, from_text=False).metrics["engine"] == "compiled"
+
+
+def test_a_diverging_run_ends_the_same_way_on_both_paths(monkeypatch: pytest.MonkeyPatch) -> None:
+    """MuJoCo's warning (raised inside the kernel, GIL released) ends the run at the same step with the same reason."""
+    from pr_sim.experiment.runner import prepare
+    from pr_sim.sim.loop import Event
+
+    def kick(m: Any, d: Any, ctx: Any) -> None:
+        d.qvel[:] = 1e12
+
+    out = []
+    for env in ("python", None):
+        if env:
+            monkeypatch.setenv("PR_SIM_ENGINE", env)
+        else:
+            monkeypatch.delenv("PR_SIM_ENGINE", raising=False)
+        _, _, sim = prepare("flat-turn", {"duration": 1.0, "engine": "compiled"}, from_text=False)
+        sim.events.append(Event(200, kick, "kick"))
+        res = sim.run()
+        out.append((sim.loop.engine, res.status, res.reason, res.n, res.qpos.tobytes()))
+    (e0, *a), (e1, *b) = out
+    assert (e0, e1) == ("python", "compiled")
+    assert a == b and a[0] == Status.DIVERGED and "mjWARN_BADQVEL" in a[1] and a[2] == 201

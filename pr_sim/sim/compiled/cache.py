@@ -25,7 +25,10 @@ if "NUMBA_CACHE_DIR" not in os.environ:
     try:
         cache_dir().mkdir(parents=True, exist_ok=True)
         os.environ["NUMBA_CACHE_DIR"] = str(cache_dir())
-    except OSError:  # no writable cache: numba then compiles in memory each process
+        _config = sys.modules.get("numba.core.config")  # numba imported first (a notebook): set it there too
+        if _config is not None and not getattr(_config, "CACHE_DIR", ""):
+            _config.CACHE_DIR = str(cache_dir())
+    except OSError:  # no writable cache: numba falls back to its own places, or compiles in each process
         pass
 
 _REPORTED: set[str] = set()

@@ -32,7 +32,9 @@ def test_bench_rows_startup_profile(tmp_path, capsys):
         # consistent: real-time factor = 1e6 us / (us per step) / 1000 steps per simulated second
         assert math.isclose(rtf["median"] * r["us_per_step"]["median"], 1e3, rel_tol=1e-9)
         assert r["name"] in text
-    assert res["rows"][0]["ratio_to_bare"] == 1.0
+        pr = r["ratio_per_round"]
+        assert pr["n"] == 2 and 0 < pr["min"] <= pr["median"] <= pr["max"]
+    assert res["rows"][0]["ratio_to_bare"] == 1.0 and res["rows"][0]["ratio_per_round"]["median"] == 1.0
     assert res["rows"][0]["replay_max_qpos_deviation"] == 0.0  # the replay retraces the closed loop exactly
     assert res["rows"][2]["engine"] == "compiled" and res["rows"][3]["engine"] == "compiled"
     assert [r["threads"] for r in res["rows"][4:]] == [1, 2]

@@ -35,9 +35,11 @@ def _rows(res: dict[str, Any]) -> list[str]:
     body = []
     for r in res["rows"]:
         us, rtf = r["us_per_step"], r["real_time_factor"]
+        pr = r.get("ratio_per_round") or {"min": r["ratio_to_bare"], "max": r["ratio_to_bare"]}
         body.append([r["name"], f"{us['median']:.2f}", f"{us['min']:.2f}-{us['max']:.2f}",
-                     f"{rtf['median']:.1f}", f"{rtf['min']:.1f}-{rtf['max']:.1f}", f"{r['ratio_to_bare']:.2f}"])
-    lines = [table(["row", "us/step", "min-max", "real-time x", "min-max", "x bare"], body)]
+                     f"{rtf['median']:.1f}", f"{rtf['min']:.1f}-{rtf['max']:.1f}", f"{r['ratio_to_bare']:.2f}",
+                     f"{pr['min']:.2f}-{pr['max']:.2f}"])
+    lines = [table(["row", "us/step", "min-max", "real-time x", "min-max", "x bare", "per round"], body)]
     fast = res["rows"][2]
     if fast.get("engine") != "compiled":
         lines.append(f"\nthe compiled rows ran the Python path: {fast.get('engine_note', '')} "

@@ -142,6 +142,8 @@ def rows(samples: Samples, replay: Replay) -> list[dict[str, Any]]:
                      "recording_only_s": spread(samples.recording_only)})]
     for row, n in zip(ROWS[4:], BATCH_THREADS):
         out.append(make_row(row, walls[row], steps, sim_s, bare, {**eng, "threads": n, "robots": BATCH_ROBOTS}))
+    for r in out:  # each repetition's row over its own bare row: robust to the load drifting between rounds
+        r["ratio_per_round"] = spread([w / b for w, b in zip(walls[r["name"]], walls[ROWS[0]])])
     return out
 
 

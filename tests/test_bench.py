@@ -38,6 +38,7 @@ def test_bench_rows_startup_profile(tmp_path, capsys):
     assert res["rows"][0]["replay_max_qpos_deviation"] == 0.0  # the replay retraces the closed loop exactly
     assert res["rows"][2]["engine"] == "compiled" and res["rows"][3]["engine"] == "compiled"
     assert [r["threads"] for r in res["rows"][4:]] == [1, 2]
+    assert _positive(res["loop_physics"]["us_per_step"]["median"]) and "physics calls alone" in text
     # the --json keys: each row's median
     med = [r["us_per_step"]["median"] for r in res["rows"]]
     assert [res[k] for k in JSON_KEYS[:4]] == med[:4]

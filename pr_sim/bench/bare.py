@@ -101,3 +101,28 @@ def rollout_physics(sim: Simulation, controls: np.ndarray) -> float | None:
         return time.perf_counter() - t0
     except Exception:
         return None
+
+
+def loop_physics(sim: Simulation, controls: np.ndarray) -> float | None:
+    """Wall time of the loop's own physics calls alone, in a compiled loop replaying ``controls`` [s].
+
+    Per control step: ``mj_objectAcceleration`` (the cg record), ``mj_step2``, the remaining substeps,
+    ``mj_step1`` and ``mj_forwardSkip`` (the acceleration stage at the sampling instant), as the compiled
+    loop calls them, without sensors, controllers or the record: the floor of the closed loop. None if the
+    compiled path is unavailable.
+    """
+    try:
+        from pr_sim.bench.floor import replay_split
+    except Exception:  # numba missing, or MuJoCo's library not found
+        return None
+    m, d = sim.model, sim.data
+    mujoco.mj_step1(m, d)
+    mujoco.mj_forwardSkip(m, d, int(mujoco.mjtStage.mjSTAGE_VEL), 0)
+    acc = np.zeros(6)
+    args = (m._address, d._address, np.ascontiguousarray(controls), d.ctrl, acc, physics_substeps(sim),
+            sim.handles.upper)
+    replay_split(*args[:2], controls[:0], *args[3:])  # load the kernel (not timed)
+    gc.collect()
+    t0 = time.perf_counter()
+    replay_split(*args)
+    return time.perf_counter() - t0

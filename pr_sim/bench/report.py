@@ -56,6 +56,11 @@ def _rows(res: dict[str, Any]) -> list[str]:
     if b:
         lines.append(f"batch rows: {b[0]['robots']} robots (seeds 0-{b[0]['robots'] - 1}) stepped together on "
                      "1 and 2 threads; per robot-step")
+    fl = res.get("loop_physics")
+    if fl:
+        lines.append(f"the loop's physics calls alone (compiled: mj_step2, mj_step1, mj_forwardSkip, "
+                     f"mj_objectAcceleration; the floor): {fl['us_per_step']['median']:.2f} us/step, "
+                     f"{fl['ratio_to_bare']:.2f} x bare")
     ro = res.get("bare_rollout")
     if ro:
         lines.append(f"bare physics in C (mujoco.rollout, no Python per step): {ro['us_per_step']['median']:.1f} "

@@ -25,7 +25,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pr_sim.bench.bare import bare_physics, capture_controls, controls_from_torques, physics_substeps, rollout_physics
+from pr_sim.bench.bare import (bare_physics, capture_controls, controls_from_torques, loop_physics, physics_substeps,
+                             rollout_physics)
 from pr_sim.bench.timing import JSON_KEYS, ROWS, make_row, machine_info, per_step_us, spread, timed
 
 if TYPE_CHECKING:
@@ -59,6 +60,7 @@ class Samples:
     truth_metrics: list[float] = field(default_factory=list)
     recording_only: list[float] = field(default_factory=list)
     rollout: list[float] = field(default_factory=list)
+    floor: list[float] = field(default_factory=list)
     replay_deviation: float = 0.0
 
 
@@ -110,6 +112,10 @@ def repetition(scenario: str, ov: dict[str, Any], replay: Replay, rrd: Path, out
     w = rollout_physics(s, replay.controls)
     if w is not None:
         out.rollout.append(w)
+    _, _, s = prepare(scenario, ov)
+    w = loop_physics(s, replay.controls)
+    if w is not None:
+        out.floor.append(w)
     for row, engine in ((ROWS[1], "python"), (ROWS[2], "compiled")):
         _, _, s = prepare(scenario, _engine(ov, engine))
         _, wall = timed(s.run)
@@ -215,6 +221,8 @@ def run_bench(scenario: str = "flat-turn", repeat: int = 5, *, overrides: dict[s
         "sim_time_s": replay.sim_s, "rows": rows(samples, replay),
         "bare_rollout": (make_row("bare physics in C (mujoco.rollout)", samples.rollout, replay.steps,
                                   replay.sim_s, bare) if samples.rollout else None),
+        "loop_physics": (make_row("the loop's physics calls alone (compiled, no sensors/controllers/record)",
+                                  samples.floor, replay.steps, replay.sim_s, bare) if samples.floor else None),
         "machine": machine,
     }
     _keys(out)

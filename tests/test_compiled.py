@@ -226,3 +226,15 @@ def test_a_diverging_run_ends_the_same_way_on_both_paths(monkeypatch: pytest.Mon
     (e0, *a), (e1, *b) = out
     assert (e0, e1) == ("python", "compiled")
     assert a == b and a[0] == Status.DIVERGED and "mjWARN_BADQVEL" in a[1] and a[2] == 201
+
+
+def test_a_push_that_tips_the_locked_robot_over_is_bit_identical(tmp_path: Path) -> None:
+    """The housing scrapes the ground (the 10 ms contact check) and the robot falls: same rows, same reason."""
+    from pr_sim.experiment.scenario import Scenario
+
+    sc = Scenario("push-over", "a forward push that tips the locked robot", params={
+        "duration": 3.0, "fall_angle": 1.5, "roll_controller": "none", "roll_lock": True},
+        disturbances=[dict(kind="push", t=1.0, duration=0.5, force=[300.0, 0.0, 0.0])])
+    py, fa = _same(sc, {}, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and fa.status == Status.FELL
+    assert fa.metrics["scrape_time"] > 0 and fa.result.scrape.any()

@@ -238,3 +238,22 @@ def test_a_push_that_tips_the_locked_robot_over_is_bit_identical(tmp_path: Path)
     py, fa = _same(sc, {}, tmp_path)
     assert fa.metrics["engine"] == "compiled" and fa.status == Status.FELL
     assert fa.metrics["scrape_time"] > 0 and fa.result.scrape.any()
+
+
+def test_the_kernel_is_compiled_once_and_cached_across_processes(tmp_path: Path) -> None:
+    """A fresh cache: the first process compiles (one line on stderr); the next loads it from the cache."""
+    import subprocess
+    import sys
+
+    code = ("import pr_sim; r = pr_sim.run('stand-still', duration=0.01, engine='compiled'); "
+            "from pr_sim.sim.compiled import kernel; "
+            "print(r.metrics['engine'], sum(kernel.segment.stats.cache_hits.values()))")
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    second = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
+    assert "compiling the fast path (built-in blocks; once, cached in" in first.stderr
+    assert str(tmp_path / "cache") in first.stderr
+    assert first.stdout.split() == ["compiled", "0"]
+    assert "compiling the fast path" not in second.stderr
+    assert second.stdout.split() == ["compiled", "1"]  # loaded from the cache, not compiled again

@@ -39,6 +39,8 @@ def test_bench_rows_startup_profile(tmp_path, capsys):
     assert res["rows"][2]["engine"] == "compiled" and res["rows"][3]["engine"] == "compiled"
     assert [r["threads"] for r in res["rows"][4:]] == [1, 2]
     assert _positive(res["loop_physics"]["us_per_step"]["median"]) and "physics calls alone" in text
+    assert res["kernel"]["compiled"] or res["kernel"]["from_cache"]  # the bench says how the kernel came
+    assert "the kernel: " in text
     # the --json keys: each row's median
     med = [r["us_per_step"]["median"] for r in res["rows"]]
     assert [res[k] for k in JSON_KEYS[:4]] == med[:4]

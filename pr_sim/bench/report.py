@@ -46,6 +46,11 @@ def _rows(res: dict[str, Any]) -> list[str]:
                      "(the Python loop row is this controller's cost)")
     else:
         lines.append(f"\ncompiled rows: {fast.get('engine_note', '')}")
+    kr = res.get("kernel") or {}
+    if kr:
+        how = "compiled in this process" if kr["compiled"] else "loaded from the cache"
+        lines.append(f"the kernel: {how} (first compiled run, load included: {kr['first_run_s']:.2f} s; "
+                     f"cache {kr['cache_dir']})")
     full = res["rows"][3]
     tm, rec = full.get("truth_metrics_s"), full.get("recording_only_s")
     if tm and rec:

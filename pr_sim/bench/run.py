@@ -50,6 +50,8 @@ class Replay:
     engine: str = "python"
     """The engine the compiled rows ran on (``python`` when the scenario has no compiled twin)."""
     engine_note: str = ""
+    kernel: dict[str, Any] = field(default_factory=dict)
+    """How the compiled kernel got into this process: compiled now or loaded from numba's cache, in how long."""
 
 
 @dataclass
@@ -84,11 +86,26 @@ def warm_up(scenario: str, ov: dict[str, Any]) -> Replay:
         controls = controls_from_torques(sim, run.result.tau)
     steps = run.result.n
     sc, params, fast = prepare(scenario, _engine(ov, "compiled"))
-    fast_run = finish(sc, ov, params, fast)  # compiles or loads the kernel (reported on stderr)
+    fast_run, load_s = timed(lambda: finish(sc, ov, params, fast))  # compiles or loads the kernel (stderr says)
+    kernel = _kernel_info(load_s)
     with tempfile.TemporaryDirectory(prefix="pr-sim-bench-") as tmp:
         record_runs([fast_run], Path(tmp) / "warmup.rrd")
     return Replay(controls, exact, sim.data.qpos.copy(), steps, steps * sim.config.control_dt,
-                  fast.loop.engine, fast.loop.engine_note)
+                  fast.loop.engine, fast.loop.engine_note, kernel)
+
+
+def _kernel_info(first_run_s: float) -> dict[str, Any]:
+    """Whether this process compiled the built-in kernel or loaded it from the cache (and the first run's time)."""
+    import sys
+
+    k = sys.modules.get("pr_sim.sim.compiled.kernel")
+    if k is None:
+        return {}
+    from pr_sim.sim.compiled.cache import cache_dir
+
+    stats = k.segment.stats
+    return {"compiled": sum(stats.cache_misses.values()) > 0, "from_cache": sum(stats.cache_hits.values()) > 0,
+            "first_run_s": first_run_s, "cache_dir": str(cache_dir())}
 
 
 def _batch(scenario: str, ov: dict[str, Any], threads: int) -> float:
@@ -221,6 +238,7 @@ def run_bench(scenario: str = "flat-turn", repeat: int = 5, *, overrides: dict[s
         "sim_time_s": replay.sim_s, "rows": rows(samples, replay),
         "bare_rollout": (make_row("bare physics in C (mujoco.rollout)", samples.rollout, replay.steps,
                                   replay.sim_s, bare) if samples.rollout else None),
+        "kernel": replay.kernel,
         "loop_physics": (make_row("the loop's physics calls alone (compiled, no sensors/controllers/record)",
                                   samples.floor, replay.steps, replay.sim_s, bare) if samples.floor else None),
         "machine": machine,

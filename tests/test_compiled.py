@@ -1,0 +1,259 @@
+"""The compiled fast path is bit-identical to the Python loop: the same trace.parquet bytes, the same metrics.
+
+On the paper's turn 1 (flat-turn), the bump, a baggage run with [[payload]] events, a course with a lateral
+push and a kerb course, and the roll-angle and locked robots; a following run (the leg tracker has no
+compiled twin) and a sensor delay fall back to the Python path and say so; the same seed twice gives the
+same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from pr_sim.experiment.runner import execute
+from pr_sim.status import Status
+
+pytest.importorskip("numba")
+
+ENGINE_KEYS = ("engine", "engine_note")
+RECORD = ("qpos", "qvel", "sensordata", "tau", "meas", "probe", "body_pos", "body_quat", "cg", "scrape")
+
+
+def _run(scenario: Any, ov: dict[str, Any], engine: str, out: Path) -> tuple[Any, bytes]:
+    """A run on the Python path (PR_SIM_ENGINE=python) or with ``engine = compiled``."""
+    import os
+
+    old = os.environ.pop("PR_SIM_ENGINE", None)
+    if engine == "python":
+        os.environ["PR_SIM_ENGINE"] = "python"
+    try:
+        run = execute(scenario, {"engine": "compiled", **ov} if engine == "compiled" else dict(ov), from_text=False)
+    finally:
+        os.environ.pop("PR_SIM_ENGINE", None)
+        if old is not None:
+            os.environ["PR_SIM_ENGINE"] = old
+    run.write(out, recording=False)
+    return run, (out / "trace.parquet").read_bytes()
+
+
+def _same(scenario: Any, ov: dict[str, Any], tmp_path: Path, engine: str = "compiled") -> tuple[Any, Any]:
+    """Run both engines; assert the same trace bytes, raw record, metrics, status and reason."""
+    py, py_bytes = _run(scenario, ov, "python", tmp_path / "py")
+    fa, fa_bytes = _run(scenario, ov, engine, tmp_path / "fast")
+    assert py.metrics["engine"] == "python"
+    assert fa.result.n == py.result.n
+    for f in RECORD:
+        x, y = (np.ascontiguousarray(getattr(r.result, f)) for r in (fa, py))
+        assert x.shape == y.shape and np.array_equal(x.view(np.uint8), y.view(np.uint8)), f  # bits: -0.0, NaN
+    assert fa_bytes == py_bytes
+    strip = lambda m: {k: v for k, v in m.items() if k not in ENGINE_KEYS}  # noqa: E731
+    a, b = strip(fa.metrics), strip(py.metrics)
+    a.pop("params", None), b.pop("params", None)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k] == b[k] or (isinstance(a[k], float) and np.isnan(a[k]) and np.isnan(b[k])), k
+    assert (fa.result.status, fa.result.reason) == (py.result.status, py.result.reason)
+    return py, fa
+
+
+def test_flat_turn_is_bit_identical(tmp_path: Path) -> None:
+    py, fa = _same("flat-turn", {}, tmp_path)
+    assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert fa.status == Status.OK and fa.result.n == 16_000
+    assert abs(fa.metrics["steady_a_y_true"]) < 0.05  # the paper's turn, not a trivial run
+
+
+def test_bump_is_bit_identical(tmp_path: Path) -> None:
+    py, fa = _same("bump", {}, tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+    assert fa.metrics["max_abs_roll"] > 0.001  # the bump moved the body
+
+
+def test_payload_events_are_bit_identical(tmp_path: Path) -> None:
+    """Baggage loaded at 9 s and unloaded at 13 s (mass, cg, inertia, mj_setConst between kernel calls)."""
+    py, fa = _same("flat-turn-load", {"roll_controller": "lateral-accel", "duration": 14.0}, tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+    assert fa.sim.loop.events and all(e.label.startswith("payload") for e in fa.sim.loop.events)
+
+
+def _course(name: str) -> Any:
+    from pr_sim.experiment.courses import CONTROLLERS, expand
+
+    return next(c for c in expand() if c.name == name), CONTROLLERS
+
+
+def test_push_course_is_bit_identical(tmp_path: Path) -> None:
+    course, ctl = _course("push-stand-100N-left")
+    py, fa = _same(course.scenario, dict(ctl["guard"]), tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+    assert [e.label for e in fa.sim.loop.events] == ["push on", "push off"]
+
+
+def test_kerb_course_is_bit_identical(tmp_path: Path) -> None:
+    course, ctl = _course("kerb-2cm-1.11-left")
+    py, fa = _same(course.scenario, dict(ctl["printed"]), tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+
+
+@pytest.mark.parametrize("scenario, ov", [("flat-turn-roll-angle", {"duration": 5.0}),
+                                          ("bump-locked", {"duration": 3.0}),
+                                          ("flat-turn", {"duration": 3.0, "imu_bandwidth": 40.0}),
+                                          ("flat-turn", {"duration": 2.0, "noise": False})])
+def test_other_builtin_blocks_are_bit_identical(tmp_path: Path, scenario: str, ov: dict[str, Any]) -> None:
+    py, fa = _same(scenario, ov, tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+
+
+@pytest.mark.parametrize("scenario, ov, why", [
+    ("follow-street", {"duration": 1.0}, "follower FollowerBlock has no compiled twin"),
+    ("flat-turn", {"duration": 1.0, "imu_delay_steps": 2}, "general sensor path"),
+    ("flat-turn", {"duration": 1.0, "roll_controller": "lateral-accel-robust"}, "has no compiled twin"),
+])
+def test_unsupported_runs_fall_back_and_say_why(tmp_path: Path, scenario: str, ov: dict[str, Any], why: str) -> None:
+    py, fa = _same(scenario, ov, tmp_path)
+    assert fa.metrics["engine"] == "python"
+    assert why in fa.metrics["engine_note"]
+
+
+def test_compiled_requested_but_unsupported_says_so(capsys: pytest.CaptureFixture[str]) -> None:
+    run = execute("follow-street", {"duration": 0.5, "engine": "compiled"}, from_text=False)
+    assert run.metrics["engine"] == "python"
+    assert "engine = compiled: running the Python path" in capsys.readouterr().err
+
+
+def test_compiled_is_deterministic(tmp_path: Path) -> None:
+    ov = {"duration": 3.0, "seed": 7, "engine": "compiled"}
+    a, ab = _run("flat-turn", ov, "auto", tmp_path / "a")
+    b, bb = _run("flat-turn", ov, "auto", tmp_path / "b")
+    c, cb = _run("flat-turn", {**ov, "seed": 8}, "auto", tmp_path / "c")
+    assert a.metrics["engine"] == "compiled"
+    assert ab == bb
+    assert cb != ab  # the seed reaches the compiled sensors' noise
+
+
+def test_stepping_a_compiled_simulation_matches_one_run() -> None:
+    """Simulation.step(n) in uneven pieces (pr_sim.load) gives the rows and measurements of one run."""
+    import pr_sim
+
+    whole = pr_sim.load("flat-turn", duration=2.0)
+    res = whole.run()
+    sim = pr_sim.load("flat-turn", duration=2.0)
+    for n in (1, 7, 993, 5000):
+        sim.step(n)
+    assert sim.loop.engine == "compiled"
+    part = sim.loop.result()
+    assert np.array_equal(part.meas, res.meas) and np.array_equal(part.qpos, res.qpos)
+    m = sim.measurements
+    assert m.acc_y == res.meas[-1, 1] and m.t == res.t[-1]
+
+
+def test_a_user_roll_controller_opts_into_the_compiled_path(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """A user's C_roll with a numba ``fast_kernel`` and a ``fast_state`` array runs compiled, bit-identical."""
+    from numba import njit
+
+    from pr_sim.sim.compiled.blocks import M_GX, M_ROLL
+
+    @njit
+    def pd_kernel(state, mv, theta_ref):  # noqa: ANN001, ANN202  (state: the signal pd_tau first, then kp, kd, limit)
+        tau = state[1] * (theta_ref - mv[M_ROLL]) - state[2] * mv[M_GX]
+        tau = min(state[3], max(-state[3], tau))
+        state[0] = tau
+        return tau
+
+    class PDRoll:
+        signals = ("pd_tau",)
+
+        def __init__(self) -> None:
+            self.fast_state = np.zeros(4)
+            self.probe = [0.0]
+
+        fast_kernel = staticmethod(pd_kernel)
+
+        def reset(self, robot: Any) -> None:
+            self.fast_state[:] = (0.0, 120.0, 12.0, robot.roll_torque_limit)
+
+        def update(self, meas: Any, theta_ref: float) -> float:
+            mv = np.array([meas.t, meas.acc_x, meas.acc_y, meas.acc_z, meas.gyro_x, meas.gyro_y, meas.gyro_z,
+                           meas.att_roll, meas.att_pitch])
+            tau = float(pd_kernel(self.fast_state, mv, theta_ref))
+            self.probe[0] = tau
+            return tau
+
+        def fast_sync(self) -> None:  # after compiled steps: the probe from the state the kernel kept
+            self.probe[0] = float(self.fast_state[0])
+
+    ov = {"duration": 2.0, "roll_controller": PDRoll}
+    py, fa = _same("flat-turn", ov, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and "PDRoll" in capsys.readouterr().err
+    assert fa.status == Status.OK and "pd_tau" in fa.result.probe_names
+
+
+def test_auto_keeps_short_runs_on_python_until_the_kernel_is_loaded(monkeypatch: pytest.MonkeyPatch) -> None:
+    """In a fresh process a short run would spend more loading numba than the kernel saves; a long one not."""
+    import pr_sim.sim.compiled as compiled
+
+    monkeypatch.setattr(compiled, "kernel_loaded", lambda: False)
+    short = execute("flat-turn", {"duration": 0.5}, from_text=False)
+    assert short.metrics["engine"] == "python" and short.metrics["engine_note"].startswith("auto:")
+    forced = execute("flat-turn", {"duration": 0.5, "engine": "compiled"}, from_text=False)
+    assert forced.metrics["engine"] == "compiled"
+    monkeypatch.setattr(compiled, "AUTO_MIN_STEPS", 400)
+    assert execute("flat-turn", {"duration": 0.5}, from_text=False).metrics["engine"] == "compiled"
+
+
+def test_a_diverging_run_ends_the_same_way_on_both_paths(monkeypatch: pytest.MonkeyPatch) -> None:
+    """MuJoCo's warning (raised inside the kernel, GIL released) ends the run at the same step with the same reason."""
+    from pr_sim.experiment.runner import prepare
+    from pr_sim.sim.loop import Event
+
+    def kick(m: Any, d: Any, ctx: Any) -> None:
+        d.qvel[:] = 1e12
+
+    out = []
+    for env in ("python", None):
+        if env:
+            monkeypatch.setenv("PR_SIM_ENGINE", env)
+        else:
+            monkeypatch.delenv("PR_SIM_ENGINE", raising=False)
+        _, _, sim = prepare("flat-turn", {"duration": 1.0, "engine": "compiled"}, from_text=False)
+        sim.events.append(Event(200, kick, "kick"))
+        res = sim.run()
+        out.append((sim.loop.engine, res.status, res.reason, res.n, res.qpos.tobytes()))
+    (e0, *a), (e1, *b) = out
+    assert (e0, e1) == ("python", "compiled")
+    assert a == b and a[0] == Status.DIVERGED and "mjWARN_BADQVEL" in a[1] and a[2] == 201
+
+
+def test_a_push_that_tips_the_locked_robot_over_is_bit_identical(tmp_path: Path) -> None:
+    """The housing scrapes the ground (the 10 ms contact check) and the robot falls: same rows, same reason."""
+    from pr_sim.experiment.scenario import Scenario
+
+    sc = Scenario("push-over", "a forward push that tips the locked robot", params={
+        "duration": 3.0, "fall_angle": 1.5, "roll_controller": "none", "roll_lock": True},
+        disturbances=[dict(kind="push", t=1.0, duration=0.5, force=[300.0, 0.0, 0.0])])
+    py, fa = _same(sc, {}, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and fa.status == Status.FELL
+    assert fa.metrics["scrape_time"] > 0 and fa.result.scrape.any()
+
+
+def test_the_kernel_is_compiled_once_and_cached_across_processes(tmp_path: Path) -> None:
+    """A fresh cache: the first process compiles (one line on stderr); the next loads it from the cache."""
+    import subprocess
+    import sys
+
+    code = ("import pr_sim; r = pr_sim.run('stand-still', duration=0.01, engine='compiled'); "
+            "from pr_sim.sim.compiled import kernel; "
+            "print(r.metrics['engine'], sum(kernel.segment.stats.cache_hits.values()))")
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    second = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
+    assert "compiling the fast path (built-in blocks; once, cached in" in first.stderr
+    assert str(tmp_path / "cache") in first.stderr
+    assert first.stdout.split() == ["compiled", "0"]
+    assert "compiling the fast path" not in second.stderr
+    assert second.stdout.split() == ["compiled", "1"]  # loaded from the cache, not compiled again

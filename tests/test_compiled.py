@@ -74,7 +74,8 @@ def test_bump_is_bit_identical(tmp_path: Path) -> None:
 
 def test_payload_events_are_bit_identical(tmp_path: Path) -> None:
     """Baggage loaded at 9 s and unloaded at 13 s (mass, cg, inertia, mj_setConst between kernel calls)."""
-    py, fa = _same("flat-turn-load", {"roll_controller": "lateral-accel", "duration": 14.0}, tmp_path)
+    py, fa = _same("flat-turn-load", {"roll_controller": "lateral-accel", "wip_design": "nominal",
+                                           "yaw_rate_gain": 1.0, "duration": 14.0}, tmp_path)
     assert fa.metrics["engine"] == "compiled"
     assert fa.sim.loop.events and all(e.label.startswith("payload") for e in fa.sim.loop.events)
 

@@ -48,7 +48,7 @@ def test_the_source_names_the_split_step():
 
 @pytest.mark.parametrize("scenario", ["flat-turn", "bump"])
 def test_profile_physics_share_holds_every_mujoco_call_of_the_loop(scenario):
-    ov = {"duration": 0.3}
+    ov = {"duration": 0.3, "engine": "python"}  # the profile instruments the Python loop
     steps, called = _mujoco_calls_of_a_run(scenario, ov)
     source = loop_mujoco_functions()
     pf = profile_loop(scenario, ov, 1)

@@ -17,9 +17,10 @@ import pytest
 HEAVY = ("mujoco", "numpy", "rerun", "pyarrow", "scipy", "pandas", "matplotlib", "control", "numba")
 ENV = {**os.environ, "PYTHONUNBUFFERED": "", "PR_SIM_PROGRESS": "", "PR_SIM_RECORDING_CHILD": "1"}
 """The child that writes the recording is forced (by default it depends on the load average)."""
-TIMING_FIELDS = ("wall_time_s", "real_time_factor", "cwd", "overrides")
+TIMING_FIELDS = ("wall_time_s", "real_time_factor", "cwd", "overrides", "engine", "engine_note")
 """metrics.json fields that differ between two identical runs (the wall clock; the working folder; the overrides
-as given: text on the command line, typed values through the API)."""
+as given: text on the command line, typed values through the API; the engine ``auto`` chose, which depends on
+whether this process already holds the compiled kernel: the trace is bit-identical either way)."""
 
 _PROBE = """
 import contextlib, io, json, sys

@@ -76,20 +76,27 @@ class BatchEngine:
 
     def run(self, tasks: list[dict[str, Any]], on_result: Callable[[dict[str, Any]], None], stop: Any) -> None:
         """Run every task (until ``stop``), calling ``on_result`` in this thread as each one returns."""
+        from pr_sim.experiment import nominal
         from pr_sim.experiment.study.worker import run_task
 
-        self.start()
-        queue = list(reversed(tasks))
-        pending: set[Future] = set()
-        with ThreadPoolExecutor(self.workers, thread_name_prefix="pr-sim-batch") as pool:
-            while queue or pending:
-                while queue and len(pending) < self.workers and not stop:
-                    pending.add(pool.submit(run_task, queue.pop()))
-                if not pending:
-                    return
-                done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-                for f in done:
-                    on_result(f.result())
+        was = nominal.CACHE  # the worker's nominal-model cache, on for this study only (this is the caller's process)
+        try:
+            self.start()
+            queue = list(reversed(tasks))
+            pending: set[Future] = set()
+            with ThreadPoolExecutor(self.workers, thread_name_prefix="pr-sim-batch") as pool:
+                while queue or pending:
+                    while queue and len(pending) < self.workers and not stop:
+                        pending.add(pool.submit(run_task, queue.pop()))
+                    if not pending:
+                        return
+                    done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        on_result(f.result())
+        finally:
+            nominal.CACHE = was
+            if not was:
+                nominal.clear()
 
 
 def load_kernel() -> None:

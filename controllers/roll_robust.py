@@ -33,12 +33,14 @@ import math
 from dataclasses import dataclass, field, replace
 
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
+from pr_sim.controllers.roll_balance import BalanceObserver, TorqueObserver
 from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, LateralAccelRollController
 from pr_sim.controllers.wheel_load import WheelLoadEstimator, WheelLoadParams
 from pr_sim.interface import Measurements, RobotInfo
 
 LOOP, HOLD, RECOVER = 0, 1, 2
-SIGNALS = ("a_d", "tau_dis_hat", "tau_ff", "robust_mode", "load_min_est", "housing_rate")
+SIGNALS = ("a_d", "tau_dis_hat", "tau_ff", "robust_mode", "load_min_est", "housing_rate", "balance_offset")
+CORES = ("balance", "paper")
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,7 +48,23 @@ class RobustParams:
     """Parameters of ``lateral-accel-robust`` beyond the paper's loop (SI units)."""
 
     base: LateralAccelParams = field(default_factory=LateralAccelParams)
-    """The paper's loop; its defaults are the base (its own wheel-lift guard is always switched off)."""
+    """The paper's loop; its defaults are the base (its own wheel-lift guard is always switched off). Its
+    ``k`` and ``J`` (J_nominal) are the nominal model of both cores."""
+    core: str = "balance"
+    """``"balance"`` (default): the paper's a_d (eq. 12) estimates the balance angle and a roll-angle loop
+    holds it (see :mod:`pr_sim.controllers.roll_balance`); ``"paper"``: the paper's loop in LOOP mode with
+    the RECOVER hand-over below (the first design of issue 14, kept for comparison)."""
+    balance_tau: float = 0.5
+    """Time constant of the balance-angle observer [s] (``core="balance"``)."""
+    balance_share: float = 0.5
+    """|balance offset| <= this x |theta_ref| (``core="balance"``; see :class:`BalanceObserver`)."""
+    balance_hold_zero: bool = False
+    push_omega: float | None = None
+    """``core="balance"``: bandwidth of the external-torque observer whose estimate is subtracted from the
+    command [rad/s] (:class:`TorqueObserver`, damping ``base.zeta_ob``); None: the printed loop's observer
+    bandwidth ``base.omega_ob`` (6 Hz); 0: off. Of 0, 3 and 6 Hz, 6 Hz passed the most courses (105 / 104 / 103
+    of 121, docs/courses.md)."""
+    """``core="balance"``: command 0 in HOLD (True) or keep the roll-angle loop running (False)."""
     max_grade: float = 0.05
     """Cross-level grade (rise / run along the path of one wheel relative to the other) the robot is
     specified to drive over without a contact event: bounds the housing's roll rate on the ground. Of
@@ -101,14 +119,22 @@ class RobustLateralAccelController:
         self.params = RobustParams() if params is None else params
         self.inner = LateralAccelRollController(replace(self.params.base, lift_guard_rate=None))
         self.recovery = RollAngleController(self.params.recover)
+        if self.params.core not in CORES:
+            raise ValueError(f"core must be one of {CORES}, not {self.params.core!r}")
         self.probe = [0.0] * len(SIGNALS)
 
     def reset(self, robot: RobotInfo) -> None:
         p = self.params
         self._robot = robot
         self.inner.reset(robot)
-        self.recovery.reset(robot)
         rp = self.inner.resolved_params
+        if p.core == "balance":
+            self.recovery = RollAngleController(replace(p.recover, J=float(rp.J)))
+            self.balance = BalanceObserver(float(rp.k), robot.g, robot.dt, p.balance_tau, p.balance_share)
+            w = float(rp.omega_ob) if p.push_omega is None else p.push_omega
+            self.push = (TorqueObserver(float(rp.J), robot.upper_mass * robot.cg_height, robot.dt, w,
+                                        float(rp.zeta_ob)) if w > 0 else None)
+        self.recovery.reset(robot)
         self.load = WheelLoadEstimator(p.load, robot, float(rp.k))
         J = float(rp.J)
         self._kq, self._dq = J * p.hold_omega ** 2, 2.0 * p.hold_zeta * J * p.hold_omega
@@ -143,6 +169,8 @@ class RobustLateralAccelController:
 
     def update(self, meas: Measurements, theta_ref: float) -> float:
         """Return tau_roll [N m] for the next period."""
+        if self.params.core == "balance":
+            return self._update_balance(meas, theta_ref)
         q = meas.roll_joint_angle
         lost = self._contact_lost(meas)
         t = meas.t
@@ -180,6 +208,39 @@ class RobustLateralAccelController:
         pr, ip = self.probe, self.inner.probe
         pr[0], pr[1], pr[2] = ip[0], ip[1], ip[2]
         return self._out(tau, LOOP)
+
+    def _update_balance(self, meas: Measurements, theta_ref: float) -> float:
+        """``core="balance"``: the roll-angle loop on theta_ref + the observed balance offset; the observer
+        freezes while a wheel is off the ground (HOLD) and while the body is on its stop (RECOVER)."""
+        lost = self._contact_lost(meas)
+        t = meas.t
+        if lost:
+            self._hold_until = t + self.params.hold_time
+        on_stop = abs(meas.roll_joint_angle) >= (self._off_stop if self.mode == RECOVER else self._on_stop)
+        mode = RECOVER if on_stop else (HOLD if t <= self._hold_until else LOOP)
+        if mode == RECOVER and self.mode != RECOVER:
+            self.stop_entries += 1
+        self.mode = mode
+        bo = self.balance
+        bo.update(meas.acc_y, meas.gyro_x, meas.att_roll, theta_ref, frozen=mode != LOOP)
+        pr = self.probe
+        pr[0], pr[6] = bo.a_d, bo.offset
+        if mode == HOLD:
+            self.hold_steps += 1
+            if self.params.balance_hold_zero:
+                self.recovery.update(meas, theta_ref + bo.offset)  # keeps its state current
+                return self._out(0.0, HOLD)
+        elif mode == RECOVER:
+            self.recover_steps += 1
+        tau = self.recovery.update(meas, theta_ref + bo.offset)
+        if self.push is not None:
+            d = self.push.update(meas.gyro_x, bo.a_d, self._tau, frozen=mode != LOOP)
+            pr[1] = d
+            if mode == LOOP:
+                lim = self._lim
+                tau -= d
+                tau = lim if tau > lim else (-lim if tau < -lim else tau)
+        return self._out(tau, mode)
 
     def _out(self, tau: float, mode: int) -> float:
         self._tau = tau

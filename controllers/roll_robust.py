@@ -1,31 +1,38 @@
-"""C_roll ``lateral-accel-robust``: the paper's loop (its :class:`LateralAccelParams` defaults as base)
-with contact-loss handling by a stated principle and a roll-stop state it detects and leaves (issue 14).
+"""C_roll ``lateral-accel-robust``: the new roll loop of issue 14 (uneven ground and pushes).
 
-Modes, one per control period:
+Default ``core="balance"``, one control period:
 
-* ``LOOP``: the paper's lateral-acceleration loop as printed (``lift_guard_rate=None``).
-* ``HOLD`` (a wheel is off the ground, or landing): the roll joint is held at the angle it had when
-  contact was lost, by a PD on the roll encoder (the robot behaves as the locked robot does), and the
-  loop's state is frozen (its gyro sample kept), as a torque on an unsupported housing only spins it.
-  Contact loss, by two consistency checks of the dynamics:
+* **Balance angle from a_d** (:class:`~pr_sim.controllers.roll_balance.BalanceObserver`): the paper's
+  virtual pivot accelerometer a_d = a_y + k theta'' (eq. 12) is g sin(theta - theta_bal) in a steady motion,
+  so theta - asin(a_d / g), low-passed (``balance_tau``), is the balance angle; its offset from eq. (2)'s
+  theta_ref (the nominal model's) is limited to ``balance_share`` x |theta_ref|.
+* **Angle stiffness** (:class:`RollAngleController`, the conventional loop, gains from J_nominal): holds the
+  AHRS roll at theta_ref + offset. The printed loop regulates a_d and has no stiffness on the angle; k enters
+  only the slowly filtered balance estimate here, so the loop's stability does not depend on k.
+* **External torque** (:class:`~pr_sim.controllers.roll_balance.TorqueObserver`): Q (J theta'' - tau_prev -
+  M h a_d), at the printed loop's observer bandwidth (6 Hz), subtracted from the command: a push is met with
+  the actuator's full torque at once instead of once the angle has grown.
+* **HOLD** (contact lost; checks below): both observers freeze (a_d then measures the falling axle, not the
+  balance; the torque balance misses the ground's reaction), the angle loop keeps the body's absolute roll.
+  Measured over the suite: commanding 0 N m instead (as the first design did) passed 92 courses, against 100.
+* **RECOVER** (the roll joint on its stop, ``|q| >= roll_stop - stop_margin``, until ``|q| < roll_stop - 3
+  stop_margin``): the observers freeze (the stop's reaction is not a disturbance to cancel) and the angle loop
+  brings the body off the stop: a body on its stop is a state the loop detects and leaves.
 
-  1. *Kinematics*: with both tyres on the ground the axle housing can only roll as fast as the ground's
-     cross-level changes under it, |v| G / d for ground no steeper than the grade ``max_grade`` the
-     robot is specified for (v from the wheel encoders, d the tread), plus one roll-encoder count per
-     period filtered (``rate_floor``). A faster housing roll (gyro_x - roll-joint speed) means a wheel
-     is leaving or striking the ground. The bound scales with speed: no fixed rate tuned to a course.
-  2. *Load*: the wheel loads that Newton's law implies from a_y, a_z, theta'' and tau_roll
-     (:mod:`pr_sim.controllers.wheel_load`): an estimated load at or below zero is a lifted wheel.
+Contact loss, by two consistency checks of the dynamics (no threshold fitted to a course):
 
-  The hold ends ``hold_time`` after both checks pass again.
-* ``RECOVER`` (the roll joint on its stop, ``|q| >= roll_stop - stop_margin``): the loop's states are
-  wound up (its observer has integrated the stop's reaction as a disturbance); they are cleared and the
-  roll-angle loop (:class:`RollAngleController`, on the AHRS roll toward theta_ref) brings the body back;
-  the loop, stepped all along on the torque actually applied, takes over again once ``|q| < roll_stop - 3 stop_margin``, the roll is within
-  ``release_angle`` of theta_ref and the body nearly at rest. The same happens when a push takes the body
-  further than ``recover_angle`` from theta_ref (the lateral-acceleration loop has no stiffness on the
-  angle itself: it regulates a_d, and its observer takes 1/(2 pi 2 Hz) to see the push as a torque). The counters
-  ``stop_entries`` and ``hold_steps`` report how often each happened.
+1. *Kinematics*: with both tyres on the ground the axle housing can only roll as fast as the ground's
+   cross-level changes under it, |v| G / d for ground no steeper than the grade ``max_grade`` the robot is
+   specified for (v from the wheel encoders, d the tread), plus one roll-encoder count per period filtered
+   (``rate_floor``). A faster housing roll (gyro_x - roll-joint speed) means a wheel is leaving or striking
+   the ground. The bound scales with speed.
+2. *Load*: the wheel loads that Newton's law implies from a_y, a_z, theta'' and tau_roll
+   (:mod:`pr_sim.controllers.wheel_load`): an estimated load at or below zero is a lifted wheel.
+
+The hold ends ``hold_time`` after both checks pass again. ``core="paper"`` keeps the first design (the
+printed loop in LOOP mode, 0 N m in HOLD, the roll-angle loop in RECOVER also when the posture error exceeds
+``recover_angle``) for comparison. The counters ``stop_entries``, ``hold_steps`` and ``recover_steps`` report
+how often each mode ran.
 """
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
 """Issue 14: the course suite, the roll-stop latch, and the new roll loop (lateral-accel-robust).
 
-CI runs the suite's ``ci`` courses (scenarios/suites/courses.toml) for the new loop against the bar;
-every course of the suite runs behind the ``courses`` marker (``pytest -m courses``, about 4 min on 2
-cores) and with ``pr-sim courses``. Courses the new loop does not yet meet are strict xfails with the
+CI runs the suite's ``ci`` courses (scenarios/suites/courses.toml; 28 of 121) for the new loop against the
+bar; the other 93 run behind the ``courses`` marker (``pytest -m courses``, about 3 min on 2 cores) and all
+of them with ``pr-sim courses``. Courses the new loop does not yet meet are strict xfails with the
 measured numbers: the bar is not loosened.
 """
 from __future__ import annotations
@@ -21,19 +21,18 @@ COURSES = {c.name: c for c in expand()}
 CI = [n for n, c in COURSES.items() if c.ci]
 
 # Measured with seed 0 (pr-sim courses --ci); the reasons the bar is not met are in docs/courses.md.
+LANE = ("the wheel's 8 cm lane (terrain library, one-sided features) is a rail or a rut: after the feature's yaw "
+        "kick the robot, which holds a yaw rate and not a heading, drifts {drift} sideways and its wheel leaves "
+        "the lane: a second, sideways kerb")
 NOT_MET = {
-    "bump-edge-1cm-0.6-right": "0.023 rad against 0.5 x locked 0.027 = 0.013: the edge drop seen as a contact event "
-                               "holds tau = 0 while the housing falls; the body follows the housing's roll",
-    "bump-edge-3cm-1.11-left": "0.016 rad against the paper's 0.014 with compliant tyres (the guard's 0.016 too)",
-    "kerb-2cm-1.11-left": "0.071 rad against 0.5 x locked 0.106 = 0.053: the kerb's jolt drives the printed loop "
-                          "(0.6-2.3 dB gain margin at 24-25 rad/s) into +/-35 N m before the roll-angle loop takes over",
-    "rough-1.11-both": "0.039 rad against 0.5 x locked 0.037 = 0.019: the same low gain margin",
-    "bump-edge-4cm-1.5-left": "0.061 rad against 0.05 where the locked robot falls (measured after the compliant-tyre "
-                              "roll redesign; 0.048 with the rigid-tyre gains)",
-    "kerb--3cm-0.6-right": "steady |roll| 0.0077 against 0.005 (measured after the compliant-tyre roll redesign)",
-    "push-stand-100N-left": "0.29 rad against 0.1: 100 N at the cg is ~40 N m, above the 35 N m actuator; the "
-                            "lateral-accel loop has no angle stiffness and the roll-angle loop starts at 0.02 rad "
-                            "(the roll-angle loop alone: 0.106)",
+    "ramp-3cm-0.3m-1.11-right": "0.083 rad against 0.5 x locked 0.161 = 0.081, steady 0.0091: the ramp itself is "
+                                "held (|roll| < 0.003 to 2.2 s); " + LANE.format(drift="0.31 m"),
+    "ramp-3cm-0.3m-1.5-left": "0.233 rad against 0.05 where the locked robot falls (roll-angle loop 0.147, printed "
+                              "0.574); " + LANE.format(drift="0.2-0.5 m"),
+    "kerb-2cm-1.11-left": "steady |roll| 0.0087 against 0.005 (max 0.031 passes); " + LANE.format(drift="tens of cm"),
+    "cross-slope-turn-1.11-left": "0.084 rad against 0.05 where the locked robot falls (roll-angle loop 0.088)",
+    "push-turn-150N-1.11-outward": "back at the balance angle after 2.84 s against 2 s: 150 N outward takes the body "
+                                   "onto its stop (0.508 rad, 0.34 s there; the roll-angle loop 2.19 s, printed 3.84 s)",
 }
 
 
@@ -78,36 +77,61 @@ def test_a_body_resting_on_its_stop_fails_the_implicit_bound() -> None:
     assert [r["metric"] for r in run.failed_checks] == ["stop_time"]
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured with the rigid-tyre roll gains (0.99 s on the stop); with the compliant-tyre design the printed "
-    "loop no longer latches on this kerb (stop_time 0): the course suite is to be re-measured"))
 def test_resting_on_the_stop_fails_the_implicit_bound() -> None:
-    """The printed loop on a 2 cm kerb at 1.11 m/s ends its run with status ok but ~1 s on the roll stop:
-    stop_time reports it and the implicit bound fails the run; the new loop leaves the stop."""
+    """The printed loop under a 150 N outward push mid-turn (the issue's latch) ends its run with status ok but
+    1.03 s on the roll stop: stop_time reports it and the implicit bound alone fails the run; the new loop
+    leaves the stop (0.34 s on it, not at the end) and passes."""
     import pr_sim
 
-    sc = COURSES["kerb-2cm-1.11-left"].scenario
+    sc = COURSES["push-turn-150N-1.11-outward"].scenario
     printed = pr_sim.run(sc, roll_controller="lateral-accel", lift_guard_rate=0.0)
     assert printed.metrics["status"] == "ok"
     assert printed.metrics["stop_time"] > 0.5
-    assert not printed.passed
     assert [r["metric"] for r in printed.failed_checks] == ["stop_time"]
     new = pr_sim.run(sc, roll_controller="lateral-accel-robust")
     assert new.metrics["stop_time"] <= 0.5 and new.metrics["stop_time_last"] == 0.0
     assert new.passed
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured with the rigid-tyre roll gains; with the compliant-tyre design the printed loop no longer falls "
-    "under this push: the course suite is to be re-measured"))
 def test_new_loop_leaves_the_stop_after_a_standing_push() -> None:
-    """150 N for 0.2 s standing puts the new loop on the stop; it leaves it and is back under 0.01 rad,
-    where the printed loop falls."""
+    """150 N for 0.2 s standing (60 N m at the cg against the 35 N m actuator) puts the new loop on its stop; it
+    detects it, leaves it and is back under 0.01 rad within 2.5 s of the push's end, sooner than the printed loop."""
     c = COURSES["push-stand-150N-left"]
     new = _row(c.name, "robust")
-    assert new["status"] == "ok" and not new["stop_at_end"]
+    assert new["max_abs_roll"] >= 0.45 - 0.02  # it did reach the stop
+    assert new["status"] == "ok" and not new["stop_at_end"] and new["stop_time"] <= 0.5
     assert new["settle"] <= 2.5
-    assert _row(c.name, "printed")["fell"]
+    assert new["settle"] < _row(c.name, "printed")["settle"]
+
+
+def test_a_100n_standing_push_is_within_the_actuator() -> None:
+    """Is the 100 N bar reachable? 100 N at the cg is 40 N m about the roll axis, 5 N m more than the actuator's
+    35 N m, but only for 0.2 s: full opposing torque from the push's start keeps the body under 0.05 rad (the
+    unstable pole sqrt(M g h / J) ~ 4.7 rad/s barely acts in 0.2 s). The new loop, from sensors only, stays under
+    the 0.1 rad bar; the paper's loop (no angle stiffness) and the roll-angle loop (waits for the angle) do not."""
+    import pr_sim
+    from pr_sim.controllers.roll_angle import RollAngleController
+
+    class FullTorqueFromThePushStart:
+        """An oracle that knows the push: -35 N m over it, then the roll-angle loop."""
+
+        signals: tuple = ()
+        probe: list = []
+
+        def reset(self, robot):
+            self.ra = RollAngleController()
+            self.ra.reset(robot)
+            self.lim = robot.roll_torque_limit
+
+        def update(self, m, th):
+            return self.lim if 3.0 <= m.t < 3.2 else self.ra.update(m, th)
+
+    c = COURSES["push-stand-100N-left"]
+    oracle = summarize(c, pr_sim.run(c.scenario, roll_controller=FullTorqueFromThePushStart()))
+    assert oracle["status"] == "ok" and oracle["max_abs_roll"] < 0.05
+    assert _row(c.name, "robust")["max_abs_roll"] <= 0.1
+    assert _row(c.name, "printed")["max_abs_roll"] > 0.1
+    assert _row(c.name, "roll-angle")["max_abs_roll"] > 0.1
 
 
 def test_wheel_load_estimate_tracks_the_true_load_transfer() -> None:
@@ -161,20 +185,32 @@ def test_new_loop_holds_the_packaged_scenarios(run_scenario, scenario: str) -> N
     assert run.passed, run.failed_checks
 
 
-@pytest.mark.parametrize("k_scale,j_scale", [
-    pytest.param(0.8, 1.0, marks=pytest.mark.xfail(strict=True, reason="k = 0.32 m: the linearised loop is unstable "
-                                                   "for k <= 0.9 x imu_height (pr_sim/experiment/tolerance.py)")),
-    (1.2, 1.0), (1.0, 0.5),
-    (1.0, 2.0), (1.2, 0.5), (1.2, 2.0),
-])
+@pytest.mark.parametrize("k_scale,j_scale", [(0.8, 0.5), (0.8, 2.0), (0.875, 1.0), (1.2, 0.5), (1.2, 2.0)])
 def test_new_loop_tolerates_model_error_in_the_turn(run_scenario, k_scale: float, j_scale: float) -> None:
-    """Turn 1 with k and J_nominal off: within the scenario's bounds (steady roll error <= 0.005 rad)."""
+    """Turn 1 with k and J_nominal off (0.875: the issue's k = 0.35 m): within the scenario's bounds (steady
+    roll error against the balance angle <= 0.005 rad) and never on the stop."""
     from pr_sim.experiment.plants import mujoco_robot_info
 
     r = mujoco_robot_info()
     run = run_scenario("flat-turn", roll_controller="lateral-accel-robust", k=k_scale * r.imu_height,
                        J_nominal=j_scale * r.roll_inertia)
     assert run.passed, run.failed_checks
+    assert run.metrics["stop_time"] == 0.0
+
+
+def test_new_loop_is_stable_with_margins_over_k_and_J() -> None:
+    """The new loop's linear part on the linearised MuJoCo plants (straight, turn 1): closed loop stable over
+    k 0.8-1.2 x imu_height and J_nominal 0.5-2 x true, with at least the textbook minimum margins (3 dB up and
+    down, 30 deg); the printed loop is unstable at k = 0.8 x (pr_sim/experiment/tolerance.py)."""
+    from pr_sim.experiment.tolerance import tolerance_margins
+
+    rows = tolerance_margins((0.8, 1.0, 1.2), (0.5, 1.0, 2.0))
+    assert len(rows) == 18
+    for r in rows:
+        assert r["stable"], r
+        assert r["gm_up_db"] >= 3.0 and r["gm_down_db"] >= 3.0 and r["pm_deg"] >= 30.0, r
+    printed = tolerance_margins((0.8,), (1.0,), loop="printed")
+    assert not any(r["stable"] for r in printed)
 
 
 def test_courses_command_writes_table_and_picture(tmp_path: Path) -> None:

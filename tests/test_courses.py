@@ -1,7 +1,7 @@
 """Issue 14: the course suite, the roll-stop latch, and the new roll loop (lateral-accel-robust).
 
-CI runs the suite's ``ci`` courses (scenarios/suites/courses.toml; 28 of 121) for the new loop against the
-bar; the other 93 run behind the ``courses`` marker (``pytest -m courses``, about 3 min on 2 cores) and all
+CI runs the suite's ``ci`` courses (scenarios/suites/courses.toml; 26 of 121) for the new loop against the
+bar; the other 95 run behind the ``courses`` marker (``pytest -m courses``, about 3 min on 2 cores) and all
 of them with ``pr-sim courses``. Courses the new loop does not yet meet are strict xfails with the
 measured numbers: the bar is not loosened.
 """

@@ -66,6 +66,10 @@ class RobustParams:
     balance_share: float = 0.5
     """|balance offset| <= this x |theta_ref| (``core="balance"``; see :class:`BalanceObserver`)."""
     balance_hold_zero: bool = False
+    brake_share: float = 1.0
+    """``core="balance"``: once the angle loop saturates, the body approaches its target no faster than this
+    share of the torque limit (with gravity's help) can stop it: 1 = the nominal model's time-optimal
+    switching curve; 0: off."""
     push_omega: float | None = None
     """``core="balance"``: bandwidth of the external-torque observer whose estimate is subtracted from the
     command [rad/s] (:class:`TorqueObserver`, damping ``base.zeta_ob``); None: the printed loop's observer
@@ -138,6 +142,8 @@ class RobustLateralAccelController:
         if p.core == "balance":
             self.recovery = RollAngleController(replace(p.recover, J=float(rp.J)))
             self.balance = BalanceObserver(float(rp.k), robot.g, robot.dt, p.balance_tau, p.balance_share)
+            self._brake = 2.0 * p.brake_share * float(rp.torque_limit) / float(rp.J)
+            self._mgh_J = robot.upper_mass * robot.g * robot.cg_height / float(rp.J)
             w = float(rp.omega_ob) if p.push_omega is None else p.push_omega
             self.push = (TorqueObserver(float(rp.J), robot.upper_mass * robot.cg_height, robot.dt, w,
                                         float(rp.zeta_ob)) if w > 0 else None)
@@ -239,7 +245,15 @@ class RobustLateralAccelController:
                 return self._out(0.0, HOLD)
         elif mode == RECOVER:
             self.recover_steps += 1
-        tau = self.recovery.update(meas, theta_ref + bo.offset)
+        target = theta_ref + bo.offset
+        tau = self.recovery.update(meas, target)
+        if self._brake > 0.0 and (tau >= self._lim or tau <= -self._lim):
+            # saturated: the linear loop's region is left; approach the target no faster than the actuator
+            # can stop the body there: the nominal model's time-optimal switching curve, from
+            # J w^2 / 2 = tau_b |x| + M g h x^2 / 2 (gravity helps to brake on the way back to the balance)
+            x, w = meas.att_roll - target, meas.gyro_x
+            if x * w < 0.0 and w * w > self._brake * abs(x) + self._mgh_J * x * x:
+                tau = -self._lim if w > 0.0 else self._lim
         if self.push is not None:
             d = self.push.update(meas.gyro_x, bo.a_d, self._tau, frozen=mode != LOOP)
             pr[1] = d

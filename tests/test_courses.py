@@ -31,8 +31,6 @@ NOT_MET = {
                               "0.574); " + LANE.format(drift="0.2-0.5 m"),
     "kerb-2cm-1.11-left": "steady |roll| 0.0087 against 0.005 (max 0.031 passes); " + LANE.format(drift="tens of cm"),
     "cross-slope-turn-1.11-left": "0.084 rad against 0.05 where the locked robot falls (roll-angle loop 0.088)",
-    "push-turn-150N-1.11-outward": "back at the balance angle after 2.84 s against 2 s: 150 N outward takes the body "
-                                   "onto its stop (0.508 rad, 0.34 s there; the roll-angle loop 2.19 s, printed 3.84 s)",
 }
 
 

@@ -30,7 +30,9 @@ NOT_MET = {
     "ramp-3cm-0.3m-1.5-left": "0.233 rad against 0.05 where the locked robot falls (roll-angle loop 0.147, printed "
                               "0.574); " + LANE.format(drift="0.2-0.5 m"),
     "kerb-2cm-1.11-left": "steady |roll| 0.0087 against 0.005 (max 0.031 passes); " + LANE.format(drift="tens of cm"),
-    "cross-slope-turn-1.11-left": "0.084 rad against 0.05 where the locked robot falls (roll-angle loop 0.088)",
+    "cross-slope-turn-1.11-left": "0.084 rad against 0.05 where the locked robot falls (roll-angle loop 0.088), at "
+                                  "5.87 s, after the turning robot has left the 0.48 m strip the terrain library "
+                                  "builds the slope as (5.60 s); 0.039 before",
 }
 
 

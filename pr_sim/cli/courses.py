@@ -15,8 +15,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "DIR/courses.json. Exit 0 if the new loop passes every course run, 1 if not.")
     p.add_argument("--ci", action="store_true", help="only the courses CI checks (tests/test_courses.py)")
     p.add_argument("--only", default=None, metavar="TEXT", help="only courses whose name contains TEXT")
-    p.add_argument("--controllers", default="robust,printed,guard,roll-angle,locked",
-                   help="comma-separated: robust, printed, guard, roll-angle, locked (default: all)")
+    p.add_argument("--controllers", default="robust,printed,roll-angle,locked",
+                   help="comma-separated: robust, printed, guard, roll-angle, locked (default: all but guard, the "
+                        "course-tuned wheel-lift guard issue 14 replaces)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("out") / "courses", help="output folder (default out/courses)")
     p.set_defaults(func=main)

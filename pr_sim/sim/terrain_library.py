@@ -41,6 +41,14 @@ Fields by kind (required unless a default is given):
 housing, +/-0.15 m wide, never overhangs a one-sided feature and cannot
 scrape on it). ``both`` covers both lanes and the space between them.
 
+``outward`` (optional, ``bump``, ``ramp`` and ``step`` on one side; default 0): how far the feature's surface
+extends beyond its lane's outer edge, away from the robot's centre line [m]. The lane's inner edge stays
+where ``width`` puts it (the housing never overhangs it), so a kerb or a lane ramp with ``outward`` > 0 is
+a half-plane on its side: a robot that drifts toward that side stays on the feature's level until its
+other wheel meets the inner edge (tread / 2 + width / 2 - the tyre's half-width of drift, 0.335 m for the
+default robot and lane) instead of dropping off a rail (or climbing out of a rut) after 1.5-4 cm. A side's
+band is as wide as the largest ``outward`` of its features (each of them is built that wide).
+
 Features on one side may not overlap (``both`` overlaps each side).
 Everything is refused with a one-line :class:`~pr_sim.errors.InputError`.
 
@@ -88,7 +96,11 @@ KINDS: dict[str, dict[str, Any]] = {
     "rough": {"rms": None, "correlation": None, "length": None, "seed": 0},
     "friction": {"mu": None, "length": None},
 }
-COMMON = {"kind": None, "side": None, "start": None, "width": 0.08}
+COMMON = {"kind": None, "side": None, "start": None, "width": 0.08, "outward": 0.0}
+OUTWARD_KINDS = ("bump", "ramp", "step")
+"""Kinds whose surface may extend outward of the lane (``outward``)."""
+MAX_OUTWARD = 20.0
+"""Largest ``outward`` [m]."""
 SIDES = ("left", "right", "both")
 EXITS = ("edge", "ramp")
 MAX_LANE_WIDTH = 0.10
@@ -145,6 +157,9 @@ def validate(items: Sequence[Any], where: str) -> tuple[dict[str, Any], ...]:
             raise InputError(f"{w} field 'side' must be one of {', '.join(SIDES)}, got {f['side']!r}")
         f["start"] = _num(w, "start", f["start"], lo=COURSE_BEGIN + 1.0, hi=COURSE_END - 10.0)
         f["width"] = _num(w, "width", f["width"], lo=0.06, hi=MAX_LANE_WIDTH)
+        f["outward"] = _num(w, "outward", f["outward"], lo=0.0, hi=MAX_OUTWARD)
+        if f["outward"] > 0.0 and (kind not in OUTWARD_KINDS or f["side"] == "both"):
+            raise InputError(f"{w} field 'outward' needs side left or right and kind {', '.join(OUTWARD_KINDS)}")
         if kind in ("bump", "ramp", "step"):
             lo = 0.0 if kind == "bump" else -0.08
             f["height"] = _num(w, "height", f["height"], lo=lo, hi=0.08, open_lo=kind == "bump",
@@ -220,6 +235,17 @@ class _Band:
     pts: list[tuple[float, float]]
     """Profile breakpoints (x, z); equal x = a vertical jump."""
     level: float = 0.0
+    outward: float = 0.0
+    """Extension of the band's surface beyond the lane's outer edge [m] (the lane stays y0..y1)."""
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """y extent of the band's built surface [m]."""
+        if self.name == "left":
+            return self.y0, self.y1 + self.outward
+        if self.name == "right":
+            return self.y0 - self.outward, self.y1
+        return self.y0, self.y1
 
 
 def _bands(tread: float, width: float) -> dict[str, _Band]:
@@ -237,6 +263,9 @@ def add_features(spec: mujoco.MjSpec, feats: Sequence[dict[str, Any]], *, tread:
     """Build validated features into ``spec``'s world body."""
     width = max(f["width"] for f in feats)
     bands = _bands(tread, width)
+    for f in feats:
+        if f["side"] != "both":
+            bands[f["side"]].outward = max(bands[f["side"]].outward, f["outward"])
     specials: list[tuple[dict[str, Any], str, float]] = []  # (feature, band, level) for geoms beyond the profile
     for f in sorted(feats, key=lambda f: f["start"]):
         s, k = f["start"], f["kind"]
@@ -278,10 +307,10 @@ def add_features(spec: mujoco.MjSpec, feats: Sequence[dict[str, Any]], *, tread:
         if floor is None:
             raise InputError("terrain below level 0 (a step or ramp down) needs the scene's plane geom 'floor'")
         floor.pos = [floor.pos[0], floor.pos[1], z_floor]
-        outer = max(b.y1 for b in bands.values())
         half_x = 0.5 * (COURSE_END - COURSE_BEGIN)
         cx = 0.5 * (COURSE_END + COURSE_BEGIN)
-        for sgn in (1, -1):  # level-0 ground outside the bands
+        for sgn in (1, -1):  # level-0 ground outside the bands (each side's own outer edge)
+            outer = bands["left"].span[1] if sgn > 0 else -bands["right"].span[0]
             _box(world, f"{TERRAIN_PREFIX}ground_{'left' if sgn > 0 else 'right'}",
                  [half_x, 5.0, (0.0 - z_floor) / 2], [cx, sgn * (outer + 5.0), z_floor / 2], _RGBA["ground"])
     n = 0
@@ -340,7 +369,7 @@ def _build_band(spec: mujoco.MjSpec, b: _Band, z_floor: float, n: int) -> int:
         else:
             s_out = min(slope(nxt), s_i)
             prof += [(x1 + ext, z1 + ext * s_out), (x1 + ext, zb)]
-        verts = [[x, y, z] for y in (b.y0, b.y1) for x, z in prof]
+        verts = [[x, y, z] for y in b.span for x, z in prof]
         name = f"{TERRAIN_PREFIX}{b.name}_{n}"
         spec.add_mesh(name=f"{name}_mesh", uservert=np.asarray(verts, dtype=float).ravel().tolist())
         spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_mesh", contype=0,

@@ -21,15 +21,13 @@ COURSES = {c.name: c for c in expand()}
 CI = [n for n, c in COURSES.items() if c.ci]
 
 # Measured with seed 0 (pr-sim courses --ci); the reasons the bar is not met are in docs/courses.md.
-LANE = ("the wheel's 8 cm lane (terrain library, one-sided features) is a rail or a rut: after the feature's yaw "
-        "kick the robot, which holds a yaw rate and not a heading, drifts {drift} sideways and its wheel leaves "
-        "the lane: a second, sideways kerb")
+EDGE = ("one-sided kerbs are half-planes on their wheel's side (terrain 'outward'); after the kerb's yaw kick the "
+        "robot, which holds a yaw rate and not a heading, drifts {drift} toward that side and its other wheel meets "
+        "the raised level's inner edge (0.335 m of drift): a second, sideways kerb")
 NOT_MET = {
-    "ramp-3cm-0.3m-1.11-right": "0.083 rad against 0.5 x locked 0.161 = 0.081, steady 0.0091: the ramp itself is "
-                                "held (|roll| < 0.003 to 2.2 s); " + LANE.format(drift="0.31 m"),
-    "ramp-3cm-0.3m-1.5-left": "0.233 rad against 0.05 where the locked robot falls (roll-angle loop 0.147, printed "
-                              "0.574); " + LANE.format(drift="0.2-0.5 m"),
-    "kerb-2cm-1.11-left": "steady |roll| 0.0087 against 0.005 (max 0.031 passes); " + LANE.format(drift="tens of cm"),
+    "kerb-3cm-1.11-left": "max |roll| 0.077 against 0.5 x locked 0.122 = 0.061, steady 0.0148 against 0.005, at "
+                          "2.70 s; the kerb itself is held (0.022 until the other wheel meets the edge at 2.49 s); "
+                          + EDGE.format(drift="0.335 m by 2.49 s (heading +0.18 rad)"),
     "cross-slope-turn-1.11-left": "0.084 rad against 0.05 where the locked robot falls (roll-angle loop 0.088), at "
                                   "5.87 s, after the turning robot has left the 0.48 m strip the terrain library "
                                   "builds the slope as (5.60 s); 0.039 before",

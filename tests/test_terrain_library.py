@@ -230,3 +230,31 @@ def test_height_field_keeps_the_tyre_stiffness() -> None:
             mujoco.mj_step(m, d)
         assert 0.11 - d.qpos[2] == pytest.approx(expected, rel=0.06), x0
         assert d.ncon > 2  # several prisms do touch each tyre
+
+
+def test_outward_makes_a_one_sided_feature_a_half_plane_on_its_side() -> None:
+    """``outward``: a kerb down on the left is at -2 cm from its lane's inner edge (y 0.16 m, which the housing
+    at |y| <= 0.15 m never overhangs) to 0.24 + 3 m; the right side and the middle stay at 0 (the level-0 ground
+    beside a lowered floor is built per side); without ``outward`` the lane ends at 0.24 m as before."""
+    import pr_sim
+
+    def heights(outward: float) -> list[float]:
+        sc = pr_sim.Scenario("outward", "a kerb down on the left", params={"duration": 1.0},
+                             terrain=[{"kind": "step", "side": "left", "start": 1.0, "height": -0.02,
+                                       "outward": outward}])
+        m = pr_sim.load(sc).model
+        return [round(ground_height(m, 2.0, y), 4) for y in (0.17, 0.2, 0.3, 3.2, 3.3, 0.0, -0.2, -3.0)]
+
+    assert heights(3.0) == [-0.02, -0.02, -0.02, -0.02, 0.0, 0.0, 0.0, 0.0]
+    assert heights(0.0) == [-0.02, -0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("table", [{"kind": "step", "side": "both", "start": 1.0, "height": 0.02, "outward": 1.0},
+                                   {"kind": "rough", "side": "left", "start": 1.0, "rms": 0.003,
+                                    "correlation": 0.1, "length": 1.0, "outward": 1.0},
+                                   {"kind": "step", "side": "left", "start": 1.0, "height": 0.02, "outward": -1.0}])
+def test_outward_is_refused_where_it_means_nothing(table: dict) -> None:
+    from pr_sim.sim.terrain_library import validate
+
+    with pytest.raises(InputError, match="outward"):
+        validate([table], "test")

@@ -7,7 +7,7 @@ course) runs each course once and prints one Markdown row per course.
 The wheel on the feature's side leaves its level when the robot has drifted (base_y, toward the feature's side
 positive) below -(lane half-width - tyre half-width) (its tyre crosses the lane's inner edge), or, without
 ``outward``, above the same (its outer edge); with ``outward`` the other wheel meets the inner edge once the
-drift exceeds tread / 2 + lane half-width - tyre half-width.
+drift exceeds tread - lane half-width - tyre half-width (0.335 m).
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ def drift_row(course, controller: str = "robust", seed: int = 0) -> dict[str, fl
     psi = np.concatenate([[0.0], np.cumsum(0.5 * (om[1:] + om[:-1]) * np.diff(t))])
     i0 = int(np.searchsorted(bx, ter["start"] - 0.12))  # the tyre's front reaches the feature
     half = 0.5 * ter.get("width", 0.08) - TYRE_HALF_WIDTH
-    hi = TREAD / 2 + 0.5 * ter.get("width", 0.08) - TYRE_HALF_WIDTH if ter.get("outward", 0.0) > 0 else half
+    hi = TREAD - 0.5 * ter.get("width", 0.08) - TYRE_HALF_WIDTH if ter.get("outward", 0.0) > 0 else half
     bad = np.flatnonzero((d > hi) | (d < -half))
     iend = int(bad[0]) if len(bad) else len(t) - 1
     k = int(np.argmax(np.abs(roll)))

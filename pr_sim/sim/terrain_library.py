@@ -45,7 +45,7 @@ scrape on it). ``both`` covers both lanes and the space between them.
 extends beyond its lane's outer edge, away from the robot's centre line [m]. The lane's inner edge stays
 where ``width`` puts it (the housing never overhangs it), so a kerb or a lane ramp with ``outward`` > 0 is
 a half-plane on its side: a robot that drifts toward that side stays on the feature's level until its
-other wheel meets the inner edge (tread / 2 + width / 2 - the tyre's half-width of drift, 0.335 m for the
+other wheel meets the inner edge (tread - width / 2 - the tyre's half-width of drift, 0.335 m for the
 default robot and lane) instead of dropping off a rail (or climbing out of a rut) after 1.5-4 cm. A side's
 band is as wide as the largest ``outward`` of its features (each of them is built that wide).
 

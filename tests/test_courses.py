@@ -28,9 +28,10 @@ NOT_MET = {
     "kerb-3cm-1.11-left": "max |roll| 0.077 against 0.5 x locked 0.122 = 0.061, steady 0.0148 against 0.005, at "
                           "2.70 s; the kerb itself is held (0.022 until the other wheel meets the edge at 2.49 s); "
                           + EDGE.format(drift="0.335 m by 2.49 s (heading +0.18 rad)"),
-    "cross-slope-turn-1.11-left": "0.084 rad against 0.05 where the locked robot falls (roll-angle loop 0.088), at "
-                                  "5.87 s, after the turning robot has left the 0.48 m strip the terrain library "
-                                  "builds the slope as (5.60 s); 0.039 before",
+    "cross-slope-turn-1.11-left": "max |roll| 0.058 against 0.5 x locked 0.088 = 0.044 (roll-angle loop 0.059, "
+                                  "printed 0.059): the turn's own balance angle is 0.056 rad and the loop holds "
+                                  "it (steady error 0.0002); the relative bar on max |roll| counts the lean a turn "
+                                  "needs, which the locked robot (0.088: the 5 deg slope) does not make",
 }
 
 

@@ -258,3 +258,23 @@ def test_outward_is_refused_where_it_means_nothing(table: dict) -> None:
 
     with pytest.raises(InputError, match="outward"):
         validate([table], "test")
+
+
+def test_a_wide_cross_slope_is_one_plane_to_turn_on() -> None:
+    """``outward`` on a cross-slope on both sides: one plane z = y tan(angle) from the centre line to 3 m beyond
+    the lanes (no band steps: the middle band and the lanes lie on it), level ground beyond its x ends."""
+    import pr_sim
+
+    a = 0.0873
+    sc = pr_sim.Scenario("wide-slope", "a wide cross-slope", params={"duration": 1.0},
+                         terrain=[{"kind": "cross-slope", "side": "both", "start": -2.0, "length": 8.0, "angle": a,
+                                   "outward": 3.0}])
+    m = pr_sim.load(sc).model
+    for x, y in [(0.0, 0.0), (1.0, 0.16), (1.0, 0.2), (2.0, -0.2), (3.0, 2.5), (5.5, -3.2)]:
+        assert ground_height(m, x, y) == pytest.approx(y * math.tan(a), abs=5e-4), (x, y)
+    assert ground_height(m, 7.0, 1.0) == pytest.approx(0.0, abs=5e-4)
+    with pytest.raises(InputError, match="outward"):
+        from pr_sim.sim.terrain_library import validate
+
+        validate([{"kind": "cross-slope", "side": "left", "start": 1.0, "angle": a, "length": 2.0, "outward": 1.0}],
+                 "test")

@@ -41,13 +41,17 @@ Fields by kind (required unless a default is given):
 housing, +/-0.15 m wide, never overhangs a one-sided feature and cannot
 scrape on it). ``both`` covers both lanes and the space between them.
 
-``outward`` (optional, ``bump``, ``ramp`` and ``step`` on one side; default 0): how far the feature's surface
+``outward`` (optional, ``bump``, ``ramp`` and ``step`` on one side, ``cross-slope`` on both; default 0): how far
+the feature's surface
 extends beyond its lane's outer edge, away from the robot's centre line [m]. The lane's inner edge stays
 where ``width`` puts it (the housing never overhangs it), so a kerb or a lane ramp with ``outward`` > 0 is
 a half-plane on its side: a robot that drifts toward that side stays on the feature's level until its
 other wheel meets the inner edge (tread - width / 2 - the tyre's half-width of drift, 0.335 m for the
 default robot and lane) instead of dropping off a rail (or climbing out of a rut) after 1.5-4 cm. A side's
-band is as wide as the largest ``outward`` of its features (each of them is built that wide).
+band is as wide as the largest ``outward`` of its features (each of them is built that wide). A ``cross-slope``
+on ``both`` with ``outward`` > 0 is one tilted plane about y = 0, ``outward`` beyond both lanes' outer edges
+(wide enough to turn on), without lead-in or lead-out: it meets the level ground at its x ends with a step of
+y tan(angle), so a course starts and stays on it; the bands under it drop to the lowered floor.
 
 Features on one side may not overlap (``both`` overlaps each side).
 Everything is refused with a one-line :class:`~pr_sim.errors.InputError`.
@@ -97,7 +101,7 @@ KINDS: dict[str, dict[str, Any]] = {
     "friction": {"mu": None, "length": None},
 }
 COMMON = {"kind": None, "side": None, "start": None, "width": 0.08, "outward": 0.0}
-OUTWARD_KINDS = ("bump", "ramp", "step")
+OUTWARD_KINDS = ("bump", "ramp", "step", "cross-slope")
 """Kinds whose surface may extend outward of the lane (``outward``)."""
 MAX_OUTWARD = 20.0
 """Largest ``outward`` [m]."""
@@ -158,8 +162,9 @@ def validate(items: Sequence[Any], where: str) -> tuple[dict[str, Any], ...]:
         f["start"] = _num(w, "start", f["start"], lo=COURSE_BEGIN + 1.0, hi=COURSE_END - 10.0)
         f["width"] = _num(w, "width", f["width"], lo=0.06, hi=MAX_LANE_WIDTH)
         f["outward"] = _num(w, "outward", f["outward"], lo=0.0, hi=MAX_OUTWARD)
-        if f["outward"] > 0.0 and (kind not in OUTWARD_KINDS or f["side"] == "both"):
-            raise InputError(f"{w} field 'outward' needs side left or right and kind {', '.join(OUTWARD_KINDS)}")
+        if f["outward"] > 0.0 and (kind not in OUTWARD_KINDS or (f["side"] == "both") != (kind == "cross-slope")):
+            raise InputError(f"{w} field 'outward' needs a bump, ramp or step on side left or right, or a "
+                             f"cross-slope on both")
         if kind in ("bump", "ramp", "step"):
             lo = 0.0 if kind == "bump" else -0.08
             f["height"] = _num(w, "height", f["height"], lo=lo, hi=0.08, open_lo=kind == "bump",
@@ -264,8 +269,8 @@ def add_features(spec: mujoco.MjSpec, feats: Sequence[dict[str, Any]], *, tread:
     width = max(f["width"] for f in feats)
     bands = _bands(tread, width)
     for f in feats:
-        if f["side"] != "both":
-            bands[f["side"]].outward = max(bands[f["side"]].outward, f["outward"])
+        for bn in (("left", "right") if f["side"] == "both" else (f["side"],)):
+            bands[bn].outward = max(bands[bn].outward, f["outward"])
     specials: list[tuple[dict[str, Any], str, float]] = []  # (feature, band, level) for geoms beyond the profile
     for f in sorted(feats, key=lambda f: f["start"]):
         s, k = f["start"], f["kind"]
@@ -283,6 +288,13 @@ def add_features(spec: mujoco.MjSpec, feats: Sequence[dict[str, Any]], *, tread:
                 x2 = x1 + f["length"]
                 b.pts += [(s, L), (x1, L + f["height"]), (x2, L + f["height"])]
                 b.pts += [(x2, L)] if f["exit"] == "edge" else [(x2 + f["exit_length"], L)]
+            elif k == "cross-slope" and f["side"] == "both" and f["outward"] > 0.0:
+                # one tilted plane (built with the middle band); the bands drop to the floor under it
+                half_w = tread / 2 + width / 2 + f["outward"]
+                z_low = L - half_w * abs(math.tan(f["angle"])) - 0.001
+                b.pts += [(s, L), (s, z_low), (s + f["length"], z_low), (s + f["length"], L)]
+                if bn == "middle":
+                    specials.append((f, bn, L))
             elif k == "cross-slope" and f["side"] == "both":
                 yc = 0.5 * (b.y0 + b.y1)
                 zc = L + math.tan(f["angle"]) * yc
@@ -385,9 +397,16 @@ def _build_special(spec: mujoco.MjSpec, f: dict[str, Any], b: _Band, L: float, z
     s, k = f["start"], f["kind"]
     yc, hw = 0.5 * (b.y0 + b.y1), 0.5 * (b.y1 - b.y0)
     if k == "cross-slope":
+        a = f["angle"]
+        if f["side"] == "both" and f["outward"] > 0.0:  # one plane z = L + y tan(a) over the whole width
+            half_w = tread / 2 + f["width"] / 2 + f["outward"]
+            th = BOX_THICKNESS
+            _box(world, name, [0.5 * f["length"], half_w / math.cos(a), th],
+                 [s + 0.5 * f["length"], th * math.sin(a), L - th * math.cos(a)], _RGBA[k],
+                 quat=[math.cos(a / 2), math.sin(a / 2), 0.0, 0.0])
+            return
         if f["side"] == "both":
             return  # each band's profile carries the slope's height at its centre line (see add_features)
-        a = f["angle"]
         # one lane: a box tilted about x by a, pivoting on the lane's lower edge so that no part of it is
         # below the lane's level (a plane or prism there would cut it): its centre line is |tan a| hw up
         zc = L + abs(math.tan(a)) * hw

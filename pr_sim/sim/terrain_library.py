@@ -42,8 +42,7 @@ housing, +/-0.15 m wide, never overhangs a one-sided feature and cannot
 scrape on it). ``both`` covers both lanes and the space between them.
 
 ``outward`` (optional, ``bump``, ``ramp`` and ``step`` on one side, ``cross-slope`` on both; default 0): how far
-the feature's surface
-extends beyond its lane's outer edge, away from the robot's centre line [m]. The lane's inner edge stays
+the feature's surface extends beyond its lane's outer edge, away from the robot's centre line [m]. The lane's inner edge stays
 where ``width`` puts it (the housing never overhangs it), so a kerb or a lane ramp with ``outward`` > 0 is
 a half-plane on its side: a robot that drifts toward that side stays on the feature's level until its
 other wheel meets the inner edge (tread - width / 2 - the tyre's half-width of drift, 0.335 m for the

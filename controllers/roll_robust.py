@@ -1,31 +1,38 @@
-"""C_roll ``lateral-accel-robust``: the paper's loop (its :class:`LateralAccelParams` defaults as base)
-with contact-loss handling by a stated principle and a roll-stop state it detects and leaves (issue 14).
+"""C_roll ``lateral-accel-robust``: the new roll loop of issue 14 (uneven ground and pushes).
 
-Modes, one per control period:
+Default ``core="balance"``, one control period:
 
-* ``LOOP``: the paper's lateral-acceleration loop as printed (``lift_guard_rate=None``).
-* ``HOLD`` (a wheel is off the ground, or landing): the roll joint is held at the angle it had when
-  contact was lost, by a PD on the roll encoder (the robot behaves as the locked robot does), and the
-  loop's state is frozen (its gyro sample kept), as a torque on an unsupported housing only spins it.
-  Contact loss, by two consistency checks of the dynamics:
+* **Balance angle from a_d** (:class:`~pr_sim.controllers.roll_balance.BalanceObserver`): the paper's
+  virtual pivot accelerometer a_d = a_y + k theta'' (eq. 12) is g sin(theta - theta_bal) in a steady motion,
+  so theta - asin(a_d / g), low-passed (``balance_tau``), is the balance angle; its offset from eq. (2)'s
+  theta_ref (the nominal model's) is limited to ``balance_share`` x |theta_ref|.
+* **Angle stiffness** (:class:`RollAngleController`, the conventional loop, gains from J_nominal): holds the
+  AHRS roll at theta_ref + offset. The printed loop regulates a_d and has no stiffness on the angle; k enters
+  only the slowly filtered balance estimate here, so the loop's stability does not depend on k.
+* **External torque** (:class:`~pr_sim.controllers.roll_balance.TorqueObserver`): Q (J theta'' - tau_prev -
+  M h a_d), at the printed loop's observer bandwidth (6 Hz), subtracted from the command: a push is met with
+  the actuator's full torque at once instead of once the angle has grown.
+* **HOLD** (contact lost; checks below): both observers freeze (a_d then measures the falling axle, not the
+  balance; the torque balance misses the ground's reaction), the angle loop keeps the body's absolute roll.
+  Measured over the suite: commanding 0 N m instead (as the first design did) passed 92 courses, against 100.
+* **RECOVER** (the roll joint on its stop, ``|q| >= roll_stop - stop_margin``, until ``|q| < roll_stop - 3
+  stop_margin``): the observers freeze (the stop's reaction is not a disturbance to cancel) and the angle loop
+  brings the body off the stop: a body on its stop is a state the loop detects and leaves.
 
-  1. *Kinematics*: with both tyres on the ground the axle housing can only roll as fast as the ground's
-     cross-level changes under it, |v| G / d for ground no steeper than the grade ``max_grade`` the
-     robot is specified for (v from the wheel encoders, d the tread), plus one roll-encoder count per
-     period filtered (``rate_floor``). A faster housing roll (gyro_x - roll-joint speed) means a wheel
-     is leaving or striking the ground. The bound scales with speed: no fixed rate tuned to a course.
-  2. *Load*: the wheel loads that Newton's law implies from a_y, a_z, theta'' and tau_roll
-     (:mod:`pr_sim.controllers.wheel_load`): an estimated load at or below zero is a lifted wheel.
+Contact loss, by two consistency checks of the dynamics (no threshold fitted to a course):
 
-  The hold ends ``hold_time`` after both checks pass again.
-* ``RECOVER`` (the roll joint on its stop, ``|q| >= roll_stop - stop_margin``): the loop's states are
-  wound up (its observer has integrated the stop's reaction as a disturbance); they are cleared and the
-  roll-angle loop (:class:`RollAngleController`, on the AHRS roll toward theta_ref) brings the body back;
-  the loop, stepped all along on the torque actually applied, takes over again once ``|q| < roll_stop - 3 stop_margin``, the roll is within
-  ``release_angle`` of theta_ref and the body nearly at rest. The same happens when a push takes the body
-  further than ``recover_angle`` from theta_ref (the lateral-acceleration loop has no stiffness on the
-  angle itself: it regulates a_d, and its observer takes 1/(2 pi 2 Hz) to see the push as a torque). The counters
-  ``stop_entries`` and ``hold_steps`` report how often each happened.
+1. *Kinematics*: with both tyres on the ground the axle housing can only roll as fast as the ground's
+   cross-level changes under it, |v| G / d for ground no steeper than the grade ``max_grade`` the robot is
+   specified for (v from the wheel encoders, d the tread), plus one roll-encoder count per period filtered
+   (``rate_floor``). A faster housing roll (gyro_x - roll-joint speed) means a wheel is leaving or striking
+   the ground. The bound scales with speed.
+2. *Load*: the wheel loads that Newton's law implies from a_y, a_z, theta'' and tau_roll
+   (:mod:`pr_sim.controllers.wheel_load`): an estimated load at or below zero is a lifted wheel.
+
+The hold ends ``hold_time`` after both checks pass again. ``core="paper"`` keeps the first design (the
+printed loop in LOOP mode, 0 N m in HOLD, the roll-angle loop in RECOVER also when the posture error exceeds
+``recover_angle``) for comparison. The counters ``stop_entries``, ``hold_steps`` and ``recover_steps`` report
+how often each mode ran.
 """
 from __future__ import annotations
 
@@ -33,12 +40,14 @@ import math
 from dataclasses import dataclass, field, replace
 
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
+from pr_sim.controllers.roll_balance import BalanceObserver, TorqueObserver
 from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, LateralAccelRollController
 from pr_sim.controllers.wheel_load import WheelLoadEstimator, WheelLoadParams
 from pr_sim.interface import Measurements, RobotInfo
 
 LOOP, HOLD, RECOVER = 0, 1, 2
-SIGNALS = ("a_d", "tau_dis_hat", "tau_ff", "robust_mode", "load_min_est", "housing_rate")
+SIGNALS = ("a_d", "tau_dis_hat", "tau_ff", "robust_mode", "load_min_est", "housing_rate", "balance_offset")
+CORES = ("balance", "paper")
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,7 +55,27 @@ class RobustParams:
     """Parameters of ``lateral-accel-robust`` beyond the paper's loop (SI units)."""
 
     base: LateralAccelParams = field(default_factory=LateralAccelParams)
-    """The paper's loop; its defaults are the base (its own wheel-lift guard is always switched off)."""
+    """The paper's loop; its defaults are the base (its own wheel-lift guard is always switched off). Its
+    ``k`` and ``J`` (J_nominal) are the nominal model of both cores."""
+    core: str = "balance"
+    """``"balance"`` (default): the paper's a_d (eq. 12) estimates the balance angle and a roll-angle loop
+    holds it (see :mod:`pr_sim.controllers.roll_balance`); ``"paper"``: the paper's loop in LOOP mode with
+    the RECOVER hand-over below (the first design of issue 14, kept for comparison)."""
+    balance_tau: float = 0.5
+    """Time constant of the balance-angle observer [s] (``core="balance"``)."""
+    balance_share: float = 0.5
+    """|balance offset| <= this x |theta_ref| (``core="balance"``; see :class:`BalanceObserver`)."""
+    balance_hold_zero: bool = False
+    brake_share: float = 1.0
+    """``core="balance"``: once the angle loop saturates, the body approaches its target no faster than this
+    share of the torque limit (with gravity's help) can stop it: 1 = the nominal model's time-optimal
+    switching curve; 0: off."""
+    push_omega: float | None = None
+    """``core="balance"``: bandwidth of the external-torque observer whose estimate is subtracted from the
+    command [rad/s] (:class:`TorqueObserver`, damping ``base.zeta_ob``); None: the printed loop's observer
+    bandwidth ``base.omega_ob`` (6 Hz); 0: off. Of 0, 3 and 6 Hz, 6 Hz passed the most courses (105 / 104 / 103
+    of 121, docs/courses.md)."""
+    """``core="balance"``: command 0 in HOLD (True) or keep the roll-angle loop running (False)."""
     max_grade: float = 0.05
     """Cross-level grade (rise / run along the path of one wheel relative to the other) the robot is
     specified to drive over without a contact event: bounds the housing's roll rate on the ground. Of
@@ -101,14 +130,24 @@ class RobustLateralAccelController:
         self.params = RobustParams() if params is None else params
         self.inner = LateralAccelRollController(replace(self.params.base, lift_guard_rate=None))
         self.recovery = RollAngleController(self.params.recover)
+        if self.params.core not in CORES:
+            raise ValueError(f"core must be one of {CORES}, not {self.params.core!r}")
         self.probe = [0.0] * len(SIGNALS)
 
     def reset(self, robot: RobotInfo) -> None:
         p = self.params
         self._robot = robot
         self.inner.reset(robot)
-        self.recovery.reset(robot)
         rp = self.inner.resolved_params
+        if p.core == "balance":
+            self.recovery = RollAngleController(replace(p.recover, J=float(rp.J)))
+            self.balance = BalanceObserver(float(rp.k), robot.g, robot.dt, p.balance_tau, p.balance_share)
+            self._brake = 2.0 * p.brake_share * float(rp.torque_limit) / float(rp.J)
+            self._mgh_J = robot.upper_mass * robot.g * robot.cg_height / float(rp.J)
+            w = float(rp.omega_ob) if p.push_omega is None else p.push_omega
+            self.push = (TorqueObserver(float(rp.J), robot.upper_mass * robot.cg_height, robot.dt, w,
+                                        float(rp.zeta_ob)) if w > 0 else None)
+        self.recovery.reset(robot)
         self.load = WheelLoadEstimator(p.load, robot, float(rp.k))
         J = float(rp.J)
         self._kq, self._dq = J * p.hold_omega ** 2, 2.0 * p.hold_zeta * J * p.hold_omega
@@ -143,6 +182,8 @@ class RobustLateralAccelController:
 
     def update(self, meas: Measurements, theta_ref: float) -> float:
         """Return tau_roll [N m] for the next period."""
+        if self.params.core == "balance":
+            return self._update_balance(meas, theta_ref)
         q = meas.roll_joint_angle
         lost = self._contact_lost(meas)
         t = meas.t
@@ -180,6 +221,47 @@ class RobustLateralAccelController:
         pr, ip = self.probe, self.inner.probe
         pr[0], pr[1], pr[2] = ip[0], ip[1], ip[2]
         return self._out(tau, LOOP)
+
+    def _update_balance(self, meas: Measurements, theta_ref: float) -> float:
+        """``core="balance"``: the roll-angle loop on theta_ref + the observed balance offset; the observer
+        freezes while a wheel is off the ground (HOLD) and while the body is on its stop (RECOVER)."""
+        lost = self._contact_lost(meas)
+        t = meas.t
+        if lost:
+            self._hold_until = t + self.params.hold_time
+        on_stop = abs(meas.roll_joint_angle) >= (self._off_stop if self.mode == RECOVER else self._on_stop)
+        mode = RECOVER if on_stop else (HOLD if t <= self._hold_until else LOOP)
+        if mode == RECOVER and self.mode != RECOVER:
+            self.stop_entries += 1
+        self.mode = mode
+        bo = self.balance
+        bo.update(meas.acc_y, meas.gyro_x, meas.att_roll, theta_ref, frozen=mode != LOOP)
+        pr = self.probe
+        pr[0], pr[6] = bo.a_d, bo.offset
+        if mode == HOLD:
+            self.hold_steps += 1
+            if self.params.balance_hold_zero:
+                self.recovery.update(meas, theta_ref + bo.offset)  # keeps its state current
+                return self._out(0.0, HOLD)
+        elif mode == RECOVER:
+            self.recover_steps += 1
+        target = theta_ref + bo.offset
+        tau = self.recovery.update(meas, target)
+        if self._brake > 0.0 and (tau >= self._lim or tau <= -self._lim):
+            # saturated: the linear loop's region is left; approach the target no faster than the actuator
+            # can stop the body there: the nominal model's time-optimal switching curve, from
+            # J w^2 / 2 = tau_b |x| + M g h x^2 / 2 (gravity helps to brake on the way back to the balance)
+            x, w = meas.att_roll - target, meas.gyro_x
+            if x * w < 0.0 and w * w > self._brake * abs(x) + self._mgh_J * x * x:
+                tau = -self._lim if w > 0.0 else self._lim
+        if self.push is not None:
+            d = self.push.update(meas.gyro_x, bo.a_d, self._tau, frozen=mode != LOOP)
+            pr[1] = d
+            if mode == LOOP:
+                lim = self._lim
+                tau -= d
+                tau = lim if tau > lim else (-lim if tau < -lim else tau)
+        return self._out(tau, mode)
 
     def _out(self, tau: float, mode: int) -> float:
         self._tau = tau

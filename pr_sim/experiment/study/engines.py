@@ -111,6 +111,9 @@ class LocalPool:
     """N worker processes on this machine (default: one per CPU)."""
 
     name = "local"
+    spools = True
+    """Workers write a run's files into the study's spool folder (:func:`~pr_sim.experiment.study.execute.run_study`)
+    instead of sending their bytes through the pipe (5 MB a 16 s run): the client then only renames them."""
 
     def __init__(self, workers: int | None = None) -> None:
         n = workers if workers is not None else (os.cpu_count() or 1)
@@ -269,6 +272,9 @@ class DaskEngine:
             raise InputError(f"--scheduler expects an address such as tcp://HOST:PORT, got '{scheduler}'")
         self.scheduler, self.local_workers = scheduler, local_workers
         self.workers = local_workers or 0
+        self.spools = local_workers is not None
+        """A LocalCluster's workers share this machine's file system: they spool a run's files like the local
+        pool's; a remote cluster's workers return the bytes (no shared file system needed)."""
 
     def describe(self) -> str:
         if self.scheduler:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
 import threading
 import time
@@ -88,6 +89,11 @@ def _signals(stop: Stop) -> Iterator[_Signals]:
             signal.signal(sig, h)
 
 
+SPOOL = ".spool"
+"""The study folder's hidden spool: a local pool's workers write each run's files there; the client renames
+them into the run's folder (removed when the study ends, and at the start of the next one after a kill)."""
+
+
 def _counts(rows: list[dict[str, Any]]) -> dict[str, int]:
     c = {"passed": 0, "failed": 0, "interrupted": 0, "not-run": 0}
     for r in rows:
@@ -139,6 +145,13 @@ def run_study(study: Study, out: str | Path, *, engine: LocalPool | DaskEngine |
             bar.note(f"resuming in {out}: {skipped} of {len(runs)} run(s) done and verified, skipped")
         tasks = [{"index": r.index, "name": r.name, "scenario": sc, "overrides": r.overrides, "fingerprint": fp,
                   "recording": recording, "cwd": os.getcwd()} for r, row in zip(runs, rows) if row is None]
+        if getattr(engine, "spools", False) and tasks:
+            spool = out / SPOOL
+            shutil.rmtree(spool, ignore_errors=True)  # a killed study's leftovers
+            spool.mkdir()
+            stack.callback(shutil.rmtree, spool, True)
+            for t in tasks:
+                t["spool"] = str(spool)
         bar.note(f"validated in {validate_s:.1f} s; running {len(tasks)} run(s) on the {engine.describe()}")
         bar.start_runs(len(runs), skipped)
 
@@ -149,6 +162,7 @@ def run_study(study: Study, out: str | Path, *, engine: LocalPool | DaskEngine |
             except OutputError as exc:
                 row.update(status=Status.ERROR.value, passed=False, reason=one_line(exc))
             row["files"] = {}
+            row.pop("spooled", None)
             rows[row["index"]] = row
             verdict = "" if row["passed"] else (" (a bound failed)" if row["status"] == Status.OK else " FAILED")
             bar.update(f"{run.name}: {row['status']}{verdict}", bool(row["passed"]))

@@ -21,6 +21,7 @@ import csv
 import hashlib
 import io
 import json
+import os
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -97,7 +98,9 @@ def verified(out: Path, run: RunSpec, fp: str) -> dict[str, Any] | None:
 def write_run(out: Path, run: RunSpec, row: dict[str, Any]) -> None:
     """Write a returned run's files into ``out/NAME`` (staged, then renamed into place, metrics.json last)."""
     files: dict[str, bytes] = row.get("files") or {}
-    if not files:
+    spooled: dict[str, str] = row.get("spooled") or {}
+    """Files a local pool worker wrote into the study's spool folder (same file system): renamed, not copied."""
+    if not files and not spooled:
         return
     folder = out / run.name
     prepare_dir(folder, True)
@@ -105,6 +108,8 @@ def write_run(out: Path, run: RunSpec, row: dict[str, Any]) -> None:
     try:
         for name, data in files.items():
             staged[name] = stage(folder / name, lambda p, b=data: p.write_bytes(b))
+        for name, src in spooled.items():
+            staged[name] = stage(folder / name, lambda p, s=src: os.replace(s, p))
         commit(folder, staged, remove=("recording.rrd",))
     except OSError as exc:
         discard(staged)

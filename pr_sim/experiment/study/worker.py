@@ -97,6 +97,12 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         if task.get("recording"):
             files["recording.rrd"] = _recording_bytes(run)
         files["metrics.json"] = json_text(run.to_record()).encode()
+        if task.get("spool"):  # a local pool: the files go to disk here, the client only renames them
+            spooled = {}
+            for name, data in files.items():
+                spooled[name] = path = os.path.join(task["spool"], f"{task['index']}.{name}")
+                Path(path).write_bytes(data)
+            row["spooled"], files = spooled, {}
         failed = [f"{r['metric']} {r['op']} {r['limit']}" for r in run.checks if not r["pass"]]
         reason = run.result.reason or ("bound failed: " + "; ".join(failed) if failed else "")
         row.update(status=str(run.metrics["status"]), passed=run.passed, reason=reason, metrics=run.metrics,

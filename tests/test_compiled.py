@@ -7,6 +7,8 @@ same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
 """
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -258,3 +260,15 @@ def test_the_kernel_is_compiled_once_and_cached_across_processes(tmp_path: Path)
     assert first.stdout.split() == ["compiled", "0"]
     assert "compiling the fast path" not in second.stderr
     assert second.stdout.split() == ["compiled", "1"]  # loaded from the cache, not compiled again
+
+
+def test_a_run_without_twins_never_imports_numba() -> None:
+    """The structural precheck decides before numba is imported: a long run with a C_roll that has no twin pays
+    neither numba's start-up nor its memory (the 3600 s run's memory bound, issue 18), and says why."""
+    code = ("import sys, pr_sim\n"
+            "r = pr_sim.run('stand-still', duration=41.0, roll_controller='lateral-accel-robust')\n"
+            "print(r.metrics['engine'], 'numba' in sys.modules, r.metrics['engine_note'])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    engine, numba_loaded, note = out.stdout.split(maxsplit=2)
+    assert (engine, numba_loaded) == ("python", "False") and "RobustLateralAccelController" in note

@@ -66,6 +66,10 @@ def select(loop: ClosedLoop) -> tuple[Any | None, str, str]:
                "(engine = compiled forces it)")
     blocks: list[Any] = []
     if not why:
+        from pr_sim.sim.compiled.structure import precheck
+
+        why = precheck(loop.controller)  # without importing numba
+    if not why:
         try:
             from pr_sim.sim.compiled import twins
 

@@ -32,6 +32,7 @@ from pr_sim.controllers.roll_none import NoRollTorque
 from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.yaw_rate import YawRateController
 from pr_sim.sim.compiled import blocks as B
+from pr_sim.sim.compiled.structure import TWINNED
 
 
 @dataclass(frozen=True)
@@ -175,6 +176,8 @@ register_twin(Mixer, Twin(_pack_mixer, _nothing, "mixer", lambda cp, cs, a, mv, 
 register_twin(LateralAccelRollController, Twin(_pack_lateral, _unpack_lateral, "roll", _step_roll))
 register_twin(RollAngleController, Twin(_pack_angle, _unpack_angle, "roll", _step_roll))
 register_twin(NoRollTorque, Twin(_pack_none, _nothing, "roll", _step_roll))
+if {cls: tw.slot for cls, tw in TWINS.items()} != TWINNED:  # the numba-free precheck must know every twin
+    raise ImportError("pr_sim.sim.compiled.structure.TWINNED is out of step with the twins registered here")
 
 
 def user_roll(block: Any) -> Any | None:

@@ -54,7 +54,7 @@ def lateral_accel(ctx: BuildContext) -> LateralAccelRollController:
 
 
 def lateral_accel_robust(ctx: BuildContext) -> Any:
-    """The paper's loop with contact-loss handling and roll-stop recovery (issue 14; controllers/roll_robust.py)."""
+    """Issue 14: balance angle observed from a_d, held by a roll-angle loop with an outside-torque observer; holds through contact loss, leaves the roll stop (controllers/roll_robust.py)."""
     from pr_sim.controllers.roll_robust import RobustLateralAccelController, RobustParams
 
     base = replace(lateral_accel_params(ctx.params), lift_guard_rate=None)

@@ -71,7 +71,8 @@ PARAMS: dict[str, Param] = {
     "controller": P(str, "fig4", "whole controller: a registered name (fig4), or FILE.py:NAME of your own "
                     "(Controller protocol); `pr-sim list --controllers` lists them"),
     "roll_controller": P(str, "lateral-accel", "C_roll: a registered name (lateral-accel, "
-                         "lateral-accel-robust, lateral-accel-uncompensated, roll-angle, none), or FILE.py:NAME of your own "
+                         "lateral-accel-robust, lateral-accel-adaptive, lateral-accel-preview, lateral-accel-uncompensated, "
+                         "roll-angle, none; `pr-sim list --controllers`), or FILE.py:NAME of your own "
                          "(RollController protocol)"),
     "preview": P(bool, False, "ZMP preview control in C_roll's feed-forward (lateral-accel; see "
                   "controllers/roll_preview.py): lean before the turn from the references to come"),

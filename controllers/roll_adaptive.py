@@ -113,13 +113,11 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
     def __init__(self, params: LateralAccelParams | None = None, adaptive: AdaptiveParams | None = None) -> None:
         super().__init__(params)
         self.adaptive = AdaptiveParams() if adaptive is None else adaptive
-        self.probe = [0.0] * len(SIGNALS)
         self.load_estimate = math.nan
         """J_hat [kg m^2] (the scheduled C_WIP reads it); the robot's nominal J from reset on."""
 
     def reset(self, robot: RobotInfo) -> None:
         super().reset(robot)
-        self.probe = [0.0] * len(SIGNALS)
         a = self.adaptive
         self._base = self._p
         self._J0 = robot.roll_inertia

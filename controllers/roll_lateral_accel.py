@@ -265,7 +265,7 @@ class LateralAccelRollController:
     def __init__(self, params: LateralAccelParams | None = None) -> None:
         self.params = LateralAccelParams() if params is None else params
         self._robot: RobotInfo | None = None
-        self.probe = [0.0] * len(SIGNALS)
+        self.probe = [0.0] * len(self.signals)
 
     def reset(self, robot: RobotInfo) -> None:
         """Build the discrete matrices for ``robot`` and clear the state."""
@@ -275,12 +275,16 @@ class LateralAccelRollController:
         n = a.shape[0]
         self._n = n
         self._M = np.ascontiguousarray(np.block([[a, b], [c, d]]))  # (n + 4) x (n + 4): x', tau, signals
-        self._buf = [np.zeros(n + 4), np.zeros(n + 4)]
+        self._clear(robot, n + 4)
+
+    def _clear(self, robot: RobotInfo, width: int) -> None:
+        """The loop's state at rest: the state-space buffers (``width`` long), the command, probe and guard."""
+        self._buf = [np.zeros(width), np.zeros(width)]
         self._cur = 0
         self._tau = 0.0
         self._lim = float(self._p.torque_limit)
-        self.probe = [0.0] * len(SIGNALS)
-        """Values of :data:`SIGNALS` after the last call."""
+        self.probe = [0.0] * len(self.signals)
+        """Values of :attr:`signals` after the last call."""
         self.rejected = 0
         """Number of calls whose inputs or result were not finite."""
         self._guard_rate = self._p.lift_guard_rate
@@ -299,15 +303,8 @@ class LateralAccelRollController:
             self.rejected += 1
             return self._tau
         n = self._n
-        if self._guard_rate is not None:
-            t = meas.t
-            w = self.housing_rate
-            w += self._guard_alpha * (gx - meas.roll_joint_speed - w)
-            self.housing_rate = w
-            if abs(w) > self._guard_rate:
-                self._guard_until = t + self._p.lift_guard_hold
-            if t <= self._guard_until:
-                return self._hold(gx)
+        if self._guard_rate is not None and self._guard(meas.t, gx - meas.roll_joint_speed):
+            return self._hold(gx)
         z = self._buf[self._cur]
         z[n] = ay
         z[n + 1] = gx
@@ -322,6 +319,15 @@ class LateralAccelRollController:
         pr[1] = out.item(n + 2)
         pr[2] = out.item(n + 3)
         return tau
+
+    def _guard(self, t: float, housing_rate: float) -> bool:
+        """The wheel-lift guard: filter the axle housing's roll rate [rad/s]; True while the command is held."""
+        w = self.housing_rate
+        w += self._guard_alpha * (housing_rate - w)
+        self.housing_rate = w
+        if abs(w) > self._guard_rate:
+            self._guard_until = t + self._p.lift_guard_hold
+        return t <= self._guard_until
 
     def _hold(self, gx: float) -> float:
         """The wheel-lift guard holds: a wheel is off the ground (or landing), a_d reads the falling axle's

@@ -165,7 +165,6 @@ class PreviewRollController(LateralAccelRollController):
         self.use_preview = use_preview
         self.preview: Preview | None = None
         """The references to come (set by the diagram)."""
-        self.probe = [0.0] * len(SIGNALS)
 
     def reset(self, robot: RobotInfo) -> None:
         self._robot = robot
@@ -176,17 +175,7 @@ class PreviewRollController(LateralAccelRollController):
         M = np.zeros((n + 6, n + 6))  # rows: x', tau, a_d, tau_dis_hat, (padding: the buffers are reused as inputs)
         M[:n + 3] = np.block([[a, b], [c, d]])
         self._M = M
-        self._buf = [np.zeros(n + 6), np.zeros(n + 6)]
-        self._cur = 0
-        self._tau = 0.0
-        self._lim = float(self._p.torque_limit)
-        self.probe = [0.0] * len(SIGNALS)
-        self.rejected = 0
-        self._guard_rate = self._p.lift_guard_rate
-        self._guard_until = -math.inf
-        self._guard_alpha = robot.dt / (self._p.lift_guard_tau + robot.dt)
-        self.housing_rate = 0.0
-        self.guard_steps = 0
+        self._clear(robot, n + 6)
         h = self.preview_params.height or robot.cg_height
         self._h = h
         self._bal: list[float] = []
@@ -264,12 +253,7 @@ class PreviewRollController(LateralAccelRollController):
             # wheel lifting (3 rad/s at 0.08 rad of pitch is 0.24 rad/s): add the yaw term back
             sp, cp = math.sin(meas.att_pitch), math.cos(meas.att_pitch)
             yaw_rate = (meas.gyro_y * math.sin(meas.att_roll) + meas.gyro_z * math.cos(meas.att_roll)) / max(cp, 0.5)
-            w = self.housing_rate
-            w += self._guard_alpha * (gx + yaw_rate * sp - meas.roll_joint_speed - w)
-            self.housing_rate = w
-            if abs(w) > self._guard_rate:
-                self._guard_until = t + self._p.lift_guard_hold
-            if t <= self._guard_until:
+            if self._guard(t, gx + yaw_rate * sp - meas.roll_joint_speed):
                 return self._hold(gx)
         z = self._buf[self._cur]
         z[n] = ay

@@ -4,7 +4,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 
@@ -35,6 +35,23 @@ class _Hold:
 
 
 @contextlib.contextmanager
+def handling(handler: Callable[[int, Any], None]) -> Iterator[None]:
+    """SIGINT and SIGTERM go to ``handler`` inside the block, the previous handlers after it.
+
+    Only in the main thread (Python's rule for signal handlers); elsewhere a no-op.
+    """
+    old: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            old[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
+@contextlib.contextmanager
 def hold_signals(defer: bool = True) -> Iterator[_Hold]:
     """Defer SIGINT/SIGTERM until the block is done, then raise :class:`Interrupted`.
 
@@ -44,14 +61,7 @@ def hold_signals(defer: bool = True) -> Iterator[_Hold]:
     signals itself, has ended). Only in the main thread; elsewhere a no-op.
     """
     hold = _Hold(defer)
-    old: dict[int, Any] = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            old[sig] = signal.signal(sig, hold.handler)
-    try:
+    with handling(hold.handler):
         yield hold
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
     if hold.caught:
         raise Interrupted(hold.caught[0])

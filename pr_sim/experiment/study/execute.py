@@ -14,8 +14,6 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import signal
-import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -30,7 +28,7 @@ from pr_sim.experiment.study.plan import RunSpec
 from pr_sim.experiment.study.progress import Progress
 from pr_sim.experiment.study.spec import Study
 from pr_sim.experiment.study.worker import result_row
-from pr_sim.io.signals import Interrupted
+from pr_sim.io.signals import Interrupted, handling
 from pr_sim.status import Status
 
 
@@ -78,15 +76,8 @@ class _Signals:
 @contextlib.contextmanager
 def _signals(stop: Stop) -> Iterator[_Signals]:
     s = _Signals(stop)
-    old: dict[int, Any] = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            old[sig] = signal.signal(sig, s.handler)
-    try:
+    with handling(s.handler):
         yield s
-    finally:
-        for sig, h in old.items():
-            signal.signal(sig, h)
 
 
 SPOOL = ".spool"

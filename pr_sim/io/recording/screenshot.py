@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from pr_sim.io.recording.viewer import stop
+
 
 def _free_display() -> int:
     """A display number with no X socket or lock file."""
@@ -44,16 +46,6 @@ def free_display() -> int:
 def start_xvfb(display: int, width: int = 1600, height: int = 1000) -> subprocess.Popen:
     """Start a private Xvfb on ``:display`` (no TCP) and wait until its socket exists."""
     return _start_xvfb(display, width, height)
-
-
-def stop(proc: subprocess.Popen) -> None:
-    """End a process this module started, and reap it."""
-    proc.terminate()
-    try:
-        proc.wait(timeout=5)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 def _start_xvfb(display: int, width: int, height: int) -> subprocess.Popen:

@@ -123,13 +123,18 @@ def spawn_viewer(port: int = DEFAULT_PORT, timeout_s: float = START_TIMEOUT_S) -
             log.unlink(missing_ok=True)  # only needed to say why a start failed; the viewer keeps its handle
             return Viewer(url, proc.pid)
         time.sleep(0.1)
+    stop(proc)
+    raise ViewerUnavailable(f"the viewer did not open port {port} within {timeout_s:.0f} s (log: {log})")
+
+
+def stop(proc: subprocess.Popen) -> None:
+    """End a process this package started (SIGTERM, SIGKILL after 5 s), and reap it."""
     proc.terminate()
     try:
         proc.wait(timeout=5)
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
-    raise ViewerUnavailable(f"the viewer did not open port {port} within {timeout_s:.0f} s (log: {log})")
 
 
 def check_reachable(url: str) -> None:

@@ -21,6 +21,7 @@ from pr_sim.controllers.roll_preview import PreviewParams, PreviewRollController
 from pr_sim.controllers.wip import WipController, WipParams
 from pr_sim.controllers.wip_feedforward import WipFeedforward
 from pr_sim.controllers.wip_robust import ScheduledWipController, wip_params
+from pr_sim.controllers.yaw_heading import HeadingHoldController
 from pr_sim.controllers.yaw_rate import YawParams, YawRateController
 from pr_sim.errors import InputError
 from pr_sim.interface import BuildContext
@@ -97,8 +98,8 @@ def fig4(ctx: BuildContext) -> Fig4Controller:
     roll = ctx.build("roll_controller")
     design = ctx.params.get("wip_design", "nominal")
     wip = ScheduledWipController(nominal, roll) if design == "scheduled" else WipController(wip_params(nominal, design))
-    yaw = YawRateController(YawParams(g.k_yaw_rate * ctx.params.get("yaw_rate_gain", 1.0), g.k_yaw_int,
-                                      r.wheel_radius, r.tread, r.dt))
+    yp = YawParams(g.k_yaw_rate * ctx.params.get("yaw_rate_gain", 1.0), g.k_yaw_int, r.wheel_radius, r.tread, r.dt)
+    yaw = HeadingHoldController(yp) if ctx.params.get("yaw_controller", "rate") == "heading" else YawRateController(yp)
     follower = ctx.build("follower") if ctx.params.get("follower", "none") != "none" else None
     return Fig4Controller(wip, yaw, roll, follower=follower)
 

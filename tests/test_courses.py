@@ -21,18 +21,7 @@ COURSES = {c.name: c for c in expand()}
 CI = [n for n, c in COURSES.items() if c.ci]
 
 # Measured with seed 0 (pr-sim courses --ci); the reasons the bar is not met are in docs/courses.md.
-EDGE = ("one-sided kerbs are half-planes on their wheel's side (terrain 'outward'); after the kerb's yaw kick the "
-        "robot, which holds a yaw rate and not a heading, drifts {drift} toward that side and its other wheel meets "
-        "the raised level's inner edge (0.335 m of drift): a second, sideways kerb")
-NOT_MET = {
-    "kerb-3cm-1.11-left": "max |roll| 0.077 against 0.5 x locked 0.122 = 0.061, steady 0.0148 against 0.005, at "
-                          "2.70 s; the kerb itself is held (0.022 until the other wheel meets the edge at 2.49 s); "
-                          + EDGE.format(drift="0.335 m by 2.49 s (heading +0.18 rad)"),
-    "cross-slope-turn-1.11-left": "max |roll| 0.058 against 0.5 x locked 0.088 = 0.044 (roll-angle loop 0.059, "
-                                  "printed 0.059): the turn's own balance angle is 0.056 rad and the loop holds "
-                                  "it (steady error 0.0002); the relative bar on max |roll| counts the lean a turn "
-                                  "needs, which the locked robot (0.088: the 5 deg slope) does not make",
-}
+NOT_MET: dict[str, str] = {}
 
 
 @functools.lru_cache(maxsize=None)

@@ -16,9 +16,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ci", action="store_true", help="only the courses CI checks (tests/test_courses.py)")
     p.add_argument("--only", default=None, metavar="TEXT", help="only courses whose name contains TEXT")
     p.add_argument("--controllers", default="robust,printed,roll-angle,locked",
-                   help="comma-separated: robust, printed, guard, roll-angle, locked (default: all but guard, the "
-                        "course-tuned wheel-lift guard issue 14 replaces)")
+                   help="comma-separated: robust (the new loop with the heading hold), robust-rate (the new loop "
+                        "with Fig. 4's yaw-rate C_omega), printed, guard, roll-angle, locked (default: robust, printed, "
+                        "roll-angle, locked)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=1, help="courses run in this many processes (default 1)")
     p.add_argument("--out", type=Path, default=Path("out") / "courses", help="output folder (default out/courses)")
     p.set_defaults(func=main)
 
@@ -35,6 +37,8 @@ def main(args: argparse.Namespace) -> int:
     if bad or not ctrls:
         raise InputError(f"unknown controller '{bad[0] if bad else ''}' in --controllers; accepted: "
                          f"{', '.join(CONTROLLERS)}")
+    if not 1 <= args.jobs <= 64:
+        raise InputError(f"--jobs must be 1 to 64, got {args.jobs}")
     courses = [c for c in expand() if (c.ci or not args.ci) and (args.only is None or args.only in c.name)]
     if not courses:
         raise InputError("no course matches --only/--ci")
@@ -44,7 +48,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"{r['course']:<34} " + " ".join(f"{c}={r[c]['max_abs_roll']:.3f}{'x' if r[c]['fails'] else ''}"
                                                for c in ctrls), flush=True)
 
-    results = run_suite(courses, ctrls, seed=args.seed, progress=show)
+    results = run_suite(courses, ctrls, seed=args.seed, progress=show, jobs=args.jobs)
     cols = list(dict.fromkeys([*ctrls, "locked"]))
     write_table(args.out / "courses.md", results, cols)
     write_png(args.out / "courses.png", results, cols)

@@ -18,14 +18,18 @@ from pr_sim.errors import InputError
 from pr_sim.experiment.scenario import Scenario
 
 CONTROLLERS: dict[str, dict[str, Any]] = {
-    "robust": {"roll_controller": "lateral-accel-robust"},
+    "robust": {"roll_controller": "lateral-accel-robust", "yaw_controller": "heading"},
+    "robust-rate": {"roll_controller": "lateral-accel-robust"},
     "printed": {"roll_controller": "lateral-accel", "lift_guard_rate": 0.0},
     "guard": {"roll_controller": "lateral-accel"},
     "roll-angle": {"roll_controller": "roll-angle"},
     "locked": {"roll_controller": "none", "roll_lock": True},
 }
-"""Controllers the suite compares: the new loop, the paper's loop as printed, the paper's loop with its
-course-tuned wheel-lift guard, the roll-angle loop, and the robot without posture actuator."""
+"""Controllers the suite compares: the new configuration (the new roll loop with C_omega's heading hold,
+controllers/yaw_heading.py), the new roll loop with Fig. 4's yaw-rate C_omega, the paper's loop as printed,
+the paper's loop with its course-tuned wheel-lift guard, the roll-angle loop, and the robot without posture
+actuator (all but ``robust`` with Fig. 4's C_omega: the locked robot is the paper's robot without its roll
+actuator; with the heading hold it falls on two 3 cm kerbs it survives without, docs/courses.md)."""
 
 SETTLE_RECOVERY = 2.5
 """Time driven after a course's last feature [s]."""
@@ -135,6 +139,17 @@ def settle_time(t: Any, err: Any, after: float, tol: float) -> float:
     return math.inf if i == int(np.count_nonzero(sel)) - 1 else float(t[sel][i + 1] - after)
 
 
+def max_roll_about_balance(trace: Any, g: float = 9.81) -> float:
+    """max |roll - theta_bal| [rad], theta_bal = -atan(v omega / g) the balance angle of the turn the robot
+    really drives (v, omega: the truth's axle speed along the heading and housing yaw rate); on a straight
+    course (omega = 0) it is max |roll|. A fall (a trace ending early) counts as it is: the roll it reached."""
+    import numpy as np
+
+    roll, v, om = (np.asarray(trace[k], dtype=float) for k in ("roll", "v", "omega"))
+    dev = np.abs(roll + np.arctan(v * om / g))
+    return float(np.max(dev)) if len(dev) else math.nan
+
+
 def summarize(course: Course, run: Any) -> dict[str, Any]:
     """The numbers the bar needs from one run."""
     import numpy as np
@@ -143,6 +158,8 @@ def summarize(course: Course, run: Any) -> dict[str, Any]:
     row = {"max_abs_roll": m["max_abs_roll"], "status": m["status"], "stop_time": m["stop_time"],
            "stop_at_end": m["stop_time_last"] > 0.0, "fell": m["fell"],
            "steady_roll": m["steady_roll"], "steady_roll_error": m["steady_roll_error"]}
+    if course.turn and not math.isfinite(course.push_end):
+        row["max_abs_roll_dev"] = max_roll_about_balance(run.trace)
     if math.isfinite(course.push_end) and m["status"] != "ok":
         row["settle"] = math.inf
     elif math.isfinite(course.push_end):
@@ -174,11 +191,15 @@ def judge(course: Course, row: dict[str, Any], locked: dict[str, Any]) -> list[s
             if not row["settle"] <= 1.5:
                 fails.append(f"under 0.01 rad after {row['settle']:.2f} s > 1.5")
         return fails
+    # turning courses: roll about the turn's balance angle, the locked robot's too (docs/courses.md)
+    key, what = ("max_abs_roll_dev", "max |roll - balance|") if "max_abs_roll_dev" in row else ("max_abs_roll",
+                                                                                                  "max |roll|")
+    mx = row[key]
     if locked["fell"]:
         if not mx <= 0.05:
-            fails.append(f"max |roll| {mx:.3f} > 0.05 (locked falls)")
-    elif not mx <= 0.5 * locked["max_abs_roll"]:
-        fails.append(f"max |roll| {mx:.3f} > 0.5 x locked {locked['max_abs_roll']:.3f}")
+            fails.append(f"{what} {mx:.3f} > 0.05 (locked falls)")
+    elif not mx <= 0.5 * locked[key]:
+        fails.append(f"{what} {mx:.3f} > 0.5 x locked {locked[key]:.3f}")
     steady = row["steady_roll_error"] if course.turn else row["steady_roll"]
     if not abs(steady) <= 0.005:
         fails.append(f"steady |roll| {abs(steady):.4f} > 0.005")

@@ -8,7 +8,7 @@ from typing import Any
 
 from pr_sim.io.atomic import atomic_write
 
-LABELS = {"robust": "new loop (lateral-accel-robust)", "printed": "printed loop (lateral-accel, guard off)",
+LABELS = {"robust": "new loop (lateral-accel-robust, heading hold)", "robust-rate": "lateral-accel-robust, yaw-rate C_omega", "printed": "printed loop (lateral-accel, guard off)",
           "guard": "lateral-accel with its 0.25 rad/s guard", "roll-angle": "roll-angle loop",
           "locked": "locked robot (roll_lock, none)"}
 
@@ -18,11 +18,15 @@ def _cell(row: dict[str, Any]) -> str:
     txt = "falls" if row["fell"] else (f"{mx:.3f}" if math.isfinite(mx) else "nan")
     if row["fell"]:
         txt = f"falls ({mx:.2f})"
+    dev = row.get("max_abs_roll_dev")
+    if dev is not None:
+        txt += f" [{dev:.3f}]"
     return txt + (" ✗" if row.get("fails") else "")
 
 
 def table(results: Sequence[dict[str, Any]], controllers: Sequence[str]) -> str:
-    """Markdown: one row per course, max |roll| [rad] per controller; ✗ = fails the bar of issue 14."""
+    """Markdown: one row per course, max |roll| [rad] per controller (turning courses: [max |roll - balance
+    angle|], which the bar judges); ✗ = fails the bar of issue 14."""
     head = "| course | CI | " + " | ".join(controllers) + " |\n|---|---|" + "---|" * len(controllers) + "\n"
     body = "".join(f"| {r['course']} | {'yes' if r['ci'] else ''} | "
                    + " | ".join(_cell(r[c]) for c in controllers) + " |\n" for r in results)

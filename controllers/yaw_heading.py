@@ -1,0 +1,97 @@
+"""C_omega with a heading hold (``yaw_controller = "heading"``; issue 14): the yaw loop of Fig. 4 whose
+integral state is the robot's heading error measured by the gyro instead of the wheel encoders' yaw-rate
+error integral.
+
+C_omega (:mod:`pr_sim.controllers.yaw_rate`, unchanged and the default) is a PI on the encoders' yaw rate,
+r (theta_dot_R - theta_dot_L) / d: its integral state, the integral of the yaw-rate error, is the heading
+error *as the encoders see it*. While a wheel is unloaded or sliding (a kerb's edge throws the robot up and
+kicks its yaw by 1.7-4 rad/s) it holds that integral and re-synchronises the wheels with the gyro, so the
+yaw the robot really turned through in the kick is never corrected: it leaves on a new heading and drifts
+sideways (docs/courses.md: at 1.11 m/s over a 3 cm kerb, 0.335 m in 1.2 s, until its other wheel meets the
+raised level's inner edge).
+
+Here the same LQR gains (``k_rate``, ``k_int`` of :func:`pr_sim.design.lqr.design_yaw`) act on
+
+* the rate error, from the encoders while both wheels roll (as C_omega), and C_omega's own slip check and
+  re-synchronisation while a wheel does not (``slip_threshold``, ``slip_hold``);
+* the heading error psi_hat - psi_ref: psi_hat integrates the gyro's yaw rate about the world vertical (the
+  body gyro rotated with the attitude output, as C_omega's slip check does), which is the robot's yaw
+  whatever its wheels do; psi_ref integrates omega_ref. It keeps acting while a wheel slips, so the robot
+  turns back to the heading the references imply once the wheels grip.
+
+On flat ground without slip psi_hat - psi_ref equals C_omega's integral (both are the integral of the yaw-rate
+error), so the two blocks give the same loop there. The heading term is limited as C_omega's integral is
+(``int_limit``: at most k_int x 0.2 rad = 38 N m of yaw torque); psi_hat is a measurement, not an integrator
+of the controller, so it cannot wind up. The gyro's turn-on bias (2e-4 rad/s, 1 sigma) drifts the heading by
+0.003 rad over a 16 s course. Sensors only: no ground truth.
+"""
+from __future__ import annotations
+
+import math
+
+from pr_sim.controllers.yaw_rate import YawParams
+from pr_sim.interface import Measurements, RobotInfo
+
+
+class HeadingHoldController:
+    """Block C_omega with a heading hold: omega_ref [rad/s] -> tau_omega [N m] (see the module docstring).
+
+    Signals: ``omega_est`` (the yaw rate the rate term uses [rad/s]), ``heading_error`` (psi_hat - psi_ref [rad]).
+    """
+
+    signals = ("omega_est", "heading_error")
+
+    def __init__(self, p: YawParams, while_slipping: bool = True) -> None:
+        self.p = p
+        self.while_slipping = while_slipping
+        """Keep the heading term while a wheel slips (True) or hold it off until the wheels grip again."""
+        self._k = p.wheel_radius / p.tread
+        self.probe = [0.0, 0.0]
+        self._clear()
+
+    def reset(self, robot: RobotInfo) -> None:
+        """Clear the state (gains and nominal geometry come from the design, see :class:`YawParams`)."""
+        self._clear()
+
+    def _clear(self) -> None:
+        self.probe[0] = self.probe[1] = 0.0
+        self.omega = 0.0
+        """Yaw-rate estimate [rad/s]."""
+        self.heading_error = 0.0
+        """psi_hat - psi_ref [rad]: the integral of (gyro yaw rate - omega_ref)."""
+        self.slipping = False
+        """True while the encoders' yaw rate is not trusted (a wheel unloaded or sliding)."""
+        self._trust_at = 0.0
+        self._att = (math.nan, math.nan)
+        self._w = (0.0, 0.0, 1.0)
+
+    def update(self, s: Measurements, omega_ref: float) -> float:
+        p = self.p
+        omega = self._k * (s.wheel_speed_right - s.wheel_speed_left)
+        if (s.att_roll, s.att_pitch) != self._att:  # 100 Hz attitude: recompute only then
+            self._att = (s.att_roll, s.att_pitch)
+            cr, sr = math.cos(s.att_roll), math.sin(s.att_roll)
+            cp, sp = math.cos(s.att_pitch), math.sin(s.att_pitch)
+            self._w = (-sp, sr * cp, cr * cp)  # world z in the body frame (Z-Y-X Euler)
+        wx, wy, wz = self._w
+        omega_gyro = wx * s.gyro_x + wy * s.gyro_y + wz * s.gyro_z
+        psi = self.heading_error + (omega_gyro - omega_ref) * p.dt
+        self.heading_error = psi
+        lim = p.int_limit
+        held = lim if psi > lim else (-lim if psi < -lim else psi)
+        if p.slip_threshold is not None:
+            if abs(omega - omega_gyro) > p.slip_threshold:
+                self.slipping = True
+                self._trust_at = s.t + p.slip_hold
+            elif self.slipping and s.t >= self._trust_at:
+                self.slipping = False
+        self.probe[1] = psi
+        if self.slipping:
+            # a wheel is not rolling: re-synchronise the wheels with the robot's real yaw motion (C_omega's
+            # rule) while the heading term keeps turning the robot back
+            self.omega = omega_gyro
+            self.probe[0] = omega_gyro
+            return -(p.k_rate * (omega - omega_gyro) + (p.k_int * held if self.while_slipping else 0.0))
+        self.omega = omega
+        self.probe[0] = omega
+        return -(p.k_rate * (omega - omega_ref) + p.k_int * held)

@@ -19,8 +19,11 @@ Here the same LQR gains (``k_rate``, ``k_int`` of :func:`pr_sim.design.lqr.desig
   whatever its wheels do; psi_ref integrates omega_ref. It keeps acting while a wheel slips, so the robot
   turns back to the heading the references imply once the wheels grip.
 
-On flat ground without slip psi_hat - psi_ref equals C_omega's integral (both are the integral of the yaw-rate
-error), so the two blocks give the same loop there. The heading term is limited as C_omega's integral is
+Driving straight on flat ground psi_hat - psi_ref and C_omega's integral are the same quantity (the
+integral of the yaw-rate error), so the two blocks give the same loop there (roll within 7e-5 rad, heading
+within 0.0012 rad on ``straight``). They part where C_omega's integral is clamped or frozen or its encoders
+disagree with the gyro: in turn 1 (``flat-turn``) C_omega ends 0.148 rad behind the reference heading, the
+heading hold 0.005 rad (roll within 0.0017 rad). The heading term is limited as C_omega's integral is
 (``int_limit``: at most k_int x 0.2 rad = 38 N m of yaw torque); psi_hat is a measurement, not an integrator
 of the controller, so it cannot wind up. The gyro's turn-on bias (2e-4 rad/s, 1 sigma) drifts the heading by
 0.003 rad over a 16 s course. Sensors only: no ground truth.

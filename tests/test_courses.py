@@ -168,20 +168,25 @@ def test_suite_covers_the_issue() -> None:
 
 @pytest.mark.parametrize("scenario", ["flat-turn", "flat-turn-2", "bump", "stand-still", "straight"])
 def test_new_loop_holds_the_packaged_scenarios(run_scenario, scenario: str) -> None:
-    """Where the paper's loop holds its bounds, the new loop does too (its modes do not cost the turn)."""
-    run = run_scenario(scenario, roll_controller="lateral-accel-robust")
-    assert run.passed, run.failed_checks
+    """Where the paper's loop holds its bounds, the new loop does too (its modes do not cost the turn), with the
+    heading hold of the course suite's configuration and with Fig. 4's C_omega."""
+    from pr_sim.experiment.courses import CONTROLLERS
+
+    for params in (CONTROLLERS["robust"], CONTROLLERS["robust-rate"]):  # with the heading hold and with C_omega
+        run = run_scenario(scenario, **params)
+        assert run.passed, (params, run.failed_checks)
 
 
 @pytest.mark.parametrize("k_scale,j_scale", [(0.8, 0.5), (0.8, 2.0), (0.875, 1.0), (1.2, 0.5), (1.2, 2.0)])
 def test_new_loop_tolerates_model_error_in_the_turn(run_scenario, k_scale: float, j_scale: float) -> None:
-    """Turn 1 with k and J_nominal off (0.875: the issue's k = 0.35 m): within the scenario's bounds (steady
+    """Turn 1 with k and J_nominal off (0.875: the issue's k = 0.35 m), the suite's configuration (heading hold):
+    within the scenario's bounds (steady
     roll error against the balance angle <= 0.005 rad) and never on the stop."""
     from pr_sim.experiment.plants import mujoco_robot_info
 
     r = mujoco_robot_info()
-    run = run_scenario("flat-turn", roll_controller="lateral-accel-robust", k=k_scale * r.imu_height,
-                       J_nominal=j_scale * r.roll_inertia)
+    run = run_scenario("flat-turn", roll_controller="lateral-accel-robust", yaw_controller="heading",
+                       k=k_scale * r.imu_height, J_nominal=j_scale * r.roll_inertia)
     assert run.passed, run.failed_checks
     assert run.metrics["stop_time"] == 0.0
 

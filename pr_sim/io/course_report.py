@@ -33,13 +33,35 @@ def table(results: Sequence[dict[str, Any]], controllers: Sequence[str]) -> str:
     return head + body
 
 
+def _judged(row: dict[str, Any]) -> float:
+    return row.get("max_abs_roll_dev", row["max_abs_roll"])
+
+
+def summary(results: Sequence[dict[str, Any]], controllers: Sequence[str]) -> str:
+    """Markdown: per family, the courses, each controller's passes of the bar and largest judged max |roll|
+    (turning courses: about the balance angle) and, for the locked robot, its largest and its falls."""
+    fams = list(dict.fromkeys(r["family"] for r in results))
+    ctrls = [c for c in controllers if c != "locked"]
+    head = ("| family | courses | " + " | ".join(f"{c} passes (max)" for c in ctrls)
+            + " | locked max (falls) |\n|---|---|" + "---|" * (len(ctrls) + 1) + "\n")
+    lines = []
+    for fam in [*fams, None]:
+        rows = [r for r in results if fam is None or r["family"] == fam]
+        cells = [f"{sum(not r[c]['fails'] for r in rows)} ({max(_judged(r[c]) for r in rows):.3f})" for c in ctrls]
+        lk = "" if fam is None else (f"{max(_judged(r['locked']) for r in rows):.3f} "
+                                     f"({sum(r['locked']['fell'] for r in rows)})")
+        lines.append(f"| {fam or 'all'} | {len(rows)} | " + " | ".join(cells) + f" | {lk} |\n")
+    return head + "".join(lines)
+
+
 def failures(results: Sequence[dict[str, Any]], controller: str) -> list[str]:
     """``course: reason; reason`` for every course ``controller`` fails."""
     return [f"{r['course']}: {'; '.join(r[controller]['fails'])}" for r in results if r[controller]["fails"]]
 
 
 def write_table(path: Path, results: Sequence[dict[str, Any]], controllers: Sequence[str]) -> None:
-    text = table(results, controllers)
+    """The family summary, then every course."""
+    text = summary(results, controllers) + "\n" + table(results, controllers)
     atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
 
 

@@ -55,7 +55,8 @@ def landing_row(course: Any, controller: str, t0: float, t1: float, seed: int = 
     sel = (t >= t0) & (t < t1)
     bound, dmax = oracle_bound(t, roll, tau, t0, t1, r.roll_inertia, r.roll_torque_limit)
     dt = float(t[1] - t[0])
-    return {"thrown": float(np.sum(sel & (fl < 1) & (fr < 1)) * dt), "one_wheel": float(np.sum(sel & ((fl < 1) ^ (fr < 1))) * dt),
+    off_l, off_r = fl < 1.0, fr < 1.0
+    return {"thrown": float(np.sum(sel & off_l & off_r)) * dt, "one_wheel": float(np.sum(sel & (off_l ^ off_r))) * dt,
             "max_roll": float(np.max(np.abs(roll[sel]))), "max_d": dmax, "bound": bound}
 
 

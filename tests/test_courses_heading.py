@@ -80,10 +80,11 @@ def test_roll_about_the_balance_angle() -> None:
     drives, max |roll| on a straight course."""
     t = np.linspace(0.0, 5.0, 501)
     v, om = np.full_like(t, 1.11), np.full_like(t, 0.5)
-    lean = -np.arctan(v * om / 9.81)
-    assert max_roll_about_balance({"roll": lean, "v": v, "omega": om}) < 1e-12
-    assert max_roll_about_balance({"roll": lean + 0.01, "v": v, "omega": om}) == pytest.approx(0.01)
-    assert max_roll_about_balance({"roll": lean, "v": v, "omega": 0 * om}) == pytest.approx(float(np.max(np.abs(lean))))
+    g = 9.80665
+    lean = -np.arctan(v * om / g)
+    assert max_roll_about_balance({"roll": lean, "v": v, "omega": om}, g) < 1e-12
+    assert max_roll_about_balance({"roll": lean + 0.01, "v": v, "omega": om}, g) == pytest.approx(0.01)
+    assert max_roll_about_balance({"roll": lean, "v": v, "omega": 0 * om}, g) == pytest.approx(float(np.max(np.abs(lean))))
 
 
 def test_locked_robot_is_judged_about_the_balance_angle_too() -> None:

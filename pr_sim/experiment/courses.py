@@ -139,10 +139,11 @@ def settle_time(t: Any, err: Any, after: float, tol: float) -> float:
     return math.inf if i == int(np.count_nonzero(sel)) - 1 else float(t[sel][i + 1] - after)
 
 
-def max_roll_about_balance(trace: Any, g: float = 9.81) -> float:
+def max_roll_about_balance(trace: Any, g: float) -> float:
     """max |roll - theta_bal| [rad], theta_bal = -atan(v omega / g) the balance angle of the turn the robot
-    really drives (v, omega: the truth's axle speed along the heading and housing yaw rate); on a straight
-    course (omega = 0) it is max |roll|. A fall (a trace ending early) counts as it is: the roll it reached."""
+    really drives (v, omega: the truth's axle speed along the heading and housing yaw rate; g [m/s^2] the
+    model's); on a straight course (omega = 0) it is max |roll|. A fall (a trace ending early) counts as it is:
+    the roll it reached."""
     import numpy as np
 
     roll, v, om = (np.asarray(trace[k], dtype=float) for k in ("roll", "v", "omega"))
@@ -159,7 +160,7 @@ def summarize(course: Course, run: Any) -> dict[str, Any]:
            "stop_at_end": m["stop_time_last"] > 0.0, "fell": m["fell"],
            "steady_roll": m["steady_roll"], "steady_roll_error": m["steady_roll_error"]}
     if course.turn and not math.isfinite(course.push_end):
-        row["max_abs_roll_dev"] = max_roll_about_balance(run.trace)
+        row["max_abs_roll_dev"] = max_roll_about_balance(run.trace, run.sim.robot.g)
     if math.isfinite(course.push_end) and m["status"] != "ok":
         row["settle"] = math.inf
     elif math.isfinite(course.push_end):

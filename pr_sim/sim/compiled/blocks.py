@@ -28,15 +28,27 @@ Q_K = 17
 ROLL_KIND = 18
 L_N, L_LIM, L_GUARD, L_GRATE, L_GALPHA, L_GHOLD = 19, 20, 21, 22, 23, 24
 A_KP, A_KI, A_KD, A_LIM, A_DT, A_ILIM = 19, 20, 21, 22, 23, 24
-NCP = 25
+# C_WIP's reference feed-forward (wip_feedforward.PitchPlan; W_FF = 0: off)
+W_FF, WF_A, WF_C, WF_AL, WF_SM, WF_W, WF_LPA, WF_M11, WF_M12, WF_D = range(25, 35)
+# the preview C_roll (roll_preview.py), on top of the L_* numbers of the paper's block
+P_A, P_C, P_TF, P_AL, P_W0SQ, P_J = range(35, 41)
+# the follower (follower.py) and its speed plan (speed_plan.py); FO_ON = 0: no follower
+FO_ON, FO_R, FO_DT, FO_UPD, FO_OUTAL, FO_PLAN, FO_NPR = range(41, 48)
+SP_KV, SP_TAUA, SP_ACC, SP_JERK, SP_VMAX, SP_RH, SP_H = range(48, 55)
+NCP = 55
 # --- state vector cs ---
 W_PITCH, W_V, W_INT, W_INIT, W_ROLL, W_COS, W_SIN = 0, 1, 2, 3, 4, 5, 6
 Y_OMEGA, Y_INT, Y_SLIPPING, Y_TRUST, Y_ATT_OK, Y_ATT_R, Y_ATT_P, Y_W0, Y_W1, Y_W2 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
 L_CUR, L_TAU, L_HRATE, L_GUNTIL, L_REJ, L_GSTEPS = 17, 18, 19, 20, 21, 22
 A_INT, A_LAST = 17, 18
-NCS = 23
+WF_PAST, WF_XPREV, WF_VPREV, WF_FUTF, WF_XF, WF_ON, WF_PT0, WF_PDT, WF_PSI, WF_PSID, WF_UFF = range(23, 34)
+P_PAST, P_THPREV, P_FUTF, P_BALF, P_ON, P_PT0, P_PDT = range(34, 41)
+(FO_X, FO_Y, FO_PSI, FO_VODO, FO_VODOF, FO_K, FO_VREF, FO_WREF, FO_RV, FO_RW, FO_GAP, FO_ELAT, FO_KFX, FO_KFY,
+ FO_TRACK, FO_LAST) = range(41, 57)
+SP_V, SP_A, SP_T, SP_E0, SP_E1, SP_E2, SP_QH, SP_QN = range(57, 65)
+NCS = 65
 
-ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER = 0, 1, 2, 3
+ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW = 0, 1, 2, 3, 4
 """C_roll twins (``cp[ROLL_KIND]``); ROLL_USER: a user's kernel (see docs/performance.md)."""
 
 # measurement vector mv: t, then MEAS_FIELDS
@@ -52,8 +64,8 @@ def reference(cp, v_ref, omega_ref):
 
 
 @njit(cache=True, nogil=True)
-def wip(cp, cs, mv, v_ref, pr):
-    """C_WIP without feed-forward; probe: v_est, pitch_est into pr[0], pr[1]."""
+def wip(cp, cs, mv, v_ref, pr, WF, WX):
+    """C_WIP, with the reference feed-forward when ``cp[W_FF]`` (its plan WF, WX); probe: v_est, pitch_est."""
     if cs[W_INIT] == 0.0:
         cs[W_PITCH] = mv[M_PITCH]
         cs[W_INIT] = 1.0
@@ -78,7 +90,54 @@ def wip(cp, cs, mv, v_ref, pr):
     i = i if i < lim else lim
     i = i if i > -lim else -lim
     cs[W_INT] = i
-    return -(cp[W_KP] * pitch + cp[W_KW] * (wheel_rate - v_ref / r) + cp[W_KPR] * pitch_rate + cp[W_KI] * i)
+    if cp[W_FF] == 0.0:
+        return -(cp[W_KP] * pitch + cp[W_KW] * (wheel_rate - v_ref / r) + cp[W_KPR] * pitch_rate + cp[W_KI] * i)
+    pitch_plan(cp, cs, mv[M_T], v_ref, WF, WX)
+    return cs[WF_UFF] - (cp[W_KP] * (pitch - cs[WF_PSI]) + cp[W_KW] * (wheel_rate - v_ref / r)
+                         + cp[W_KPR] * (pitch_rate - cs[WF_PSID]) + cp[W_KI] * i)
+
+
+@njit(cache=True, nogil=True)
+def interp2(F, X, t, t0, dt):
+    """PitchPlan._future / PreviewRollController._future: (F, X) at time t on the samples t0 + i dt."""
+    s = (t - t0) / dt
+    if s <= 0.0:
+        return F[0], X[0]
+    i = int(s)
+    n = F.shape[0]
+    if i >= n - 1:
+        return F[n - 1], X[n - 1]
+    f = s - i
+    return F[i] + f * (F[i + 1] - F[i]), X[i] + f * (X[i + 1] - X[i])
+
+
+@njit(cache=True, nogil=True)
+def pitch_plan(cp, cs, t, v_ref, WF, WX):
+    """PitchPlan.update (wip_feedforward.py): psi_ref, psi_dot_ref, u_ff into cs."""
+    if cs[WF_ON] == 0.0:
+        vp = cs[WF_VPREV]
+        acc = 0.0 if math.isnan(vp) else (v_ref - vp) / cp[W_DT]
+        cs[WF_VPREV] = v_ref
+        x = cp[WF_LPA] * acc / cp[W_R]
+        future = x / (1.0 + cp[WF_A])
+    else:
+        future, x = interp2(WF, WX, t + cp[WF_SM], cs[WF_PT0], cs[WF_PDT])
+    al = cp[WF_AL]
+    cs[WF_FUTF] += al * (future - cs[WF_FUTF])
+    cs[WF_XF] += al * (x - cs[WF_XF])
+    future, x = cs[WF_FUTF], cs[WF_XF]
+    past = cp[WF_A] * (cs[WF_PAST] + cp[WF_C] * cs[WF_XPREV])
+    cs[WF_PAST] = past
+    cs[WF_XPREV] = x
+    w = cp[WF_W]
+    psi = past + future
+    psi_dot = w * (future - past)
+    psi_dd = w * w * (psi - x)
+    lpa = cp[WF_LPA]
+    alpha = x / lpa if lpa != 0.0 else 0.0
+    cs[WF_PSI] = psi
+    cs[WF_PSID] = psi_dot
+    cs[WF_UFF] = cp[WF_M11] * alpha + cp[WF_M12] * psi_dd + cp[WF_D] * (v_ref / cp[W_R] - psi_dot)
 
 
 @njit(cache=True, nogil=True)
@@ -198,4 +257,73 @@ def roll_angle(cp, cs, mv, theta_ref):
     tau = tau if tau < lim else lim
     tau = tau if tau > -lim else -lim
     cs[A_LAST] = tau
+    return tau
+
+
+@njit(cache=True, nogil=True)
+def preview_roll(cp, cs, M, buf, PF, PB, mv, theta_ref, pr):
+    """PreviewRollController.update (roll_preview.py): the planned roll from the preview (PF, PB: its anticausal
+    half and balance angles, planned by the block in Python), the guard with the yaw term, one dgemv step."""
+    ay = mv[M_AY]
+    gx = mv[M_GX]
+    if not (math.isfinite(ay) and math.isfinite(gx) and math.isfinite(theta_ref)):
+        cs[L_REJ] += 1.0
+        return cs[L_TAU]
+    t = mv[M_T]
+    if cs[P_ON] != 0.0:
+        future, theta_bal = interp2(PF, PB, t + cp[P_TF], cs[P_PT0], cs[P_PDT])
+    else:
+        future, theta_bal = theta_ref / (1.0 + cp[P_A]), theta_ref
+    al = cp[P_AL]
+    cs[P_FUTF] += al * (future - cs[P_FUTF])
+    cs[P_BALF] += al * (theta_bal - cs[P_BALF])
+    future, theta_bal = cs[P_FUTF], cs[P_BALF]
+    past = cp[P_A] * (cs[P_PAST] + cp[P_C] * cs[P_THPREV])
+    cs[P_PAST] = past
+    cs[P_THPREV] = theta_bal
+    theta_d = past + future
+    tau_ff = cp[P_J] * cp[P_W0SQ] * (theta_d - theta_bal)
+    n = int(cp[L_N])
+    cur = int(cs[L_CUR])
+    if cp[L_GUARD] != 0.0:
+        ap, ar = mv[M_PITCH], mv[M_ROLL]
+        sp, cq = math.sin(ap), math.cos(ap)
+        den = 0.5 if 0.5 > cq else cq  # max(cq, 0.5)
+        yaw_rate = (mv[M_GY] * math.sin(ar) + mv[M_GZ] * math.cos(ar)) / den
+        w = cs[L_HRATE]
+        w += cp[L_GALPHA] * (gx + yaw_rate * sp - mv[M_RJS] - w)
+        cs[L_HRATE] = w
+        if abs(w) > cp[L_GRATE]:
+            cs[L_GUNTIL] = t + cp[L_GHOLD]
+        if t <= cs[L_GUNTIL]:
+            buf[cur, 0] = gx
+            cs[L_GSTEPS] += 1.0
+            cs[L_TAU] = 0.0
+            return 0.0
+    z = buf[cur]
+    z[n] = ay
+    z[n + 1] = gx
+    z[n + 2] = theta_bal
+    z[n + 3] = cs[L_TAU]
+    z[n + 4] = theta_d
+    z[n + 5] = tau_ff
+    out = buf[1 - cur]
+    k = M.shape[0]
+    cblas_dgemv(CBLAS_ROW_MAJOR, CBLAS_NO_TRANS, k, k, 1.0, M.ctypes.data, k, z.ctypes.data, 1, 0.0,
+                out.ctypes.data, 1)
+    tau = out[n]
+    if not math.isfinite(tau):
+        cs[L_REJ] += 1.0
+        if not _all_finite(z, n):
+            for i in range(n):
+                z[i] = 0.0
+        return cs[L_TAU]
+    lim = cp[L_LIM]
+    tau = lim if tau > lim else (-lim if tau < -lim else tau)
+    cs[L_CUR] = 1.0 - cur
+    cs[L_TAU] = tau
+    pr[0] = out[n + 1]
+    pr[1] = out[n + 2]
+    pr[2] = tau_ff
+    pr[3] = theta_d
     return tau

@@ -35,7 +35,9 @@ class CompiledDriver:
         lay = capi.layout()
         capi.check_layout(d, lay)
         self.ncon, self.C = capi.data_views(m, d, lay)
-        self.pk = twins.pack(loop.controller, blocks)
+        self.pk = twins.pack(loop.controller, blocks, loop.ref)
+        self.follower = blocks[5] if len(blocks) > 5 else None
+        """The follower, whose scan and path following run in Python at the steps the kernel pauses in."""
         fatal = [int(w) for w in loop_fatal()]
         self.li = np.array([h.act_wheel_left, h.act_wheel_right, h.act_roll, h.vadr_wheel_left, h.vadr_wheel_right,
                             h.upper, h.base, loop.n_sub, max(1, cfg.pose_stride), int(bool(loop._housing_geoms)),
@@ -94,6 +96,7 @@ class CompiledDriver:
         k0 = k
         status, reason = Status.OK, ""
         fidx, fkind, fval = self._faults()
+        resume = False
         L._WARNINGS.clear()
         old_warning = mujoco.get_mju_user_warning()
         mujoco.set_mju_user_warning(L._capture_warning)
@@ -126,11 +129,19 @@ class CompiledDriver:
                     if w_next > k:
                         k1 = min(k1, w_next)
                     refs = np.ascontiguousarray(lp.refs[k:k1], dtype=float)
+                    fscan = self.follower is not None and not resume and self._scan_due()
                     k, code, aux = seg(
                         m._address, d._address, k, k1, row0, k, self.li, self.lf, *args_d, refs, self.noise, s._b0,
                         self.si, self.res, self.inv, self.alpha, self.enc_res, self.inv_dt, self.values, self.prev,
                         self.lp, self.ss, self.mv, self.x, pk.cp, pk.cs, pk.M, pk.buf, pk.us, pk.pr,
-                        fidx, fkind, fval, lp.Q, lp.V, lp.S, lp.UM, lp.P, lp.XP, lp.XQ, lp.CG, lp.SCR, lp._acc6)
+                        fidx, fkind, fval, lp.Q, lp.V, lp.S, lp.UM, lp.P, lp.XP, lp.XQ, lp.CG, lp.SCR, lp._acc6,
+                        *pk.plans(), resume, fscan)
+                    resume = code == K.PAUSE
+                    if resume:  # in step k, after the follower's odometry: its Python part, then on with step k
+                        status, reason = self._follower_step(k)
+                        if status is not Status.OK:
+                            break
+                        continue
                     if code != K.DONE:
                         status, reason = self._ending(code, aux, k)
                         break
@@ -152,6 +163,30 @@ class CompiledDriver:
         elif k >= n:
             lp.done = True
         return k - k0
+
+    def _scan_due(self) -> bool:
+        from pr_sim.sim.compiled import follow
+
+        return follow.scan_due(self.follower, self.loop.meas)
+
+    def _follower_step(self, k: int) -> tuple[Status, str]:
+        """The follower's Python part at step k (FollowerBlock._on_scan, _follow), as its update runs it."""
+        from pr_sim.sim import loop as L
+        from pr_sim.sim.compiled import follow
+
+        lp, pk = self.loop, self.pk
+        meas = lp.meas
+        t = k * lp.cfg.control_dt
+        meas.t = t
+        (meas.acc_x, meas.acc_y, meas.acc_z, meas.gyro_x, meas.gyro_y, meas.gyro_z, meas.att_roll,
+         meas.att_pitch, meas.wheel_angle_left, meas.wheel_angle_right, meas.roll_joint_angle,
+         meas.wheel_speed_left, meas.wheel_speed_right, meas.roll_joint_speed) = self.values.tolist()
+        try:
+            pk.arr["FQ"] = follow.at_pause(self.follower, meas, pk.cs, pk.arr["FQ"])
+            twins.sync_previews(lp.controller, self.blocks, pk, self.follower.ref.preview)
+        except BaseException as exc:  # as a controller that raises on the Python path
+            return L._controller_failure(exc, t)
+        return Status.OK, ""
 
     def _ending(self, code: int, aux: int, k: int) -> tuple[Status, str]:
         """The status and reason of a kernel that stopped at step ``k`` with ``code``."""

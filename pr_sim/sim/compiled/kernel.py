@@ -26,9 +26,11 @@ import numpy as np
 from numba import njit
 
 from pr_sim.sim.compiled import blocks as B
+from pr_sim.sim.compiled import blocks_follow as BF
 from pr_sim.sim.compiled.capi import mj_forwardSkip, mj_objectAcceleration, mj_step, mj_step1, mj_step2
 
-DONE, NONFINITE_SENSOR, NONFINITE_COMMAND, WARNING, TILT, CONTACT = 0, 1, 2, 3, 4, 5
+DONE, NONFINITE_SENSOR, NONFINITE_COMMAND, WARNING, TILT, CONTACT, PAUSE = 0, 1, 2, 3, 4, 5, 6
+"""PAUSE: stopped in step k after the follower's odometry, for its Python part; call again with ``resume``."""
 STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 OBJ_BODY = int(mujoco.mjtObj.mjOBJ_BODY)
 SEGMENT = 1000
@@ -185,36 +187,52 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
             ncon, C, body_mask, housing_mask, carried, no_carried, refs, noise, b0,
             si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, mv, x,
             cp, cs, M, buf, us, pr, fidx, fkind, fval,
-            Q, V, S, UM, P, XP, XQ, CG, SCR, acc6):
+            Q, V, S, UM, P, XP, XQ, CG, SCR, acc6, PF, PB, WF, WX, HIST, FQ, resume, fscan):
     dt = lf[F_DT]
     stride, n_sub = li[L_STRIDE], li[L_NSUB]
     upper, base = li[L_UPPER], li[L_BASE]
     cos_fall = lf[F_COS_FALL]
     kind = int(cp[B.ROLL_KIND])
     npr = pr.shape[0]
+    fol = cp[B.FO_ON] != 0.0
+    po = int(cp[B.FO_NPR]) if fol else 0
+    upd = int(cp[B.FO_UPD]) if fol else 1
+    first = True
     while k < k1:
         t = k * dt
-        _sample(sd, k, noise[k - b0], si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, x)
-        mv[0] = t
-        for i in range(14):
-            mv[i + 1] = values[i]
-        if not math.isfinite(mv[B.M_AY] + mv[B.M_GX] + mv[B.M_PITCH]):
-            return k, NONFINITE_SENSOR, 0
-        v_ref, omega_ref = refs[k - kref, 0], refs[k - kref, 1]
-        # Fig. 4: R, C_WIP, C_omega, Q, C_roll; probe in the diagram's signal order
+        if not (resume and first):
+            _sample(sd, k, noise[k - b0], si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, x)
+            mv[0] = t
+            for i in range(14):
+                mv[i + 1] = values[i]
+            if not math.isfinite(mv[B.M_AY] + mv[B.M_GX] + mv[B.M_PITCH]):
+                return k, NONFINITE_SENSOR, 0
+            if fol:
+                fk = BF.follow_pre(cp, cs, mv, HIST, FQ)
+                if (fk - 1) % upd == 0 or (fscan and first):
+                    return k, PAUSE, 0
+        first = False
+        if fol:
+            BF.follow_post(cp, cs, mv, pr[0:po])
+            v_ref, omega_ref = cs[B.FO_RV], cs[B.FO_RW]
+        else:
+            v_ref, omega_ref = refs[k - kref, 0], refs[k - kref, 1]
+        # Fig. 4: [follower,] R, C_WIP, C_omega, Q, C_roll; probe in the diagram's signal order
         theta_ref = B.reference(cp, v_ref, omega_ref)
-        pr[0] = theta_ref
-        tau_v = B.wip(cp, cs, mv, v_ref, pr[1:3])
-        tau_w = B.yaw(cp, cs, mv, omega_ref, pr[3:4])
+        pr[po] = theta_ref
+        tau_v = B.wip(cp, cs, mv, v_ref, pr[po + 1:po + 3], WF, WX)
+        tau_w = B.yaw(cp, cs, mv, omega_ref, pr[po + 3:po + 4])
         tl, tr = B.mixer(cp, tau_v, tau_w)
         if kind == B.ROLL_LATERAL:
-            tq = B.lateral_accel(cp, cs, M, buf, mv, theta_ref, pr[4:7])
+            tq = B.lateral_accel(cp, cs, M, buf, mv, theta_ref, pr[po + 4:po + 7])
+        elif kind == B.ROLL_PREVIEW:
+            tq = B.preview_roll(cp, cs, M, buf, PF, PB, mv, theta_ref, pr[po + 4:po + 8])
         elif kind == B.ROLL_ANGLE:
             tq = B.roll_angle(cp, cs, mv, theta_ref)
         elif kind == B.ROLL_USER:
             tq = user_roll(us, mv, theta_ref)
-            for i in range(4, npr):
-                pr[i] = us[i - 4]
+            for i in range(po + 4, npr):
+                pr[i] = us[i - po - 4]
         else:
             tq = 0.0
         if not math.isfinite(tl + tr + tq):

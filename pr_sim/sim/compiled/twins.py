@@ -29,8 +29,11 @@ from pr_sim.controllers.reference import ReferenceGenerator
 from pr_sim.controllers.roll_angle import RollAngleController
 from pr_sim.controllers.roll_lateral_accel import LateralAccelRollController
 from pr_sim.controllers.roll_none import NoRollTorque
+from pr_sim.controllers.roll_preview import PreviewRollController
+from pr_sim.controllers.follower import FollowerBlock
 from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.yaw_rate import YawRateController
+from pr_sim.interface import signals_of
 from pr_sim.sim.compiled import blocks as B
 from pr_sim.sim.compiled.structure import TWINNED
 
@@ -44,10 +47,14 @@ class Twin:
     unpack: Callable[[Any, np.ndarray, dict[str, np.ndarray]], None]
     """(block, cs, arrays): write the kernel's state back into the block."""
     slot: str
-    """'R', 'wip', 'yaw', 'mixer' or 'roll'."""
+    """'R', 'wip', 'yaw', 'mixer', 'roll' or 'follower'."""
     step: Callable[..., Any]
     """(cp, cs, arrays, mv, u, probe) -> the block's output: one call of the twin, as the kernel makes it
     (for the tests that hold each twin to its block)."""
+    preview: Callable[[Any, Any, np.ndarray, dict[str, np.ndarray]], None] | None = None
+    """(block, preview, cs, arrays): for a block that reads the references to come, what its ``_future`` does
+    on a new preview (it plans with the block's own ``_plan``); called after ``pack`` and whenever the preview
+    may have changed (a follower's step)."""
 
 
 TWINS: dict[type, Twin] = {}
@@ -78,6 +85,15 @@ def _pack_wip(b: WipController, cp: np.ndarray, cs: np.ndarray, arr: dict[str, n
         b._alpha, p.dt, p.wheel_radius, p.k_pitch, p.k_wheel_rate, p.k_pitch_rate, p.k_int, p.int_limit)
     cs[[B.W_PITCH, B.W_V, B.W_INT, B.W_INIT, B.W_ROLL, B.W_COS, B.W_SIN]] = (
         b.pitch, b.v, b._int, float(b._init), b._roll, b._cos, b._sin)
+    plan = b._plan
+    cp[B.W_FF] = float(plan is not None)
+    if plan is not None:
+        ff = plan.ff
+        cp[[B.WF_A, B.WF_C, B.WF_AL, B.WF_SM, B.WF_W, B.WF_LPA, B.WF_M11, B.WF_M12, B.WF_D]] = (
+            plan._a, plan._c, plan._alpha, ff.smoothing, ff.w, ff.lean_per_alpha, ff.m11, ff.m12, ff.d)
+        cs[[B.WF_PAST, B.WF_XPREV, B.WF_VPREV, B.WF_FUTF, B.WF_XF, B.WF_PSI, B.WF_PSID, B.WF_UFF]] = (
+            plan._past, plan._x_prev, plan._v_prev, plan._fut_f, plan._x_f, plan.psi_ref, plan.psi_dot_ref,
+            plan.u_ff)
 
 
 def _unpack_wip(b: WipController, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
@@ -85,6 +101,26 @@ def _unpack_wip(b: WipController, cs: np.ndarray, arr: dict[str, np.ndarray]) ->
     b._init = bool(cs[B.W_INIT])
     b._roll, b._cos, b._sin = float(cs[B.W_ROLL]), float(cs[B.W_COS]), float(cs[B.W_SIN])
     b.probe[0], b.probe[1] = b.v, b.pitch
+    plan = b._plan
+    if plan is not None:
+        plan._past, plan._x_prev, plan._v_prev = float(cs[B.WF_PAST]), float(cs[B.WF_XPREV]), float(cs[B.WF_VPREV])
+        plan._fut_f, plan._x_f = float(cs[B.WF_FUTF]), float(cs[B.WF_XF])
+        plan.psi_ref, plan.psi_dot_ref, plan.u_ff = float(cs[B.WF_PSI]), float(cs[B.WF_PSID]), float(cs[B.WF_UFF])
+
+
+def _preview_wip(b: WipController, pv: Any, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
+    """PitchPlan._future's choice and plan (wip_feedforward.py)."""
+    plan = b._plan
+    if plan is None:
+        return
+    on = not (pv is None or pv.version == 0 or pv.n < 2 or pv.v_ref is None)
+    cs[B.WF_ON] = float(on)
+    if on:
+        if pv.version != plan._version or pv is not plan._pv:
+            plan._plan(pv)
+        if arr.get("_WF") is not plan._F:
+            arr["_WF"], arr["WF"], arr["WX"] = plan._F, np.array(plan._F, dtype=float), np.array(plan._X, dtype=float)
+        cs[B.WF_PT0], cs[B.WF_PDT] = plan._pt0, plan._pdt
 
 
 # --- C_omega ---
@@ -132,6 +168,32 @@ def _unpack_lateral(b: LateralAccelRollController, cs: np.ndarray, arr: dict[str
     b._buf[1][:] = arr["buf"][1]
 
 
+# --- C_roll: the paper's with the preview feed-forward ---
+def _pack_preview(b: PreviewRollController, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
+    _pack_lateral(b, cp, cs, arr)
+    cp[[B.ROLL_KIND, B.P_A, B.P_C, B.P_TF, B.P_AL, B.P_W0SQ, B.P_J]] = (
+        B.ROLL_PREVIEW, b._a, b._c, b._tf, b._alpha, b._w0sq, b._p.J)
+    cs[[B.P_PAST, B.P_THPREV, B.P_FUTF, B.P_BALF]] = (b._past, b._th_prev, b._fut_f, b._bal_f)
+
+
+def _unpack_preview(b: PreviewRollController, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
+    _unpack_lateral(b, cs, arr)
+    b._past, b._th_prev = float(cs[B.P_PAST]), float(cs[B.P_THPREV])
+    b._fut_f, b._bal_f = float(cs[B.P_FUTF]), float(cs[B.P_BALF])
+
+
+def _preview_roll(b: PreviewRollController, pv: Any, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
+    """PreviewRollController._future's choice and plan (roll_preview.py)."""
+    on = b.use_preview and pv is not None and pv.version != 0 and pv.n != 0
+    cs[B.P_ON] = float(on)
+    if on:
+        if pv.version != b._version or pv is not b._pv_obj:
+            b._plan(pv)
+        if arr.get("_PF") is not b._F:
+            arr["_PF"], arr["PF"], arr["PB"] = b._F, np.array(b._F, dtype=float), np.array(b._bal, dtype=float)
+        cs[B.P_PT0], cs[B.P_PDT] = b._pt0, b._pdt
+
+
 # --- C_roll: roll angle, none ---
 def _pack_angle(b: RollAngleController, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
     cp[[B.ROLL_KIND, B.A_KP, B.A_KI, B.A_KD, B.A_LIM, B.A_DT, B.A_ILIM]] = (
@@ -151,6 +213,18 @@ def _nothing(b: Any, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
     pass
 
 
+_NO_PLAN = np.zeros(1)
+
+
+def _plan_arrays(arr: dict[str, np.ndarray], *names: str) -> tuple[np.ndarray, ...]:
+    return tuple(arr.get(n, _NO_PLAN) for n in names)
+
+
+def _step_wip(cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray], mv: np.ndarray, u: float,
+              pr: np.ndarray) -> float:
+    return B.wip(cp, cs, mv, u, pr, *_plan_arrays(arr, "WF", "WX"))
+
+
 def _step_r(cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray], mv: np.ndarray, u: Any,
             pr: np.ndarray) -> float:
     out = B.reference(cp, u.v_ref, u.omega_ref)  # u: References
@@ -165,17 +239,47 @@ def _step_roll(cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray], mv: n
         return B.lateral_accel(cp, cs, arr["M"], arr["buf"], mv, u, pr)
     if kind == B.ROLL_ANGLE:
         return B.roll_angle(cp, cs, mv, u)
+    if kind == B.ROLL_PREVIEW:
+        return B.preview_roll(cp, cs, arr["M"], arr["buf"], *_plan_arrays(arr, "PF", "PB"), mv, u, pr)
     return 0.0
 
 
+def _pack_follower(b: FollowerBlock, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
+    from pr_sim.sim.compiled import follow
+
+    arr["FQ"] = follow.pack(b, cp, cs)
+    arr["HIST"] = b._hist
+
+
+def _unpack_follower(b: FollowerBlock, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
+    from pr_sim.sim.compiled import follow
+
+    follow.unpack_state(b, cs, arr["FQ"])
+
+
+def _step_follower(cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray], mv: np.ndarray, u: Any,
+                   pr: np.ndarray) -> Any:
+    """One control period of the follower as the kernel and the driver run it (u: (block, Measurements))."""
+    from pr_sim.sim.compiled import blocks_follow as BF, follow
+
+    b, meas = u
+    fk = BF.follow_pre(cp, cs, mv, arr["HIST"], arr["FQ"])
+    if (fk - 1) % int(cp[B.FO_UPD]) == 0 or follow.scan_due(b, meas):
+        arr["FQ"] = follow.at_pause(b, meas, cs, arr["FQ"])
+    BF.follow_post(cp, cs, mv, pr)
+    return float(cs[B.FO_RV]), float(cs[B.FO_RW])
+
+
 register_twin(ReferenceGenerator, Twin(_pack_r, _unpack_r, "R", _step_r))
-register_twin(WipController, Twin(_pack_wip, _unpack_wip, "wip", lambda cp, cs, a, mv, u, pr: B.wip(cp, cs, mv, u, pr)))
+register_twin(WipController, Twin(_pack_wip, _unpack_wip, "wip", _step_wip, _preview_wip))
 register_twin(YawRateController, Twin(_pack_yaw, _unpack_yaw, "yaw",
                                       lambda cp, cs, a, mv, u, pr: B.yaw(cp, cs, mv, u, pr)))
 register_twin(Mixer, Twin(_pack_mixer, _nothing, "mixer", lambda cp, cs, a, mv, u, pr: B.mixer(cp, u[0], u[1])))
 register_twin(LateralAccelRollController, Twin(_pack_lateral, _unpack_lateral, "roll", _step_roll))
 register_twin(RollAngleController, Twin(_pack_angle, _unpack_angle, "roll", _step_roll))
 register_twin(NoRollTorque, Twin(_pack_none, _nothing, "roll", _step_roll))
+register_twin(PreviewRollController, Twin(_pack_preview, _unpack_preview, "roll", _step_roll, _preview_roll))
+register_twin(FollowerBlock, Twin(_pack_follower, _unpack_follower, "follower", _step_follower))
 if {cls: tw.slot for cls, tw in TWINS.items()} != TWINNED:  # the numba-free precheck must know every twin
     raise ImportError("pr_sim.sim.compiled.structure.TWINNED is out of step with the twins registered here")
 
@@ -201,30 +305,59 @@ class Packed:
     pr: np.ndarray
     user: Any | None
     """The user's C_roll (its ``fast_kernel`` runs), or None."""
+    arr: dict[str, np.ndarray]
+    """Every block's arrays: 'M', 'buf' (C_roll's state space), 'PF', 'PB' (the preview C_roll's plan), 'WF', 'WX'
+    (C_WIP's feed-forward plan), 'HIST', 'FQ' (the follower's odometry history and its plan's queue)."""
+    po: int = 0
+    """Where R's signal starts in the diagram's probe (after the follower's)."""
+
+    def plans(self) -> tuple[np.ndarray, ...]:
+        """(PF, PB, WF, WX, HIST, FQ) for the kernel."""
+        a = self.arr
+        return (*(a.get(n, _NO_PLAN) for n in ("PF", "PB", "WF", "WX")), *(a.get(n, _NO_PLAN2) for n in ("HIST", "FQ")))
+
+
+_NO_PLAN2 = np.zeros((1, 3))
 
 
 def fig4_blocks(c: Any) -> tuple[list[Any], str]:
-    """Fig. 4's blocks in kernel order (R, C_WIP, C_omega, Q, C_roll), or ([], why the kernel cannot run them)."""
+    """Fig. 4's blocks in kernel order (R, C_WIP, C_omega, Q, C_roll[, follower]), or ([], why the kernel cannot
+    run them)."""
     if type(c) is not Fig4Controller:
         return [], f"controller {type(c).__name__} has no compiled twin"
-    if c.follower is not None:
-        return [], f"follower {type(c.follower).__name__} has no compiled twin"
     blocks = [c.reference, c.wip, c.yaw, c.mixer, c.roll]
-    for b, slot in zip(blocks, ("R", "wip", "yaw", "mixer", "roll")):
+    slots = ["R", "wip", "yaw", "mixer", "roll"]
+    if c.follower is not None:
+        blocks.append(c.follower)
+        slots.append("follower")
+    for b, slot in zip(blocks, slots):
         tw = twin_of(b)
         if tw is None and not (slot == "roll" and user_roll(b) is not None):
             return [], f"{slot} block {type(b).__name__} has no compiled twin"
         if tw is not None and tw.slot != slot:
             return [], f"{type(b).__name__} is not a {slot} block"
-    if c.wip._plan is not None:
-        return [], "C_WIP's reference feed-forward (wip_feedforward) has no compiled twin"
     return blocks, ""
 
 
-def pack(c: Fig4Controller, blocks: list[Any]) -> Packed:
+def diagram_preview(c: Fig4Controller, loop_ref: Any) -> Any:
+    """The preview Fig. 4 hands its blocks: the follower's, or the loop's (the scenario's timeline)."""
+    return c.follower.ref.preview if c.follower is not None else loop_ref.preview
+
+
+def sync_previews(c: Fig4Controller, blocks: list[Any], pk: Packed, pv: Any) -> None:
+    """Each preview-reading block takes ``pv`` as its update would (``c.wip.preview = ref.preview``), planning anew
+    if it changed; its plan's arrays go to the kernel."""
+    for b in blocks:
+        tw = twin_of(b)
+        if tw is not None and tw.preview is not None:
+            b.preview = pv
+            tw.preview(b, pv, pk.cs, pk.arr)
+
+
+def pack(c: Fig4Controller, blocks: list[Any], loop_ref: Any = None) -> Packed:
     """The vectors of Fig. 4's blocks (after their reset)."""
     cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {"M": np.zeros((1, 1)), "buf": np.zeros((2, 1))}
-    for b in blocks[:4]:
+    for b in blocks[:4] + blocks[5:]:
         TWINS[type(b)].pack(b, cp, cs, arr)
     roll = blocks[4]
     user = None
@@ -235,19 +368,27 @@ def pack(c: Fig4Controller, blocks: list[Any]) -> Packed:
         cp[B.ROLL_KIND] = B.ROLL_USER
     pr = np.array(c.probe, dtype=float)
     us = user.fast_state if user is not None else np.zeros(1)
-    return Packed(cp, cs, np.ascontiguousarray(arr["M"]), np.ascontiguousarray(arr["buf"]), us, pr, user)
+    arr["M"], arr["buf"] = np.ascontiguousarray(arr["M"]), np.ascontiguousarray(arr["buf"])
+    po = len(signals_of(c.follower)) if c.follower is not None else 0
+    pk = Packed(cp, cs, arr["M"], arr["buf"], us, pr, user, arr, po)
+    if loop_ref is not None:
+        sync_previews(c, blocks, pk, diagram_preview(c, loop_ref))
+    return pk
 
 
 def unpack(c: Fig4Controller, blocks: list[Any], pk: Packed) -> None:
     """Write the kernel's state back into the blocks and the diagram's probe."""
-    arr = {"M": pk.M, "buf": pk.buf}
+    arr = pk.arr
     for b in blocks:
         tw = twin_of(b)
         if tw is not None:
             tw.unpack(b, pk.cs, arr)
     c.probe[:] = pk.pr.tolist()
-    c.reference.probe[0] = c.probe[0]
+    po = pk.po
+    if c.follower is not None:
+        c.follower.probe[:] = c.probe[:po]
+    c.reference.probe[0] = c.probe[po]
     roll = blocks[4]
     n = len(getattr(roll, "probe", None) or ())
     if n and isinstance(roll.probe, list):
-        roll.probe[:] = c.probe[4:4 + n]
+        roll.probe[:] = c.probe[po + 4:po + 4 + n]

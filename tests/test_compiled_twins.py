@@ -80,8 +80,29 @@ def _bits(x: Any) -> bytes:
     return np.asarray(x, dtype=float).tobytes()
 
 
-def compare(slot: str, block: Any, twin: Any, seed: int = 0) -> int:
-    """Step ``block`` and ``twin`` side by side; return the first step whose output or probe differs (-1: none)."""
+def _preview(seed: int, n: int = 76, dt: float = 0.02) -> Any:
+    """A preview as the follower fills it (changed in place, ``version`` bumped); see :func:`_replan`."""
+    from pr_sim.interface import Preview
+
+    pv = Preview(0.0, dt, np.zeros(n), np.zeros(n), n, 0)
+    _replan(pv, np.random.default_rng(seed), 0.0)
+    return pv
+
+
+def _replan(pv: Any, rng: np.random.Generator, t: float) -> None:
+    """New samples from time t on (a smooth speed ramp, a turn), the next version."""
+    s = np.arange(pv.n) * pv.dt
+    pv.v_ref[:] = np.clip(rng.normal(1.0, 0.3) + rng.normal(0, 0.5) * s, 0.0, 2.0)
+    pv.omega_ref[:] = rng.normal(0, 0.8) * np.sin(rng.uniform(0.5, 3.0) * s + rng.uniform(0, 3))
+    pv.t0 = t
+    pv.version += 1
+
+
+def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, replan: int = 0) -> int:
+    """Step ``block`` and ``twin`` side by side; return the first step whose output or probe differs (-1: none).
+
+    A preview-reading block is given ``pv`` (as Fig. 4 does); with ``replan``, the preview changes every
+    ``replan`` steps (as the follower's does) and the twin is told as the driver tells it."""
     from pr_sim.sim.compiled import blocks as B
 
     cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {"M": np.zeros((1, 1)), "buf": np.zeros((2, 1))}
@@ -89,10 +110,68 @@ def compare(slot: str, block: Any, twin: Any, seed: int = 0) -> int:
     arr = {k: np.ascontiguousarray(v) for k, v in arr.items()}
     probe = getattr(block, "probe", None) or []
     pr = np.array(probe, dtype=float)
+    rng = np.random.default_rng(seed + 100)
+    if twin.preview is not None:
+        twin.preview(block, pv, cs, arr)
     for k, (meas, u) in enumerate(_inputs(seed)):
+        if replan and k and k % replan == 0:
+            _replan(pv, rng, meas.t)
+            twin.preview(block, pv, cs, arr)
+        if twin.preview is not None:
+            block.preview = pv
         want = _py_call(slot, block, meas, u)
         got = twin.step(cp, cs, arr, _mv(meas), _twin_input(slot, u), pr)
         if _bits(want) != _bits(got) or _bits(getattr(block, "probe", None) or []) != _bits(pr):
+            return k
+    return -1
+
+
+def _follower_inputs(seed: int) -> list[Measurements]:
+    """The robot driving at about 0.5 m/s with sensor noise and a person 1.2-1.5 m ahead, scanned at 25 Hz
+    (two legs, then a lone leg, then nobody for 1.7 s, then two legs: acquire, follow, lose, acquire again)."""
+    from pr_sim.interface import Scan
+
+    rng = np.random.default_rng(seed)
+    n_beams = 181
+    ang = -math.pi / 2 + math.pi / 180 * np.arange(n_beams)
+    scan = Scan(-math.pi / 2, math.pi / 180, 8.0, 0.9, 0.1, np.full(n_beams, np.inf), -1.0, 0)
+    rows = []
+    for k in range(STEPS):
+        t = k * 1e-3
+        if k % 40 == 0:
+            scan = Scan(scan.angle_min, scan.angle_increment, scan.range_max, scan.height, scan.forward,
+                        np.full(n_beams, np.inf), t, scan.seq + 1)
+            d, y = 1.3 + 0.2 * math.sin(t), 0.15 * math.sin(0.7 * t)
+            legs = [] if 1.1 < t < 2.8 else ([(d, y + 0.1)] if 0.8 < t < 1.1 else [(d, y - 0.1), (d, y + 0.1)])
+            for cx, cy in legs:  # rays against circles of radius 0.06 (scanner frame, x' ahead of the scanner)
+                bx, by = cx - scan.forward, cy
+                proj = bx * np.cos(ang) + by * np.sin(ang)
+                disc = proj ** 2 - (bx * bx + by * by - 0.06 ** 2)
+                hit = (disc >= 0) & (proj > 0)
+                r = np.where(hit, proj - np.sqrt(np.maximum(disc, 0.0)), np.inf)
+                scan.ranges[:] = np.minimum(scan.ranges, r)
+        v = rng.normal(0.0, [0.3, 0.3, 0.3, 0.02, 0.02, 0.05, 0.002, 0.002, 0.1, 0.1, 0.002, 0.1, 0.1, 0.05])
+        v[10:12] += 5.0  # wheel speeds: 0.5 m/s
+        v[6] += 0.01
+        rows.append(Measurements(t, *map(float, v), scan=scan))
+    return rows
+
+
+def compare_follower(a: Any, b: Any, twin: Any, seed: int = 0) -> int:
+    """Step follower ``a`` (Python) and a second one, ``b``, through its twin (the kernel's 1 kHz part, its own
+    Python methods at the steps the kernel stops in); the first step whose references or probe differ, or -1."""
+    from pr_sim.sim.compiled import blocks as B
+
+    cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {}
+    twin.pack(b, cp, cs, arr)
+    pr = np.zeros(len(b.probe))
+    for k, meas in enumerate(_follower_inputs(seed)):
+        ref = a.update(meas, References())
+        got = twin.step(cp, cs, arr, _mv(meas), (b, meas), pr)
+        if _bits([ref.v_ref, ref.omega_ref]) != _bits(got) or _bits(a.probe) != _bits(pr):
+            return k
+        if k % 10 == 0 and (_bits(a.preview.v_ref) != _bits(b.preview.v_ref)
+                            or _bits(a.preview.omega_ref) != _bits(b.preview.omega_ref)):
             return k
     return -1
 
@@ -106,15 +185,42 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     from pr_sim.controllers.roll_none import NoRollTorque
     from pr_sim.controllers.wip import WipController
     from pr_sim.controllers.yaw_rate import YawRateController
+    from pr_sim.controllers.follower import FollowerBlock
+    from pr_sim.controllers.roll_preview import PreviewRollController
 
     lat, ang, none = _blocks("lateral-accel"), _blocks("roll-angle"), _blocks("none")
     no_guard = _blocks("lateral-accel", lift_guard_rate=0.0)["roll"]
     no_slip = lat["yaw"]
     no_slip.p = replace(no_slip.p, slip_threshold=None)
-    return {ReferenceGenerator: [("R", lat["R"])], WipController: [("wip", lat["wip"])],
+    ff = [_blocks("lateral-accel", wip_feedforward=True)["wip"] for _ in range(3)]
+    pre = [_blocks("lateral-accel-preview")["roll"] for _ in range(3)]
+    pre_no_guard = _blocks("lateral-accel-preview", lift_guard_rate=0.0)["roll"]
+    pre[2].use_preview = False
+    # (slot, block[, preview, replan every]): the feed-forward with a follower's changing preview, with the whole
+    # timeline as the open-loop scenarios give it, and without any
+    timeline = _preview(5, n=STEPS + 200, dt=1e-3)
+    return {ReferenceGenerator: [("R", lat["R"])],
+            WipController: [("wip", lat["wip"]), ("wip", ff[0], _preview(1), 10), ("wip", ff[1], timeline, 0),
+                            ("wip", ff[2], None, 0)],
             YawRateController: [("yaw", ang["yaw"]), ("yaw", no_slip)], Mixer: [("mixer", lat["mixer"])],
             LateralAccelRollController: [("roll", lat["roll"]), ("roll", no_guard)],
-            RollAngleController: [("roll", ang["roll"])], NoRollTorque: [("roll", none["roll"])]}
+            RollAngleController: [("roll", ang["roll"])], NoRollTorque: [("roll", none["roll"])],
+            PreviewRollController: [("roll", pre[0], _preview(2), 10), ("roll", pre_no_guard, _preview(3), 7),
+                                    ("roll", pre[1], timeline, 0), ("roll", pre[2], _preview(4), 10)],
+            FollowerBlock: [("follower", "leg-tracker"), ("follower", "leg-tracker-plan")]}
+
+
+def _followers(name: str) -> tuple[Any, Any]:
+    """Two followers ``name`` built and reset as a run builds them."""
+    from pr_sim.experiment.runner import prepare
+
+    out = []
+    for _ in range(2):
+        _, _, sim = prepare("follow-zigzag", {"follower": name}, from_text=False)
+        f = sim.controller.follower
+        f.reset(sim.robot)
+        out.append(f)
+    return out[0], out[1]
 
 
 CASES = _cases()
@@ -130,9 +236,14 @@ def test_every_registered_twin_has_a_case() -> None:
 def test_twin_matches_its_block_bit_for_bit(cls: type) -> None:
     from pr_sim.sim.compiled.twins import TWINS
 
-    for slot, block in CASES[cls]:
+    for slot, block, *pv in CASES[cls]:
+        if slot == "follower":
+            a, b = _followers(block)
+            assert type(a) is cls
+            assert compare_follower(a, b, TWINS[cls]) == -1, f"{block} differs from its twin"
+            continue
         assert type(block) is cls
-        assert compare(slot, block, TWINS[cls]) == -1, f"{cls.__name__} ({slot}) differs from its twin"
+        assert compare(slot, block, TWINS[cls], 0, *pv) == -1, f"{cls.__name__} ({slot}) differs from its twin"
 
 
 def test_the_guard_and_the_slip_check_were_exercised() -> None:
@@ -148,6 +259,31 @@ def test_the_guard_and_the_slip_check_were_exercised() -> None:
         yaw.update(meas, u[1])
         slips += yaw.slipping
     assert slips > 50
+
+
+def test_the_follower_and_preview_branches_were_exercised() -> None:
+    """The follower acquires, follows (its preview replanned every 10 ms), loses the person and finds them again;
+    the preview C_roll replans and runs its state space; the feed-forward plans from the preview."""
+    from pr_sim.sim.compiled.twins import TWINS
+
+    for name in ("leg-tracker", "leg-tracker-plan"):
+        a, _ = _followers(name)
+        seen, lost, v_max = 0, 0, 0.0
+        for meas in _follower_inputs(0):
+            ref = a.update(meas, References())
+            age = meas.t - a.last_seen
+            seen += a.tracking and age < 0.1
+            lost += a.tracking and age > a.p.lost_after
+            v_max = max(v_max, ref.v_ref)
+        assert seen > 1000 and lost > 50 and v_max > 0.3 and a.preview.version > 200, name
+    pre = _blocks("lateral-accel-preview", lift_guard_rate=0.0)["roll"]
+    pv = _preview(2)
+    compare("roll", pre, TWINS[type(pre)], 0, pv, 10)
+    assert pre._version == pv.version > 250 and pre.guard_steps == 0 and abs(pre.probe[3]) > 0.0
+    ff = _blocks("lateral-accel", wip_feedforward=True)["wip"]
+    pv = _preview(1)
+    compare("wip", ff, TWINS[type(ff)], 0, pv, 10)
+    assert ff._plan._version == pv.version > 250 and abs(ff._plan.u_ff) > 0.1
 
 
 def test_a_twin_one_rounding_step_off_is_caught() -> None:

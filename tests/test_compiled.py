@@ -1,9 +1,10 @@
 """The compiled fast path is bit-identical to the Python loop: the same trace.parquet bytes, the same metrics.
 
 On the paper's turn 1 (flat-turn), the bump, a baggage run with [[payload]] events, a course with a lateral
-push and a kerb course, and the roll-angle and locked robots; a following run (the leg tracker has no
-compiled twin) and a sensor delay fall back to the Python path and say so; the same seed twice gives the
-same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
+push and a kerb course, and the roll-angle and locked robots; the preview C_roll with C_WIP's feed-forward on
+the turn; following a person (follow-zigzag: the leg tracker's scan and path following in Python at the steps
+the kernel stops in, its preview replanned 100 times a second); a sensor delay, the scheduled C_WIP and the
+robust C_roll fall back to the Python path and say so; the same seed twice gives the same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
 """
 from __future__ import annotations
 
@@ -101,6 +102,39 @@ def test_kerb_course_is_bit_identical(tmp_path: Path) -> None:
     assert fa.metrics["engine"] == "compiled"
 
 
+def test_flat_turn_with_the_preview_and_the_feedforward_is_bit_identical(tmp_path: Path) -> None:
+    """lateral-accel-preview (its plan of the whole timeline) and C_WIP's reference feed-forward, compiled."""
+    py, fa = _same("flat-turn", {"preview": True, "wip_feedforward": True}, tmp_path)
+    assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert "PreviewRollController" in fa.metrics["engine_note"]
+    c = fa.sim.controller
+    assert c.wip._plan is not None and c.wip._plan._version == 1 and c.roll._version == 1
+    assert fa.status == Status.OK and abs(fa.metrics["steady_a_y_true"]) < 0.05
+    assert np.abs(fa.result.probe[:, list(fa.result.probe_names).index("roll_plan")]).max() > 0.05  # it leaned
+
+
+def test_preview_alone_is_bit_identical(tmp_path: Path) -> None:
+    py, fa = _same("flat-turn", {"roll_controller": "lateral-accel-preview", "duration": 8.0}, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and "PreviewRollController" in fa.metrics["engine_note"]
+
+
+def test_following_a_person_is_bit_identical(tmp_path: Path) -> None:
+    """follow-zigzag (leg-tracker-plan, the feed-forward, the preview C_roll): the whole 16 s run compiled."""
+    py, fa = _same("follow-zigzag", {}, tmp_path)
+    assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert "FollowerBlock" in fa.metrics["engine_note"]
+    f = fa.sim.controller.follower
+    assert f.tracking and f.preview.version > 1000  # the person was tracked and the preview replanned
+    assert fa.metrics["min_person_distance"] > 0.5 and fa.metrics["person_lost_time"] <= 1.0  # the scenario's bounds
+
+
+def test_the_first_leg_tracker_is_bit_identical(tmp_path: Path) -> None:
+    """leg-tracker (no speed plan: the demand rate-limited, the references low-passed), the paper's C_roll."""
+    py, fa = _same("follow-zigzag", {"follower": "leg-tracker", "wip_feedforward": False, "preview": False,
+                                     "duration": 6.0}, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and "FollowerBlock" in fa.metrics["engine_note"]
+
+
 @pytest.mark.parametrize("scenario, ov", [("flat-turn-roll-angle", {"duration": 5.0}),
                                           ("bump-locked", {"duration": 3.0}),
                                           ("flat-turn", {"duration": 3.0, "imu_bandwidth": 40.0}),
@@ -111,7 +145,8 @@ def test_other_builtin_blocks_are_bit_identical(tmp_path: Path, scenario: str, o
 
 
 @pytest.mark.parametrize("scenario, ov, why", [
-    ("follow-street", {"duration": 1.0}, "follower FollowerBlock has no compiled twin"),
+    ("flat-turn", {"duration": 1.0, "wip_design": "scheduled", "roll_controller": "lateral-accel-adaptive"},
+     "wip block ScheduledWipController has no compiled twin"),
     ("flat-turn", {"duration": 1.0, "imu_delay_steps": 2}, "general sensor path"),
     ("flat-turn", {"duration": 1.0, "roll_controller": "lateral-accel-robust"}, "has no compiled twin"),
 ])
@@ -122,7 +157,7 @@ def test_unsupported_runs_fall_back_and_say_why(tmp_path: Path, scenario: str, o
 
 
 def test_compiled_requested_but_unsupported_says_so(capsys: pytest.CaptureFixture[str]) -> None:
-    run = execute("follow-street", {"duration": 0.5, "engine": "compiled"}, from_text=False)
+    run = execute("flat-turn", {"duration": 0.5, "engine": "compiled", "imu_delay_steps": 2}, from_text=False)
     assert run.metrics["engine"] == "python"
     assert "engine = compiled: running the Python path" in capsys.readouterr().err
 

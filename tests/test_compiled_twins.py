@@ -261,6 +261,30 @@ def test_the_guard_and_the_slip_check_were_exercised() -> None:
     assert slips > 50
 
 
+def test_the_compiled_speed_plan_preview_matches_its_method() -> None:
+    """SpeedPlan.predict and CompiledPredict give the same bits from random states and queues of demands
+    (committed demands due inside the horizon, rates that reverse, the speed limit and zero reached)."""
+    from pr_sim.controllers.speed_plan import SpeedPlan, SpeedPlanParams
+    from pr_sim.sim.compiled.follow import CompiledPredict
+
+    rng = np.random.default_rng(3)
+    hit_zero = hit_max = 0
+    for i in range(300):
+        plan = SpeedPlan(SpeedPlanParams(k_v=rng.uniform(1, 5), tau_a=rng.choice([0.0, 0.1, 0.15]), jerk=rng.uniform(2, 9),
+                                         commit=rng.choice([0.0, 0.1, 0.3]), v_max=1.9), 1e-3)
+        plan.v, plan.a, plan._t = rng.uniform(0, 1.9), rng.normal(0, 1), rng.uniform(0, 10)
+        plan._active = (plan._t - rng.uniform(0, 2), rng.uniform(-0.5, 2.5), rng.normal(0, 2))
+        for j in range(rng.integers(0, 12)):
+            plan._queue.append((plan._t + 0.01 * j + rng.uniform(0, 0.3), rng.uniform(-0.2, 2.4), rng.normal(0, 1.5)))
+        want, got = np.zeros(76), np.zeros(76)
+        plan.predict(want, 0.02)
+        CompiledPredict(plan)(got, 0.02)
+        assert _bits(want) == _bits(got), i
+        hit_zero += want.min() == 0.0
+        hit_max += want.max() == 1.9
+    assert hit_zero > 10 and hit_max > 10
+
+
 def test_the_follower_and_preview_branches_were_exercised() -> None:
     """The follower acquires, follows (its preview replanned every 10 ms), loses the person and finds them again;
     the preview C_roll replans and runs its state space; the feed-forward plans from the preview."""

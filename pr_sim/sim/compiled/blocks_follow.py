@@ -120,3 +120,32 @@ def follow_post(cp, cs, mv, pr):
     pr[7] = cs[FO_Y]
     pr[8] = cs[FO_PSI]
     pr[9] = cs[FO_ELAT]
+
+
+@njit(cache=True, nogil=True)
+def plan_predict(v, a, t, e0, d0, r0, pending, n_pend, k_v, acc, jerk, tau_a, v_max, rh, out, dt_p, substeps):
+    """SpeedPlan.predict (the follower's preview of its speed plan, 100 times a second), operation for operation."""
+    h = dt_p / substeps
+    jerk_h = jerk * h
+    tau = h if h > tau_a else tau_a  # max(tau_a, h)
+    k = 0
+    out[0] = v
+    for i in range(1, out.shape[0]):
+        for _ in range(substeps):
+            while k < n_pend and pending[k, 0] <= t:
+                e0, d0, r0 = pending[k, 0], pending[k, 1], pending[k, 2]
+                k += 1
+            dt_e = t - e0
+            demand = d0 + r0 * (dt_e if dt_e < rh else rh)
+            demand = 0.0 if demand < 0.0 else (v_max if demand > v_max else demand)
+            a_dem = k_v * (demand - v)
+            a_dem = -acc if a_dem < -acc else (acc if a_dem > acc else a_dem)
+            da = (a_dem - a) * h / tau
+            a += -jerk_h if da < -jerk_h else (jerk_h if da > jerk_h else da)
+            v += a * h
+            if v <= 0.0 and a < 0.0:
+                v, a = 0.0, 0.0
+            elif v >= v_max and a > 0.0:
+                v, a = v_max, 0.0
+            t += h
+        out[i] = v

@@ -7,20 +7,25 @@ methods ``_on_scan`` (a new scan: 20-40 Hz) and ``_follow`` (every
 ``update_steps``: 100 Hz) where the Python path calls them: the kernel stops
 in that step after the odometry (code ``PAUSE``), :func:`at_pause` writes
 the kernel's numbers into the block, calls its own methods exactly as
-``FollowerBlock.update`` does, and writes them back. The preview the
+``FollowerBlock.update`` does (its speed plan's ``predict``, 0.3-0.6 ms of
+scalar Python per call, compiled: :class:`CompiledPredict`), and writes
+them back. The preview the
 follower fills is then replanned by the blocks that read it
 (:func:`pr_sim.sim.compiled.twins.sync_previews`).
 """
 from __future__ import annotations
 
 from collections import deque
+from types import MethodType
 from typing import Any
 
 import numpy as np
 
 from pr_sim.controllers.follower import SIGNALS, FollowerBlock
+from pr_sim.controllers.speed_plan import SpeedPlan
 from pr_sim.interface import Measurements
 from pr_sim.sim.compiled import blocks as B
+from pr_sim.sim.compiled import blocks_follow as BF
 
 _EMPTY_QUEUE = np.full((1, 3), np.inf)
 
@@ -69,6 +74,22 @@ def unpack_probe(f: FollowerBlock, pr: np.ndarray) -> None:
     f.probe[:] = pr[:len(SIGNALS)].tolist()
 
 
+class CompiledPredict:
+    """``SpeedPlan.predict`` compiled (:func:`~pr_sim.sim.compiled.blocks_follow.plan_predict`, the same bits): the
+    driver sets it on the plan for the span of one ``_follow`` call (an instance attribute over the method)."""
+
+    def __init__(self, plan: SpeedPlan) -> None:
+        self.plan = plan
+
+    def __call__(self, out: np.ndarray, dt_p: float, substeps: int = 4) -> None:
+        pl = self.plan
+        p, q = pl.p, pl._queue
+        pending = np.array(q, dtype=float).reshape(-1, 3) if q else _EMPTY_QUEUE
+        e0, d0, r0 = pl._active
+        BF.plan_predict(pl.v, pl.a, pl._t, e0, d0, r0, pending, len(q), p.k_v, p.accel, p.jerk, p.tau_a, p.v_max,
+                        p.rate_horizon, out, dt_p, substeps)
+
+
 def at_pause(f: FollowerBlock, s: Measurements, cs: np.ndarray, FQ: np.ndarray) -> np.ndarray:
     """The Python part of ``FollowerBlock.update`` at a step the kernel stopped in; returns the new queue array."""
     unpack_state(f, cs, FQ)
@@ -77,7 +98,15 @@ def at_pause(f: FollowerBlock, s: Measurements, cs: np.ndarray, FQ: np.ndarray) 
         f._seq = sc.seq
         f._on_scan(s)
     if (f._k - 1) % f.p.update_steps == 0:
-        f._follow(s.t)
+        plan = f._plan
+        if plan is None or type(plan) is not SpeedPlan or type(plan.predict) is not MethodType:
+            f._follow(s.t)
+        else:
+            plan.predict = CompiledPredict(plan)  # type: ignore[method-assign]
+            try:
+                f._follow(s.t)
+            finally:
+                del plan.predict
     return pack_state(f, cs)
 
 

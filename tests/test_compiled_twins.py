@@ -310,6 +310,56 @@ def test_the_follower_and_preview_branches_were_exercised() -> None:
     assert ff._plan._version == pv.version > 250 and abs(ff._plan.u_ff) > 0.1
 
 
+def test_every_twin_was_checked_against_its_blocks_current_code() -> None:
+    """A block edited after its twin was checked (a merge, a fix) fails here until the comparisons above pass on it
+    again and its new fingerprint is recorded in pr_sim.sim.compiled.structure.FINGERPRINTS; meanwhile its runs
+    take the Python path (next test)."""
+    from pr_sim.controllers.fig4 import Fig4Controller
+    from pr_sim.sim.compiled import structure
+
+    assert set(structure.FINGERPRINTS) == set(structure.TWINNED) | {Fig4Controller}
+    changed = {c.__name__: structure.current_fingerprint(c) for c, fp in structure.FINGERPRINTS.items()
+               if structure.current_fingerprint(c) != fp}
+    assert not changed, f"changed since their twins were checked (the new fingerprints, once checked): {changed}"
+
+
+def test_a_changed_block_runs_the_python_path_and_says_why(monkeypatch: pytest.MonkeyPatch) -> None:
+    from pr_sim.controllers.roll_lateral_accel import LateralAccelRollController
+    from pr_sim.experiment.runner import execute
+    from pr_sim.sim.compiled import fingerprint, structure
+
+    run = execute("flat-turn", {"duration": 0.2, "engine": "compiled"}, from_text=False)
+    assert run.metrics["engine"] == "compiled"
+    monkeypatch.setitem(structure.FINGERPRINTS, LateralAccelRollController, "0123456789abcdef")
+    run = execute("flat-turn", {"duration": 0.2, "engine": "compiled"}, from_text=False)
+    assert run.metrics["engine"] == "python"
+    assert "LateralAccelRollController's code changed since its compiled twin was checked" in run.metrics["engine_note"]
+    # the fingerprint sees an edit inside a method, not one elsewhere in the module
+    src = fingerprint._source(LateralAccelRollController._step.__code__)
+    assert "np.dot(self._M, z, out=out)" in src and "def _hold" not in src
+
+
+def test_the_fingerprint_follows_the_methods_not_the_rest_of_the_module(tmp_path: Any) -> None:
+    """The same class under another module docstring keeps its fingerprint; one operation reordered changes it."""
+    import importlib.util
+
+    from pr_sim.sim.compiled.fingerprint import fingerprint
+
+    body = ("class Base:\n    def reset(self):\n        self.x = 0.0\n\n"
+            "class Block(Base):\n    signals = ('a',)\n\n    def update(self, m, u):\n        return {op}\n")
+    fps = []
+    for i, (doc, op) in enumerate([("one", "2.0 * u + 1.0"), ("two\nlines", "2.0 * u + 1.0"),
+                                   ("one", "1.0 + 2.0 * u")]):
+        (tmp_path / f"v{i}").mkdir()
+        f = tmp_path / f"v{i}" / "blk.py"
+        f.write_text(f'"""{doc}"""\n' + body.format(op=op))
+        spec = importlib.util.spec_from_file_location("blk", f)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        fps.append(fingerprint(mod.Block))
+    assert fps[0] == fps[1] != fps[2]
+
+
 def test_a_twin_one_rounding_step_off_is_caught() -> None:
     """A twin that drifts by one ulp (as a hand-written dot product did) fails the comparison."""
     from pr_sim.sim.compiled.twins import TWINS, Twin

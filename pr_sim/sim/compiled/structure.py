@@ -6,6 +6,13 @@ adaptive or robust C_roll) never pays numba's import and
 memory (about 0.5 s and 80 MB: a 3600 s run with a user C_roll stays within
 its memory bound). :mod:`pr_sim.sim.compiled.twins` then makes the full
 check; it holds its registry to :data:`TWINNED` when imported.
+
+Each twin was checked bit for bit against its block's code as it was then
+(tests/test_compiled_twins.py); :data:`FINGERPRINTS` records that code's
+fingerprint (:mod:`pr_sim.sim.compiled.fingerprint`). A block whose methods
+have changed since runs the Python path, saying so, until its twin is
+checked again and the fingerprint recorded anew (the twin test fails until
+then, and tells which).
 """
 from __future__ import annotations
 
@@ -20,7 +27,10 @@ from pr_sim.controllers.roll_lateral_accel import LateralAccelRollController
 from pr_sim.controllers.roll_none import NoRollTorque
 from pr_sim.controllers.roll_preview import PreviewRollController
 from pr_sim.controllers.wip import WipController
+from pr_sim.controllers.speed_plan import SpeedPlan
+from pr_sim.controllers.wip_feedforward import PitchPlan
 from pr_sim.controllers.yaw_rate import YawRateController
+from pr_sim.sim.compiled.fingerprint import fingerprint
 
 TWINNED: dict[type, str] = {ReferenceGenerator: "R", WipController: "wip", YawRateController: "yaw", Mixer: "mixer",
                             LateralAccelRollController: "roll", RollAngleController: "roll", NoRollTorque: "roll",
@@ -29,11 +39,48 @@ TWINNED: dict[type, str] = {ReferenceGenerator: "R", WipController: "wip", YawRa
 
 SLOTS = ("R", "wip", "yaw", "mixer", "roll", "follower")
 
+HELPERS: dict[type, tuple[type, ...]] = {WipController: (PitchPlan,), FollowerBlock: (SpeedPlan,)}
+"""Classes whose methods a block's twin also copies (in its fingerprint)."""
+
+FINGERPRINTS: dict[type, str] = {
+    Fig4Controller: "1335fca4ffb01a3b",
+    ReferenceGenerator: "f66195e28b2f544b",
+    WipController: "202f1641391b5e20",
+    YawRateController: "c427590dbeaae31c",
+    Mixer: "7179accb2e11415a",
+    LateralAccelRollController: "1dc9429084bc7129",
+    RollAngleController: "5a6e564c9a1cc72e",
+    NoRollTorque: "19025afc3fb264c3",
+    PreviewRollController: "4a32aa94a32df20a",
+    FollowerBlock: "521316cdfc2e3b01",
+}
+"""The fingerprint of each block's code (its MRO's methods, :data:`HELPERS`' too) when its twin was last checked
+bit for bit; Fig4Controller's: the diagram's order of calls, which the kernel copies."""
+
+
+def current_fingerprint(cls: type) -> str:
+    return fingerprint(cls, *HELPERS.get(cls, ()))
+
+
+def stale(cls: type) -> str:
+    """Why the twin of ``cls`` may not match it any more ('' if its code is the one the twin was checked against)."""
+    want = FINGERPRINTS.get(cls)
+    if want is None:
+        return ""
+    now = current_fingerprint(cls)
+    if now == want:
+        return ""
+    return (f"{cls.__name__}'s code changed since its compiled twin was checked (fingerprint {now}, twin {want}; "
+            "tests/test_compiled_twins.py)")
+
 
 def precheck(c: Any) -> str:
     """Why the compiled path cannot run controller ``c`` ('' if its structure allows it)."""
     if type(c) is not Fig4Controller:
         return f"controller {type(c).__name__} has no compiled twin"
+    why = stale(Fig4Controller)
+    if why:
+        return why
     blocks = (c.reference, c.wip, c.yaw, c.mixer, c.roll) + ((c.follower,) if c.follower is not None else ())
     for b, slot in zip(blocks, SLOTS):
         own = TWINNED.get(type(b))
@@ -43,4 +90,7 @@ def precheck(c: Any) -> str:
             return f"{slot} block {type(b).__name__} has no compiled twin"
         if own is not None and own != slot:
             return f"{type(b).__name__} is not a {slot} block"
+        why = stale(type(b)) if own is not None else ""
+        if why:
+            return why
     return ""

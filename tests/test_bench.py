@@ -63,7 +63,7 @@ def test_bench_reports_a_python_controller_on_the_python_path(tmp_path, capsys):
     """A controller without a compiled twin: the compiled rows run the Python path and say why."""
     out = tmp_path / "bench.json"
     rc = main(["bench", "--repeat", "1", "--no-startup", "--set", "duration=0.2", "--set",
-               "roll_controller=lateral-accel-robust", "--json", str(out)])
+               "roll_controller=lateral-accel-adaptive", "--json", str(out)])
     text = capsys.readouterr().out
     assert rc == 0
     res = json.loads(out.read_text())

@@ -135,6 +135,30 @@ def test_the_first_leg_tracker_is_bit_identical(tmp_path: Path) -> None:
     assert fa.metrics["engine"] == "compiled" and "FollowerBlock" in fa.metrics["engine_note"]
 
 
+def test_the_robust_roll_loop_is_bit_identical_on_the_turn_and_the_courses(tmp_path: Path) -> None:
+    """lateral-accel-robust (the course suite's new loop) on turn 1, a mid-turn push and a kerb."""
+    py, fa = _same("flat-turn", {"roll_controller": "lateral-accel-robust", "duration": 10.0}, tmp_path / "turn")
+    assert fa.metrics["engine"] == "compiled" and "RobustLateralAccelController" in fa.metrics["engine_note"]
+    for name in ("push-stand-100N-left", "kerb-2cm-1.11-left"):
+        course, ctl = _course(name)
+        py, fa = _same(course.scenario, dict(ctl["robust"]), tmp_path / name)
+        assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+        roll = fa.sim.controller.roll
+        assert roll.hold_steps + roll.recover_steps > 0 or abs(roll.push.d_hat) > 0.0, name  # its modes ran
+
+
+def test_the_robust_loops_paper_core_falls_back(tmp_path: Path) -> None:
+    from pr_sim.experiment.runner import prepare
+
+    _, _, sim = prepare("flat-turn", {"duration": 0.2, "roll_controller": "lateral-accel-robust",
+                                      "engine": "compiled"}, from_text=False)
+    from dataclasses import replace
+
+    sim.controller.roll.params = replace(sim.controller.roll.params, core="paper")
+    sim.run()
+    assert sim.loop.engine == "python" and "core 'paper' has no compiled twin" in sim.loop.engine_note
+
+
 @pytest.mark.parametrize("scenario, ov", [("flat-turn-roll-angle", {"duration": 5.0}),
                                           ("bump-locked", {"duration": 3.0}),
                                           ("flat-turn", {"duration": 3.0, "imu_bandwidth": 40.0}),
@@ -148,7 +172,7 @@ def test_other_builtin_blocks_are_bit_identical(tmp_path: Path, scenario: str, o
     ("flat-turn", {"duration": 1.0, "wip_design": "scheduled", "roll_controller": "lateral-accel-adaptive"},
      "wip block ScheduledWipController has no compiled twin"),
     ("flat-turn", {"duration": 1.0, "imu_delay_steps": 2}, "general sensor path"),
-    ("flat-turn", {"duration": 1.0, "roll_controller": "lateral-accel-robust"}, "has no compiled twin"),
+    ("flat-turn", {"duration": 1.0, "roll_controller": "lateral-accel-adaptive"}, "has no compiled twin"),
 ])
 def test_unsupported_runs_fall_back_and_say_why(tmp_path: Path, scenario: str, ov: dict[str, Any], why: str) -> None:
     py, fa = _same(scenario, ov, tmp_path)
@@ -301,9 +325,9 @@ def test_a_run_without_twins_never_imports_numba() -> None:
     """The structural precheck decides before numba is imported: a long run with a C_roll that has no twin pays
     neither numba's start-up nor its memory (the 3600 s run's memory bound, issue 18), and says why."""
     code = ("import sys, pr_sim\n"
-            "r = pr_sim.run('stand-still', duration=41.0, roll_controller='lateral-accel-robust')\n"
+            "r = pr_sim.run('stand-still', duration=41.0, roll_controller='lateral-accel-adaptive')\n"
             "print(r.metrics['engine'], 'numba' in sys.modules, r.metrics['engine_note'])\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     engine, numba_loaded, note = out.stdout.split(maxsplit=2)
-    assert (engine, numba_loaded) == ("python", "False") and "RobustLateralAccelController" in note
+    assert (engine, numba_loaded) == ("python", "False") and "AdaptiveLateralAccelController" in note

@@ -31,7 +31,7 @@ def _blocks(roll: str, **ov: Any) -> dict[str, Any]:
     return {"R": c.reference, "wip": c.wip, "yaw": c.yaw, "mixer": c.mixer, "roll": c.roll}
 
 
-def _inputs(seed: int) -> list[tuple[Measurements, Any]]:
+def _inputs(seed: int, joint: float | None = None) -> list[tuple[Measurements, Any]]:
     """Measurement rows and (v_ref, omega_ref, theta_ref, tau pair) inputs, with the awkward cases mixed in."""
     rng = np.random.default_rng(seed)
     rows, held = [], (0.0, 0.0)
@@ -48,6 +48,8 @@ def _inputs(seed: int) -> list[tuple[Measurements, Any]]:
             v[11] += 3.0  # the wheels disagree with the gyro: C_omega's slip check
         if rng.random() < 0.003:
             v[rng.choice([1, 3])] = rng.choice([math.nan, math.inf])
+        if joint is not None:  # the roll joint within its stops, now and then on one (the robust loop's RECOVER)
+            v[12] = rng.normal(0.0, joint) if rng.random() > 0.02 else rng.choice([-1.0, 1.0]) * 0.44
         meas = Measurements(k * 1e-3, *map(float, v))
         rows.append((meas, (float(rng.normal(1, 0.5)), float(rng.normal(0, 1)), float(rng.normal(0, 0.1)),
                             (float(rng.normal(0, 5)), float(rng.normal(0, 5))))))
@@ -98,7 +100,8 @@ def _replan(pv: Any, rng: np.random.Generator, t: float) -> None:
     pv.version += 1
 
 
-def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, replan: int = 0) -> int:
+def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, replan: int = 0,
+            joint: float | None = None) -> int:
     """Step ``block`` and ``twin`` side by side; return the first step whose output or probe differs (-1: none).
 
     A preview-reading block is given ``pv`` (as Fig. 4 does); with ``replan``, the preview changes every
@@ -113,7 +116,7 @@ def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, rep
     rng = np.random.default_rng(seed + 100)
     if twin.preview is not None:
         twin.preview(block, pv, cs, arr)
-    for k, (meas, u) in enumerate(_inputs(seed)):
+    for k, (meas, u) in enumerate(_inputs(seed, joint)):
         if replan and k and k % replan == 0:
             _replan(pv, rng, meas.t)
             twin.preview(block, pv, cs, arr)
@@ -187,6 +190,7 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     from pr_sim.controllers.yaw_rate import YawRateController
     from pr_sim.controllers.follower import FollowerBlock
     from pr_sim.controllers.roll_preview import PreviewRollController
+    from pr_sim.controllers.roll_robust import RobustLateralAccelController
 
     lat, ang, none = _blocks("lateral-accel"), _blocks("roll-angle"), _blocks("none")
     no_guard = _blocks("lateral-accel", lift_guard_rate=0.0)["roll"]
@@ -196,6 +200,9 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     pre = [_blocks("lateral-accel-preview")["roll"] for _ in range(3)]
     pre_no_guard = _blocks("lateral-accel-preview", lift_guard_rate=0.0)["roll"]
     pre[2].use_preview = False
+    robust_hz, robust_np = _blocks("lateral-accel-robust")["roll"], _blocks("lateral-accel-robust")["roll"]
+    robust_hz.params = replace(robust_hz.params, balance_hold_zero=True)  # HOLD commands 0 (the recovery still runs)
+    robust_np.push = None  # no external-torque observer (push_omega = 0)
     # (slot, block[, preview, replan every]): the feed-forward with a follower's changing preview, with the whole
     # timeline as the open-loop scenarios give it, and without any
     timeline = _preview(5, n=STEPS + 200, dt=1e-3)
@@ -207,7 +214,10 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
             RollAngleController: [("roll", ang["roll"])], NoRollTorque: [("roll", none["roll"])],
             PreviewRollController: [("roll", pre[0], _preview(2), 10), ("roll", pre_no_guard, _preview(3), 7),
                                     ("roll", pre[1], timeline, 0), ("roll", pre[2], _preview(4), 10)],
-            FollowerBlock: [("follower", "leg-tracker"), ("follower", "leg-tracker-plan")]}
+            FollowerBlock: [("follower", "leg-tracker"), ("follower", "leg-tracker-plan")],
+            RobustLateralAccelController: [("roll", _blocks("lateral-accel-robust")["roll"], None, 0, 0.2),
+                                           ("roll", robust_hz, None, 0, 0.2), ("roll", robust_np, None, 0, 0.2),
+                                           ("roll", _blocks("lateral-accel-robust")["roll"])]}
 
 
 def _followers(name: str) -> tuple[Any, Any]:
@@ -259,6 +269,28 @@ def test_the_guard_and_the_slip_check_were_exercised() -> None:
         yaw.update(meas, u[1])
         slips += yaw.slipping
     assert slips > 50
+
+
+def test_the_robust_loops_modes_were_exercised() -> None:
+    """LOOP, HOLD (contact lost: housing-rate spikes, a lifted wheel's load) and RECOVER (the joint on its stop),
+    the brake's switching curve and the push observer all ran in the comparison."""
+    from pr_sim.controllers.roll_robust import HOLD, LOOP, RECOVER
+    from pr_sim.sim.compiled.twins import TWINS
+
+    b = _blocks("lateral-accel-robust")["roll"]
+    modes, braked = set(), 0
+    calls = []
+    orig = b._out
+
+    def spy(tau: float, mode: int) -> float:
+        calls.append((tau, mode))
+        return orig(tau, mode)
+
+    b._out = spy
+    assert compare("roll", b, TWINS[type(b)], 4, None, 0, 0.2) == -1
+    modes = {m for _, m in calls}
+    braked = sum(abs(t) == b._lim for t, _ in calls)
+    assert modes == {LOOP, HOLD, RECOVER} and b.stop_entries > 5 and braked > 10 and b.push.d_hat != 0.0
 
 
 def test_the_compiled_speed_plan_preview_matches_its_method() -> None:

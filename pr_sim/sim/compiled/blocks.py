@@ -35,7 +35,13 @@ P_A, P_C, P_TF, P_AL, P_W0SQ, P_J = range(35, 41)
 # the follower (follower.py) and its speed plan (speed_plan.py); FO_ON = 0: no follower
 FO_ON, FO_R, FO_DT, FO_UPD, FO_OUTAL, FO_PLAN, FO_NPR = range(41, 48)
 SP_KV, SP_TAUA, SP_ACC, SP_JERK, SP_VMAX, SP_RH, SP_H = range(48, 55)
-NCP = 55
+# lateral-accel-robust, core "balance" (roll_robust.py; its recovery roll-angle PID at the A_* numbers), its
+# wheel-load estimate (wheel_load.py), balance-angle and external-torque observers (roll_balance.py)
+RB_ALPHA, RB_R, RB_GPD, RB_FLOOR, RB_HOLDT, RB_ON, RB_OFF, RB_HZERO, RB_BRAKE, RB_MGHJ, RB_LIM, RB_PUSH = range(55, 67)
+LD_M, LD_H, LD_K, LD_DT, LD_WB, LD_MB, LD_AL, LD_ST, LD_SF, LD_R, LD_D = range(67, 78)
+BO_K, BO_G, BO_DT, BO_AL, BO_SHARE = range(78, 83)
+PO_J, PO_MH, PO_DT, PO_B, PO_A1, PO_A2 = range(83, 89)
+NCP = 89
 # --- state vector cs ---
 W_PITCH, W_V, W_INT, W_INIT, W_ROLL, W_COS, W_SIN = 0, 1, 2, 3, 4, 5, 6
 Y_OMEGA, Y_INT, Y_SLIPPING, Y_TRUST, Y_ATT_OK, Y_ATT_R, Y_ATT_P, Y_W0, Y_W1, Y_W2 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
@@ -46,9 +52,13 @@ P_PAST, P_THPREV, P_FUTF, P_BALF, P_ON, P_PT0, P_PDT = range(34, 41)
 (FO_X, FO_Y, FO_PSI, FO_VODO, FO_VODOF, FO_K, FO_VREF, FO_WREF, FO_RV, FO_RW, FO_GAP, FO_ELAT, FO_KFX, FO_KFY,
  FO_TRACK, FO_LAST) = range(41, 57)
 SP_V, SP_A, SP_T, SP_E0, SP_E1, SP_E2, SP_QH, SP_QN = range(57, 65)
-NCS = 65
+RB_W, RB_MODE, RB_HUNTIL, RB_TAU, RB_HSTEPS, RB_RSTEPS, RB_SENT = range(65, 72)
+LD_GXP, LD_TR, LD_TOT, LD_LEFT, LD_RIGHT, LD_FY = range(72, 78)
+BO_OFF, BO_AD, BO_GXP = range(78, 81)
+PO_X1, PO_X2, PO_Y1, PO_Y2, PO_GXP, PO_D = range(81, 87)
+NCS = 87
 
-ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW = 0, 1, 2, 3, 4
+ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW, ROLL_ROBUST = 0, 1, 2, 3, 4, 5
 """C_roll twins (``cp[ROLL_KIND]``); ROLL_USER: a user's kernel (see docs/performance.md)."""
 
 # measurement vector mv: t, then MEAS_FIELDS

@@ -27,6 +27,7 @@ from numba import njit
 
 from pr_sim.sim.compiled import blocks as B
 from pr_sim.sim.compiled import blocks_follow as BF
+from pr_sim.sim.compiled import blocks_robust as BR
 from pr_sim.sim.compiled.capi import mj_forwardSkip, mj_objectAcceleration, mj_step, mj_step1, mj_step2
 
 DONE, NONFINITE_SENSOR, NONFINITE_COMMAND, WARNING, TILT, CONTACT, PAUSE = 0, 1, 2, 3, 4, 5, 6
@@ -229,6 +230,8 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
             tq = B.preview_roll(cp, cs, M, buf, PF, PB, mv, theta_ref, pr[po + 4:po + 8])
         elif kind == B.ROLL_ANGLE:
             tq = B.roll_angle(cp, cs, mv, theta_ref)
+        elif kind == B.ROLL_ROBUST:
+            tq = BR.robust_roll(cp, cs, mv, theta_ref, pr[po + 4:po + 11])
         elif kind == B.ROLL_USER:
             tq = user_roll(us, mv, theta_ref)
             for i in range(po + 4, npr):

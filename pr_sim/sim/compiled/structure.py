@@ -26,6 +26,9 @@ from pr_sim.controllers.roll_angle import RollAngleController
 from pr_sim.controllers.roll_lateral_accel import LateralAccelRollController
 from pr_sim.controllers.roll_none import NoRollTorque
 from pr_sim.controllers.roll_preview import PreviewRollController
+from pr_sim.controllers.roll_balance import BalanceObserver, TorqueObserver
+from pr_sim.controllers.roll_robust import RobustLateralAccelController
+from pr_sim.controllers.wheel_load import WheelLoadEstimator
 from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.speed_plan import SpeedPlan
 from pr_sim.controllers.wip_feedforward import PitchPlan
@@ -34,12 +37,14 @@ from pr_sim.sim.compiled.fingerprint import fingerprint
 
 TWINNED: dict[type, str] = {ReferenceGenerator: "R", WipController: "wip", YawRateController: "yaw", Mixer: "mixer",
                             LateralAccelRollController: "roll", RollAngleController: "roll", NoRollTorque: "roll",
-                            PreviewRollController: "roll", FollowerBlock: "follower"}
+                            PreviewRollController: "roll", FollowerBlock: "follower", RobustLateralAccelController: "roll"}
 """The block classes with a compiled twin, and their slot in Fig. 4."""
 
 SLOTS = ("R", "wip", "yaw", "mixer", "roll", "follower")
 
-HELPERS: dict[type, tuple[type, ...]] = {WipController: (PitchPlan,), FollowerBlock: (SpeedPlan,)}
+HELPERS: dict[type, tuple[type, ...]] = {WipController: (PitchPlan,), FollowerBlock: (SpeedPlan,),
+                                         RobustLateralAccelController: (WheelLoadEstimator, BalanceObserver,
+                                                                        TorqueObserver, RollAngleController)}
 """Classes whose methods a block's twin also copies (in its fingerprint)."""
 
 FINGERPRINTS: dict[type, str] = {
@@ -53,9 +58,17 @@ FINGERPRINTS: dict[type, str] = {
     NoRollTorque: "19025afc3fb264c3",
     PreviewRollController: "4a32aa94a32df20a",
     FollowerBlock: "521316cdfc2e3b01",
+    RobustLateralAccelController: "2e49a3b71bdcf4ad",
 }
 """The fingerprint of each block's code (its MRO's methods, :data:`HELPERS`' too) when its twin was last checked
 bit for bit; Fig4Controller's: the diagram's order of calls, which the kernel copies."""
+
+
+def unsupported_config(b: Any) -> str:
+    """Why a block whose class has a twin is configured beyond it ('' if it is not)."""
+    if type(b) is RobustLateralAccelController and b.params.core != "balance":
+        return f"lateral-accel-robust's core {b.params.core!r} has no compiled twin (core 'balance' has)"
+    return ""
 
 
 def current_fingerprint(cls: type) -> str:
@@ -90,7 +103,7 @@ def precheck(c: Any) -> str:
             return f"{slot} block {type(b).__name__} has no compiled twin"
         if own is not None and own != slot:
             return f"{type(b).__name__} is not a {slot} block"
-        why = stale(type(b)) if own is not None else ""
+        why = (stale(type(b)) or unsupported_config(b)) if own is not None else ""
         if why:
             return why
     return ""

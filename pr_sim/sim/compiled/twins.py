@@ -35,7 +35,7 @@ from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.yaw_rate import YawRateController
 from pr_sim.interface import signals_of
 from pr_sim.sim.compiled import blocks as B
-from pr_sim.sim.compiled.structure import TWINNED
+from pr_sim.sim.compiled.structure import TWINNED, unsupported_config
 
 
 @dataclass(frozen=True)
@@ -244,6 +244,14 @@ def _step_roll(cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray], mv: n
     return 0.0
 
 
+def _register_more() -> None:
+    """The twins in their own modules (their blocks were changing in the same wave)."""
+    from pr_sim.controllers.roll_robust import RobustLateralAccelController
+    from pr_sim.sim.compiled import twins_robust
+
+    register_twin(RobustLateralAccelController, Twin(twins_robust.pack, twins_robust.unpack, "roll", twins_robust.step))
+
+
 def _pack_follower(b: FollowerBlock, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
     from pr_sim.sim.compiled import follow
 
@@ -280,6 +288,7 @@ register_twin(RollAngleController, Twin(_pack_angle, _unpack_angle, "roll", _ste
 register_twin(NoRollTorque, Twin(_pack_none, _nothing, "roll", _step_roll))
 register_twin(PreviewRollController, Twin(_pack_preview, _unpack_preview, "roll", _step_roll, _preview_roll))
 register_twin(FollowerBlock, Twin(_pack_follower, _unpack_follower, "follower", _step_follower))
+_register_more()
 if {cls: tw.slot for cls, tw in TWINS.items()} != TWINNED:  # the numba-free precheck must know every twin
     raise ImportError("pr_sim.sim.compiled.structure.TWINNED is out of step with the twins registered here")
 
@@ -336,6 +345,9 @@ def fig4_blocks(c: Any) -> tuple[list[Any], str]:
             return [], f"{slot} block {type(b).__name__} has no compiled twin"
         if tw is not None and tw.slot != slot:
             return [], f"{type(b).__name__} is not a {slot} block"
+        why = unsupported_config(b)
+        if why:
+            return [], why
     return blocks, ""
 
 

@@ -22,6 +22,8 @@ from pr_sim.status import Status
 pytest.importorskip("numba")
 
 ENGINE_KEYS = ("engine", "engine_note")
+ZERO = "class Zero:\n    def reset(self, robot): pass\n    def update(self, meas, theta_ref): return 0.0\n"
+"""A user's C_roll without a compiled twin."""
 RECORD = ("qpos", "qvel", "sensordata", "tau", "meas", "probe", "body_pos", "body_quat", "cg", "scrape")
 
 
@@ -147,6 +149,27 @@ def test_the_robust_roll_loop_is_bit_identical_on_the_turn_and_the_courses(tmp_p
         assert roll.hold_steps + roll.recover_steps > 0 or abs(roll.push.d_hat) > 0.0, name  # its modes ran
 
 
+def test_the_baggage_configuration_is_bit_identical(tmp_path: Path) -> None:
+    """flat-turn-load as it is: the adaptive C_roll (lock-in, retunes in Python every 10 ms) and the scheduled
+    C_WIP, baggage loaded at 9 s and unloaded at 13 s."""
+    py, fa = _same("flat-turn-load", {}, tmp_path)
+    assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert "AdaptiveLateralAccelController" in fa.metrics["engine_note"]
+    assert "ScheduledWipController" in fa.metrics["engine_note"]
+    roll = fa.sim.controller.roll
+    assert roll.retunes > 10 and fa.status == Status.OK
+    j = fa.result.probe[:, list(fa.result.probe_names).index("J_hat")]
+    assert j.max() > 1.3 * j[1000]  # the load was seen
+
+
+def test_the_adaptive_loops_fallback_is_bit_identical(tmp_path: Path) -> None:
+    """The bump with the adaptive C_roll: its wheel-lift guard starts the roll-angle fallback (made in Python)."""
+    py, fa = _same("bump", {"roll_controller": "lateral-accel-adaptive"}, tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+    roll = fa.sim.controller.roll
+    assert roll.fallbacks >= 1 and roll.fallback_steps > 100
+
+
 def test_the_robust_loops_paper_core_falls_back(tmp_path: Path) -> None:
     from pr_sim.experiment.runner import prepare
 
@@ -169,12 +192,14 @@ def test_other_builtin_blocks_are_bit_identical(tmp_path: Path, scenario: str, o
 
 
 @pytest.mark.parametrize("scenario, ov, why", [
-    ("flat-turn", {"duration": 1.0, "wip_design": "scheduled", "roll_controller": "lateral-accel-adaptive"},
-     "wip block ScheduledWipController has no compiled twin"),
+    ("flat-turn", {"duration": 1.0, "isolate": True}, "has no compiled twin"),
     ("flat-turn", {"duration": 1.0, "imu_delay_steps": 2}, "general sensor path"),
-    ("flat-turn", {"duration": 1.0, "roll_controller": "lateral-accel-adaptive"}, "has no compiled twin"),
+    ("flat-turn", {"duration": 1.0, "roll_controller": "ZERO"}, "roll block GuardedRoll has no compiled twin"),
 ])
 def test_unsupported_runs_fall_back_and_say_why(tmp_path: Path, scenario: str, ov: dict[str, Any], why: str) -> None:
+    if ov.get("roll_controller") == "ZERO":  # a user's C_roll in Python (every built-in block has a twin)
+        (tmp_path / "zero.py").write_text(ZERO)
+        ov = {**ov, "roll_controller": f"{tmp_path / 'zero.py'}:Zero"}
     py, fa = _same(scenario, ov, tmp_path)
     assert fa.metrics["engine"] == "python"
     assert why in fa.metrics["engine_note"]
@@ -324,10 +349,10 @@ def test_the_kernel_is_compiled_once_and_cached_across_processes(tmp_path: Path)
 def test_a_run_without_twins_never_imports_numba() -> None:
     """The structural precheck decides before numba is imported: a long run with a C_roll that has no twin pays
     neither numba's start-up nor its memory (the 3600 s run's memory bound, issue 18), and says why."""
-    code = ("import sys, pr_sim\n"
-            "r = pr_sim.run('stand-still', duration=41.0, roll_controller='lateral-accel-adaptive')\n"
+    code = ("import sys, pr_sim\n" + ZERO +
+            "r = pr_sim.run('stand-still', duration=41.0, roll_controller=Zero)\n"
             "print(r.metrics['engine'], 'numba' in sys.modules, r.metrics['engine_note'])\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     engine, numba_loaded, note = out.stdout.split(maxsplit=2)
-    assert (engine, numba_loaded) == ("python", "False") and "AdaptiveLateralAccelController" in note
+    assert (engine, numba_loaded) == ("python", "False") and "has no compiled twin" in note

@@ -31,7 +31,7 @@ def _blocks(roll: str, **ov: Any) -> dict[str, Any]:
     return {"R": c.reference, "wip": c.wip, "yaw": c.yaw, "mixer": c.mixer, "roll": c.roll}
 
 
-def _inputs(seed: int, joint: float | None = None) -> list[tuple[Measurements, Any]]:
+def _inputs(seed: int, joint: float | None = None, mild: bool = False) -> list[tuple[Measurements, Any]]:
     """Measurement rows and (v_ref, omega_ref, theta_ref, tau pair) inputs, with the awkward cases mixed in."""
     rng = np.random.default_rng(seed)
     rows, held = [], (0.0, 0.0)
@@ -39,10 +39,12 @@ def _inputs(seed: int, joint: float | None = None) -> list[tuple[Measurements, A
         # Measurements' field order: acc xyz, gyro xyz, att roll/pitch, wheel angles, wheel speeds, roll joint
         v = rng.normal(0.0, [1, 2, 1, 0.5, 0.5, 1, 0, 0, 3, 3, 0.05, 0.05, 0.1, 0.5])
         v[10:12] += rng.normal(0.0, 5.0)
+        if mild:  # small readings (the adaptive loop off its torque limit: its dither and damping run)
+            v *= 0.01
         if k % 10 == 0:
             held = (float(rng.normal(0, 0.1)), float(rng.normal(0, 0.05)))
         v[6], v[7] = held
-        if rng.random() < 0.01:
+        if rng.random() < (0.001 if mild else 0.01):
             v[13] += rng.choice([-1.0, 1.0]) * 5.0  # a housing-rate spike: the wheel-lift guard
         if rng.random() < 0.01:
             v[11] += 3.0  # the wheels disagree with the gyro: C_omega's slip check
@@ -129,6 +131,47 @@ def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, rep
     return -1
 
 
+def compare_two(slot: str, a: Any, b: Any, twin: Any, seed: int = 0, joint: float | None = None,
+                mild: bool = False) -> int:
+    """For a twin that runs its block's own Python code at some steps: block ``a`` stepped in Python, a second one,
+    ``b``, through its twin (u: (b, meas, theta_ref)); the first step whose output or probe differs, or -1."""
+    from pr_sim.sim.compiled import blocks as B
+
+    cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {"M": np.zeros((1, 1)), "buf": np.zeros((2, 1))}
+    twin.pack(b, cp, cs, arr)
+    pr = np.array(b.probe, dtype=float)
+    for k, (meas, u) in enumerate(_inputs(seed, joint, mild)):
+        want = a.update(meas, u[2] * (0.1 if mild else 1.0))
+        got = twin.step(cp, cs, arr, _mv(meas), (b, meas, u[2] * (0.1 if mild else 1.0)), pr)
+        if _bits(want) != _bits(got) or _bits(a.probe) != _bits(pr):
+            return k
+    return -1
+
+
+def compare_scheduled(block: Any, twin: Any, seed: int = 0, seen: list[float] | None = None) -> int:
+    """The scheduled C_WIP against its twin, its source's J_hat swept twice across the blend's range (noisy)."""
+    from types import SimpleNamespace
+
+    from pr_sim.sim.compiled import blocks as B
+
+    rng = np.random.default_rng(seed + 7)
+    block.source = SimpleNamespace(load_estimate=3.0)
+    cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {}
+    twin.pack(block, cp, cs, arr)
+    pr = np.array(block.probe, dtype=float)
+    j = 3.0
+    for k, (meas, u) in enumerate(_inputs(seed)):
+        j = 9.0 + 6.5 * math.sin(2 * math.pi * k / 1500) + float(rng.normal(0.0, 0.3)) if k % 5 == 0 else j
+        block.source.load_estimate = j
+        want = block.update(meas, u[0])
+        got = twin.step(cp, cs, arr, _mv(meas), (u[0], j), pr)
+        if _bits(want) != _bits(got) or _bits(block.probe) != _bits(pr):
+            return k
+        if seen is not None:
+            seen.append(block.alpha)
+    return -1
+
+
 def _follower_inputs(seed: int) -> list[Measurements]:
     """The robot driving at about 0.5 m/s with sensor noise and a person 1.2-1.5 m ahead, scanned at 25 Hz
     (two legs, then a lone leg, then nobody for 1.7 s, then two legs: acquire, follow, lose, acquire again)."""
@@ -191,6 +234,8 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     from pr_sim.controllers.follower import FollowerBlock
     from pr_sim.controllers.roll_preview import PreviewRollController
     from pr_sim.controllers.roll_robust import RobustLateralAccelController
+    from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
+    from pr_sim.controllers.wip_robust import ScheduledWipController
 
     lat, ang, none = _blocks("lateral-accel"), _blocks("roll-angle"), _blocks("none")
     no_guard = _blocks("lateral-accel", lift_guard_rate=0.0)["roll"]
@@ -215,6 +260,11 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
             PreviewRollController: [("roll", pre[0], _preview(2), 10), ("roll", pre_no_guard, _preview(3), 7),
                                     ("roll", pre[1], timeline, 0), ("roll", pre[2], _preview(4), 10)],
             FollowerBlock: [("follower", "leg-tracker"), ("follower", "leg-tracker-plan")],
+            AdaptiveLateralAccelController: [("roll-two", "lateral-accel-adaptive", {}),
+                                             ("roll-two", "lateral-accel-adaptive", {"lift_guard_rate": 0.0}),
+                                             ("roll-two", "lateral-accel-adaptive", {"joint": 0.2}),
+                                             ("roll-two", "lateral-accel-adaptive", {"mild": True})],
+            ScheduledWipController: [("wip-scheduled", {}), ("wip-scheduled", {"wip_feedforward": True})],
             RobustLateralAccelController: [("roll", _blocks("lateral-accel-robust")["roll"], None, 0, 0.2),
                                            ("roll", robust_hz, None, 0, 0.2), ("roll", robust_np, None, 0, 0.2),
                                            ("roll", _blocks("lateral-accel-robust")["roll"])]}
@@ -247,6 +297,18 @@ def test_twin_matches_its_block_bit_for_bit(cls: type) -> None:
     from pr_sim.sim.compiled.twins import TWINS
 
     for slot, block, *pv in CASES[cls]:
+        if slot == "roll-two":
+            ov = dict(pv[0])
+            joint, mild = ov.pop("joint", None), ov.pop("mild", False)
+            a, b = (_blocks(block, **ov)["roll"] for _ in range(2))
+            assert type(a) is cls
+            assert compare_two("roll", a, b, TWINS[cls], 0, joint, mild) == -1, f"{block} {pv} differs from its twin"
+            continue
+        if slot == "wip-scheduled":
+            w = _blocks("lateral-accel-adaptive", wip_design="scheduled", **block)["wip"]
+            assert type(w) is cls
+            assert compare_scheduled(w, TWINS[cls]) == -1, f"scheduled C_WIP {block} differs from its twin"
+            continue
         if slot == "follower":
             a, b = _followers(block)
             assert type(a) is cls
@@ -291,6 +353,31 @@ def test_the_robust_loops_modes_were_exercised() -> None:
     modes = {m for _, m in calls}
     braked = sum(abs(t) == b._lim for t, _ in calls)
     assert modes == {LOOP, HOLD, RECOVER} and b.stop_entries > 5 and braked > 10 and b.push.d_hat != 0.0
+
+
+def test_the_adaptive_loops_branches_were_exercised(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The kernel's own steps (the lock-in, the dither and damping, a fallback holding) and the block's Python
+    steps (retunes, fallbacks starting) both ran; the scheduled C_WIP blended its gains across the range."""
+    from pr_sim.sim.compiled import twins_adaptive
+    from pr_sim.sim.compiled.twins import TWINS
+
+    calls = [0]
+    real = twins_adaptive.python_step
+
+    def counting(*a: Any) -> float:
+        calls[0] += 1
+        return real(*a)
+
+    monkeypatch.setattr(twins_adaptive, "python_step", counting)
+    a, b = (_blocks("lateral-accel-adaptive")["roll"] for _ in range(2))
+    assert compare_two("roll", a, b, TWINS[type(a)], 0, None, True) == -1
+    kernel_dither = 3000 - calls[0] - a.fallback_steps - a.guard_steps
+    assert a.retunes > 10 and a.fallbacks >= 1 and 0 < a.fallback_steps < 2500 and kernel_dither > 300
+    assert a._est._z[0][6] != 0.0 and a.scale != 1.0
+    w = _blocks("lateral-accel-adaptive", wip_design="scheduled")["wip"]
+    seen: list[float] = []
+    assert compare_scheduled(w, TWINS[type(w)], 0, seen) == -1
+    assert len(set(seen)) > 20 and 0.0 in seen and 1.0 in seen
 
 
 def test_the_compiled_speed_plan_preview_matches_its_method() -> None:

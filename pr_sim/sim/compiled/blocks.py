@@ -41,7 +41,14 @@ RB_ALPHA, RB_R, RB_GPD, RB_FLOOR, RB_HOLDT, RB_ON, RB_OFF, RB_HZERO, RB_BRAKE, R
 LD_M, LD_H, LD_K, LD_DT, LD_WB, LD_MB, LD_AL, LD_ST, LD_SF, LD_R, LD_D = range(67, 78)
 BO_K, BO_G, BO_DT, BO_AL, BO_SHARE = range(78, 83)
 PO_J, PO_MH, PO_DT, PO_B, PO_A1, PO_A2 = range(83, 89)
-NCP = 89
+# lateral-accel-adaptive (roll_adaptive.py, on top of the L_* numbers), its lock-in (load_estimator.py, two tones)
+# and its roll-angle fallback (FB_*)
+(AD_DT, AD_K, AD_REFAL, AD_WARM, AD_FB, AD_SATT, AD_HOLDT, AD_RD, AD_WASHAL, AD_AMP, AD_LA, AD_ROT0C, AD_ROT0S,
+ AD_ROT1C, AD_ROT1S) = range(89, 104)
+FB_KP, FB_KI, FB_KD, FB_LIM, FB_DT, FB_ILIM = range(104, 110)
+# the scheduled C_WIP (wip_robust.py): nominal and envelope gains, the blend's J range; W_NPR: C_WIP's signals
+SW_ON, SW_NKP, SW_NKW, SW_NKPR, SW_NKI, SW_EKP, SW_EKW, SW_EKPR, SW_EKI, SW_JL, SW_JH, SW_STEP, W_NPR = range(110, 123)
+NCP = 123
 # --- state vector cs ---
 W_PITCH, W_V, W_INT, W_INIT, W_ROLL, W_COS, W_SIN = 0, 1, 2, 3, 4, 5, 6
 Y_OMEGA, Y_INT, Y_SLIPPING, Y_TRUST, Y_ATT_OK, Y_ATT_R, Y_ATT_P, Y_W0, Y_W1, Y_W2 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
@@ -56,9 +63,19 @@ RB_W, RB_MODE, RB_HUNTIL, RB_TAU, RB_HSTEPS, RB_RSTEPS, RB_SENT = range(65, 72)
 LD_GXP, LD_TR, LD_TOT, LD_LEFT, LD_RIGHT, LD_FY = range(72, 78)
 BO_OFF, BO_AD, BO_GXP = range(78, 81)
 PO_X1, PO_X2, PO_Y1, PO_Y2, PO_GXP, PO_D = range(81, 87)
-NCS = 87
+(AD_T0, AD_GXP, AD_GSEEN, AD_ROLLLP, AD_NEXT, AD_SAT, AD_FBUNTIL, AD_GXLP, AD_J, AD_MH, AD_SCALE, AD_HOLDREF,
+ AD_FBSTEPS) = range(87, 100)
+AD_PH = 100
+"""4: the two tones' phasors (cos, sin) ..."""
+AD_Z = 104
+"""24: ... and their lock-in's 12 low-pass states each."""
+FB_INT, FB_LAST = 128, 129
+K_TL, K_TR, K_TQ, K_TH = 130, 131, 132, 133
+"""The step's wheel torques, roll torque and theta_ref while Python runs C_roll (the kernel's PAUSE_ROLL)."""
+SW_ALPHA = 134
+NCS = 135
 
-ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW, ROLL_ROBUST = 0, 1, 2, 3, 4, 5
+ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW, ROLL_ROBUST, ROLL_ADAPTIVE = 0, 1, 2, 3, 4, 5, 6
 """C_roll twins (``cp[ROLL_KIND]``); ROLL_USER: a user's kernel (see docs/performance.md)."""
 
 # measurement vector mv: t, then MEAS_FIELDS
@@ -75,7 +92,10 @@ def reference(cp, v_ref, omega_ref):
 
 @njit(cache=True, nogil=True)
 def wip(cp, cs, mv, v_ref, pr, WF, WX):
-    """C_WIP, with the reference feed-forward when ``cp[W_FF]`` (its plan WF, WX); probe: v_est, pitch_est."""
+    """C_WIP, with the reference feed-forward when ``cp[W_FF]`` (its plan WF, WX); probe: v_est, pitch_est;
+    scheduled on the adaptive C_roll's J_hat (``cs[AD_J]``) when ``cp[SW_ON]`` (probe: wip_alpha)."""
+    if cp[SW_ON] != 0.0:
+        schedule_wip(cp, cs, pr)
     if cs[W_INIT] == 0.0:
         cs[W_PITCH] = mv[M_PITCH]
         cs[W_INIT] = 1.0
@@ -105,6 +125,21 @@ def wip(cp, cs, mv, v_ref, pr, WF, WX):
     pitch_plan(cp, cs, mv[M_T], v_ref, WF, WX)
     return cs[WF_UFF] - (cp[W_KP] * (pitch - cs[WF_PSI]) + cp[W_KW] * (wheel_rate - v_ref / r)
                          + cp[W_KPR] * (pitch_rate - cs[WF_PSID]) + cp[W_KI] * i)
+
+
+@njit(cache=True, nogil=True)
+def schedule_wip(cp, cs, pr):
+    """ScheduledWipController.update's blend: the gains nominal + alpha (envelope - nominal) when alpha moved."""
+    a = (cs[AD_J] - cp[SW_JL]) / (cp[SW_JH] - cp[SW_JL])
+    a = 0.0 if a < 0.0 else (1.0 if a > 1.0 else a)
+    al = cs[SW_ALPHA]
+    if abs(a - al) > cp[SW_STEP] or (a != al and (a == 0.0 or a == 1.0)):
+        cs[SW_ALPHA] = a
+        cp[W_KP] = cp[SW_NKP] + a * (cp[SW_EKP] - cp[SW_NKP])
+        cp[W_KW] = cp[SW_NKW] + a * (cp[SW_EKW] - cp[SW_NKW])
+        cp[W_KPR] = cp[SW_NKPR] + a * (cp[SW_EKPR] - cp[SW_NKPR])
+        cp[W_KI] = cp[SW_NKI] + a * (cp[SW_EKI] - cp[SW_NKI])
+        pr[2] = a
 
 
 @njit(cache=True, nogil=True)

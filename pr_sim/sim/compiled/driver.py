@@ -96,7 +96,7 @@ class CompiledDriver:
         k0 = k
         status, reason = Status.OK, ""
         fidx, fkind, fval = self._faults()
-        resume = False
+        resume = 0
         L._WARNINGS.clear()
         old_warning = mujoco.get_mju_user_warning()
         mujoco.set_mju_user_warning(L._capture_warning)
@@ -136,9 +136,9 @@ class CompiledDriver:
                         self.lp, self.ss, self.mv, self.x, pk.cp, pk.cs, pk.M, pk.buf, pk.us, pk.pr,
                         fidx, fkind, fval, lp.Q, lp.V, lp.S, lp.UM, lp.P, lp.XP, lp.XQ, lp.CG, lp.SCR, lp._acc6,
                         *pk.plans(), resume, fscan)
-                    resume = code == K.PAUSE
-                    if resume:  # in step k, after the follower's odometry: its Python part, then on with step k
-                        status, reason = self._follower_step(k)
+                    resume = 1 if code == K.PAUSE else (2 if code == K.PAUSE_ROLL else 0)
+                    if resume:  # in step k: the follower's Python part or C_roll's own update, then on with step k
+                        status, reason = self._follower_step(k) if resume == 1 else self._roll_step(k)
                         if status is not Status.OK:
                             break
                         continue
@@ -169,18 +169,37 @@ class CompiledDriver:
 
         return follow.scan_due(self.follower, self.loop.meas)
 
+    def _meas_now(self, k: int) -> Any:
+        """The loop's Measurements as sampled at step k (the kernel's values)."""
+        meas = self.loop.meas
+        meas.t = k * self.loop.cfg.control_dt
+        (meas.acc_x, meas.acc_y, meas.acc_z, meas.gyro_x, meas.gyro_y, meas.gyro_z, meas.att_roll,
+         meas.att_pitch, meas.wheel_angle_left, meas.wheel_angle_right, meas.roll_joint_angle,
+         meas.wheel_speed_left, meas.wheel_speed_right, meas.roll_joint_speed) = self.values.tolist()
+        return meas
+
+    def _roll_step(self, k: int) -> tuple[Status, str]:
+        """C_roll's own Python update at step k (a step its twin leaves to it: a retune, a fallback's start)."""
+        from pr_sim.sim import loop as L
+        from pr_sim.sim.compiled import blocks as B, twins_adaptive
+
+        pk = self.pk
+        meas = self._meas_now(k)
+        try:
+            pk.cs[B.K_TQ] = twins_adaptive.python_step(self.blocks[4], meas, float(pk.cs[B.K_TH]), pk.cp, pk.cs,
+                                                       pk.arr, pk.roll_probe)
+        except BaseException as exc:  # as a controller that raises on the Python path
+            return L._controller_failure(exc, meas.t)
+        return Status.OK, ""
+
     def _follower_step(self, k: int) -> tuple[Status, str]:
         """The follower's Python part at step k (FollowerBlock._on_scan, _follow), as its update runs it."""
         from pr_sim.sim import loop as L
         from pr_sim.sim.compiled import follow
 
         lp, pk = self.loop, self.pk
-        meas = lp.meas
-        t = k * lp.cfg.control_dt
-        meas.t = t
-        (meas.acc_x, meas.acc_y, meas.acc_z, meas.gyro_x, meas.gyro_y, meas.gyro_z, meas.att_roll,
-         meas.att_pitch, meas.wheel_angle_left, meas.wheel_angle_right, meas.roll_joint_angle,
-         meas.wheel_speed_left, meas.wheel_speed_right, meas.roll_joint_speed) = self.values.tolist()
+        meas = self._meas_now(k)
+        t = meas.t
         try:
             pk.arr["FQ"] = follow.at_pause(self.follower, meas, pk.cs, pk.arr["FQ"])
             twins.sync_previews(lp.controller, self.blocks, pk, self.follower.ref.preview)

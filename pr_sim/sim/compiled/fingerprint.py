@@ -39,13 +39,19 @@ def _functions(cls: type) -> list[tuple[str, FunctionType]]:
     return sorted(out, key=lambda x: x[0])
 
 
-def fingerprint(cls: type, *helpers: type) -> str:
-    """16 hex digits over the methods' source of ``cls``'s MRO (without ``object``) and of ``helpers``."""
+def fingerprint(cls: type, *helpers: Any) -> str:
+    """16 hex digits over the methods' source of ``cls``'s MRO (without ``object``) and of ``helpers`` (classes, their
+    MRO, or functions)."""
     key = (cls, *helpers)
     if key in _CACHE:
         return _CACHE[key]
     h = hashlib.sha256()
-    for c in [k for k in cls.__mro__ if k is not object] + [k for hc in helpers for k in hc.__mro__ if k is not object]:
+    for f in helpers:
+        if isinstance(f, FunctionType):
+            h.update(f"{f.__module__}.{f.__qualname__}\n".encode())
+            h.update(_source(f.__code__).encode())
+    classes = [k for hc in (cls, *helpers) if isinstance(hc, type) for k in hc.__mro__ if k is not object]
+    for c in classes:
         h.update(f"{c.__module__}.{c.__qualname__}\n".encode())
         h.update(repr(vars(c).get("signals", None)).encode())
         for name, f in _functions(c):

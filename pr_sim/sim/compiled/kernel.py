@@ -27,11 +27,14 @@ from numba import njit
 
 from pr_sim.sim.compiled import blocks as B
 from pr_sim.sim.compiled import blocks_follow as BF
+from pr_sim.sim.compiled import blocks_adaptive as BA
 from pr_sim.sim.compiled import blocks_robust as BR
 from pr_sim.sim.compiled.capi import mj_forwardSkip, mj_objectAcceleration, mj_step, mj_step1, mj_step2
 
-DONE, NONFINITE_SENSOR, NONFINITE_COMMAND, WARNING, TILT, CONTACT, PAUSE = 0, 1, 2, 3, 4, 5, 6
-"""PAUSE: stopped in step k after the follower's odometry, for its Python part; call again with ``resume``."""
+DONE, NONFINITE_SENSOR, NONFINITE_COMMAND, WARNING, TILT, CONTACT, PAUSE, PAUSE_ROLL = 0, 1, 2, 3, 4, 5, 6, 7
+"""PAUSE: stopped in step k after the follower's odometry, for its Python part; call again with ``resume`` 1.
+PAUSE_ROLL: stopped in step k at C_roll (its wheel torques and theta_ref in cs[K_TL], cs[K_TR], cs[K_TH]) for the
+block's own Python update; call again with its output in cs[K_TQ] and ``resume`` 2."""
 STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 OBJ_BODY = int(mujoco.mjtObj.mjOBJ_BODY)
 SEGMENT = 1000
@@ -188,7 +191,7 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
             ncon, C, body_mask, housing_mask, carried, no_carried, refs, noise, b0,
             si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, mv, x,
             cp, cs, M, buf, us, pr, fidx, fkind, fval,
-            Q, V, S, UM, P, XP, XQ, CG, SCR, acc6, PF, PB, WF, WX, HIST, FQ, resume, fscan):
+            Q, V, S, UM, P, XP, XQ, CG, SCR, acc6, PF, PB, WF, WX, HIST, FQ, SNAP, resume, fscan):
     dt = lf[F_DT]
     stride, n_sub = li[L_STRIDE], li[L_NSUB]
     upper, base = li[L_UPPER], li[L_BASE]
@@ -198,10 +201,13 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
     fol = cp[B.FO_ON] != 0.0
     po = int(cp[B.FO_NPR]) if fol else 0
     upd = int(cp[B.FO_UPD]) if fol else 1
+    nw = int(cp[B.W_NPR])
+    py, pw, pyw, prl = po, po + 1, po + 1 + nw, po + 2 + nw  # R's, C_WIP's, C_omega's and C_roll's probe
     first = True
     while k < k1:
         t = k * dt
-        if not (resume and first):
+        phase = resume if first else 0
+        if phase == 0:
             _sample(sd, k, noise[k - b0], si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, x)
             mv[0] = t
             for i in range(14):
@@ -213,31 +219,39 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
                 if (fk - 1) % upd == 0 or (fscan and first):
                     return k, PAUSE, 0
         first = False
-        if fol:
-            BF.follow_post(cp, cs, mv, pr[0:po])
-            v_ref, omega_ref = cs[B.FO_RV], cs[B.FO_RW]
+        if phase == 2:  # C_roll ran in Python for this step
+            tl, tr, tq = cs[B.K_TL], cs[B.K_TR], cs[B.K_TQ]
         else:
-            v_ref, omega_ref = refs[k - kref, 0], refs[k - kref, 1]
-        # Fig. 4: [follower,] R, C_WIP, C_omega, Q, C_roll; probe in the diagram's signal order
-        theta_ref = B.reference(cp, v_ref, omega_ref)
-        pr[po] = theta_ref
-        tau_v = B.wip(cp, cs, mv, v_ref, pr[po + 1:po + 3], WF, WX)
-        tau_w = B.yaw(cp, cs, mv, omega_ref, pr[po + 3:po + 4])
-        tl, tr = B.mixer(cp, tau_v, tau_w)
-        if kind == B.ROLL_LATERAL:
-            tq = B.lateral_accel(cp, cs, M, buf, mv, theta_ref, pr[po + 4:po + 7])
-        elif kind == B.ROLL_PREVIEW:
-            tq = B.preview_roll(cp, cs, M, buf, PF, PB, mv, theta_ref, pr[po + 4:po + 8])
-        elif kind == B.ROLL_ANGLE:
-            tq = B.roll_angle(cp, cs, mv, theta_ref)
-        elif kind == B.ROLL_ROBUST:
-            tq = BR.robust_roll(cp, cs, mv, theta_ref, pr[po + 4:po + 11])
-        elif kind == B.ROLL_USER:
-            tq = user_roll(us, mv, theta_ref)
-            for i in range(po + 4, npr):
-                pr[i] = us[i - po - 4]
-        else:
-            tq = 0.0
+            if fol:
+                BF.follow_post(cp, cs, mv, pr[0:po])
+                v_ref, omega_ref = cs[B.FO_RV], cs[B.FO_RW]
+            else:
+                v_ref, omega_ref = refs[k - kref, 0], refs[k - kref, 1]
+            # Fig. 4: [follower,] R, C_WIP, C_omega, Q, C_roll; probe in the diagram's signal order
+            theta_ref = B.reference(cp, v_ref, omega_ref)
+            pr[py] = theta_ref
+            tau_v = B.wip(cp, cs, mv, v_ref, pr[pw:pyw], WF, WX)
+            tau_w = B.yaw(cp, cs, mv, omega_ref, pr[pyw:pyw + 1])
+            tl, tr = B.mixer(cp, tau_v, tau_w)
+            if kind == B.ROLL_LATERAL:
+                tq = B.lateral_accel(cp, cs, M, buf, mv, theta_ref, pr[prl:prl + 3])
+            elif kind == B.ROLL_PREVIEW:
+                tq = B.preview_roll(cp, cs, M, buf, PF, PB, mv, theta_ref, pr[prl:prl + 4])
+            elif kind == B.ROLL_ANGLE:
+                tq = B.roll_angle(cp, cs, mv, theta_ref)
+            elif kind == B.ROLL_ROBUST:
+                tq = BR.robust_roll(cp, cs, mv, theta_ref, pr[prl:prl + 7])
+            elif kind == B.ROLL_ADAPTIVE:
+                tq, in_python = BA.adaptive_roll(cp, cs, M, buf, SNAP, mv, theta_ref, pr[prl:prl + 7])
+                if in_python:
+                    cs[B.K_TL], cs[B.K_TR], cs[B.K_TH] = tl, tr, theta_ref
+                    return k, PAUSE_ROLL, 0
+            elif kind == B.ROLL_USER:
+                tq = user_roll(us, mv, theta_ref)
+                for i in range(prl, npr):
+                    pr[i] = us[i - prl]
+            else:
+                tq = 0.0
         if not math.isfinite(tl + tr + tq):
             return k, NONFINITE_COMMAND, 0
         tl, tr, tq = _limits(tl, tr, tq, qvel, li, lf, fidx, fkind, fval)

@@ -26,25 +26,31 @@ from pr_sim.controllers.roll_angle import RollAngleController
 from pr_sim.controllers.roll_lateral_accel import LateralAccelRollController
 from pr_sim.controllers.roll_none import NoRollTorque
 from pr_sim.controllers.roll_preview import PreviewRollController
+from pr_sim.controllers.load_estimator import LoadEstimator
+from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
 from pr_sim.controllers.roll_balance import BalanceObserver, TorqueObserver
 from pr_sim.controllers.roll_robust import RobustLateralAccelController
 from pr_sim.controllers.wheel_load import WheelLoadEstimator
 from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.speed_plan import SpeedPlan
 from pr_sim.controllers.wip_feedforward import PitchPlan
+from pr_sim.controllers.wip_robust import ScheduledWipController, blend
 from pr_sim.controllers.yaw_rate import YawRateController
 from pr_sim.sim.compiled.fingerprint import fingerprint
 
 TWINNED: dict[type, str] = {ReferenceGenerator: "R", WipController: "wip", YawRateController: "yaw", Mixer: "mixer",
                             LateralAccelRollController: "roll", RollAngleController: "roll", NoRollTorque: "roll",
-                            PreviewRollController: "roll", FollowerBlock: "follower", RobustLateralAccelController: "roll"}
+                            PreviewRollController: "roll", FollowerBlock: "follower", RobustLateralAccelController: "roll",
+                            AdaptiveLateralAccelController: "roll", ScheduledWipController: "wip"}
 """The block classes with a compiled twin, and their slot in Fig. 4."""
 
 SLOTS = ("R", "wip", "yaw", "mixer", "roll", "follower")
 
-HELPERS: dict[type, tuple[type, ...]] = {WipController: (PitchPlan,), FollowerBlock: (SpeedPlan,),
+HELPERS: dict[type, tuple[Any, ...]] = {WipController: (PitchPlan,), FollowerBlock: (SpeedPlan,),
                                          RobustLateralAccelController: (WheelLoadEstimator, BalanceObserver,
-                                                                        TorqueObserver, RollAngleController)}
+                                                                        TorqueObserver, RollAngleController),
+                                         AdaptiveLateralAccelController: (LoadEstimator, RollAngleController),
+                                         ScheduledWipController: (PitchPlan, blend)}
 """Classes whose methods a block's twin also copies (in its fingerprint)."""
 
 FINGERPRINTS: dict[type, str] = {
@@ -59,6 +65,8 @@ FINGERPRINTS: dict[type, str] = {
     PreviewRollController: "4a32aa94a32df20a",
     FollowerBlock: "521316cdfc2e3b01",
     RobustLateralAccelController: "2e49a3b71bdcf4ad",
+    AdaptiveLateralAccelController: "49148019be3a1e3f",
+    ScheduledWipController: "a8f25bc50f0a18fd",
 }
 """The fingerprint of each block's code (its MRO's methods, :data:`HELPERS`' too) when its twin was last checked
 bit for bit; Fig4Controller's: the diagram's order of calls, which the kernel copies."""
@@ -68,6 +76,17 @@ def unsupported_config(b: Any) -> str:
     """Why a block whose class has a twin is configured beyond it ('' if it is not)."""
     if type(b) is RobustLateralAccelController and b.params.core != "balance":
         return f"lateral-accel-robust's core {b.params.core!r} has no compiled twin (core 'balance' has)"
+    if type(b) is AdaptiveLateralAccelController and len(b.adaptive.lock_in.freqs) != 2:
+        return "lateral-accel-adaptive with other than two dither tones has no compiled twin"
+    return ""
+
+
+def unsupported_diagram(c: Fig4Controller) -> str:
+    """Why the diagram's wiring is beyond the kernel ('' if it is not): the scheduled C_WIP reads the adaptive
+    C_roll's load estimate."""
+    if type(c.wip) is ScheduledWipController and (c.wip.source is not c.roll
+                                                  or type(c.roll) is not AdaptiveLateralAccelController):
+        return "the scheduled C_WIP reads a load estimate the kernel does not have (only the adaptive C_roll's)"
     return ""
 
 
@@ -91,7 +110,7 @@ def precheck(c: Any) -> str:
     """Why the compiled path cannot run controller ``c`` ('' if its structure allows it)."""
     if type(c) is not Fig4Controller:
         return f"controller {type(c).__name__} has no compiled twin"
-    why = stale(Fig4Controller)
+    why = stale(Fig4Controller) or unsupported_diagram(c)
     if why:
         return why
     blocks = (c.reference, c.wip, c.yaw, c.mixer, c.roll) + ((c.follower,) if c.follower is not None else ())

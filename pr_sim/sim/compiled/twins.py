@@ -35,7 +35,7 @@ from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.yaw_rate import YawRateController
 from pr_sim.interface import signals_of
 from pr_sim.sim.compiled import blocks as B
-from pr_sim.sim.compiled.structure import TWINNED, unsupported_config
+from pr_sim.sim.compiled.structure import TWINNED, unsupported_config, unsupported_diagram
 
 
 @dataclass(frozen=True)
@@ -87,6 +87,7 @@ def _pack_wip(b: WipController, cp: np.ndarray, cs: np.ndarray, arr: dict[str, n
         b.pitch, b.v, b._int, float(b._init), b._roll, b._cos, b._sin)
     plan = b._plan
     cp[B.W_FF] = float(plan is not None)
+    cp[B.W_NPR] = len(WipController.signals)
     if plan is not None:
         ff = plan.ff
         cp[[B.WF_A, B.WF_C, B.WF_AL, B.WF_SM, B.WF_W, B.WF_LPA, B.WF_M11, B.WF_M12, B.WF_D]] = (
@@ -250,6 +251,13 @@ def _register_more() -> None:
     from pr_sim.sim.compiled import twins_robust
 
     register_twin(RobustLateralAccelController, Twin(twins_robust.pack, twins_robust.unpack, "roll", twins_robust.step))
+    from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
+    from pr_sim.controllers.wip_robust import ScheduledWipController
+    from pr_sim.sim.compiled import twins_adaptive as TA
+
+    register_twin(AdaptiveLateralAccelController, Twin(TA.pack, TA.unpack, "roll", TA.step))
+    register_twin(ScheduledWipController, Twin(TA.pack_scheduled, TA.unpack_scheduled, "wip", TA.step_scheduled,
+                                               _preview_wip))
 
 
 def _pack_follower(b: FollowerBlock, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
@@ -320,10 +328,17 @@ class Packed:
     po: int = 0
     """Where R's signal starts in the diagram's probe (after the follower's)."""
 
+    @property
+    def roll_probe(self) -> np.ndarray:
+        """C_roll's part of the diagram's probe (a view)."""
+        prl = self.po + 2 + int(self.cp[B.W_NPR])
+        return self.pr[prl:prl + max(0, len(self.pr) - prl)]
+
     def plans(self) -> tuple[np.ndarray, ...]:
-        """(PF, PB, WF, WX, HIST, FQ) for the kernel."""
+        """(PF, PB, WF, WX, HIST, FQ, SNAP) for the kernel."""
         a = self.arr
-        return (*(a.get(n, _NO_PLAN) for n in ("PF", "PB", "WF", "WX")), *(a.get(n, _NO_PLAN2) for n in ("HIST", "FQ")))
+        return (*(a.get(n, _NO_PLAN) for n in ("PF", "PB", "WF", "WX")), *(a.get(n, _NO_PLAN2) for n in ("HIST", "FQ")),
+                a.get("SNAP", _NO_PLAN))
 
 
 _NO_PLAN2 = np.zeros((1, 3))
@@ -334,6 +349,9 @@ def fig4_blocks(c: Any) -> tuple[list[Any], str]:
     run them)."""
     if type(c) is not Fig4Controller:
         return [], f"controller {type(c).__name__} has no compiled twin"
+    why = unsupported_diagram(c)
+    if why:
+        return [], why
     blocks = [c.reference, c.wip, c.yaw, c.mixer, c.roll]
     slots = ["R", "wip", "yaw", "mixer", "roll"]
     if c.follower is not None:
@@ -382,6 +400,8 @@ def pack(c: Fig4Controller, blocks: list[Any], loop_ref: Any = None) -> Packed:
     us = user.fast_state if user is not None else np.zeros(1)
     arr["M"], arr["buf"] = np.ascontiguousarray(arr["M"]), np.ascontiguousarray(arr["buf"])
     po = len(signals_of(c.follower)) if c.follower is not None else 0
+    if "SNAP" in arr:
+        arr["SNAP"] = np.zeros(B.NCS + arr["buf"].size + 16)
     pk = Packed(cp, cs, arr["M"], arr["buf"], us, pr, user, arr, po)
     if loop_ref is not None:
         sync_previews(c, blocks, pk, diagram_preview(c, loop_ref))
@@ -402,5 +422,6 @@ def unpack(c: Fig4Controller, blocks: list[Any], pk: Packed) -> None:
     c.reference.probe[0] = c.probe[po]
     roll = blocks[4]
     n = len(getattr(roll, "probe", None) or ())
+    prl = po + 2 + int(pk.cp[B.W_NPR])
     if n and isinstance(roll.probe, list):
-        roll.probe[:] = c.probe[po + 4:po + 4 + n]
+        roll.probe[:] = c.probe[prl:prl + n]

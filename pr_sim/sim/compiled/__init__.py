@@ -7,13 +7,15 @@ twin (:mod:`pr_sim.sim.compiled.twins`) and the scenario's features are supporte
 otherwise ``python``, with the reason (metrics.json ``engine`` and
 ``engine_note``, and ``pr-sim bench``). See docs/performance.md.
 
-Supported: Fig. 4 with R, C_WIP (without the reference feed-forward),
-C_omega, Q and C_roll = ``lateral-accel`` (incl. ``uncompensated``),
-``roll-angle``, ``none`` or a user's C_roll with a twin; sensors without
-transport delay, faults or a slower accelerometer/gyro refresh (the attitude
-output's refresh and the internal low-pass are supported); events (pushes,
-payload, actuator faults) and the world tick (person, range finder), run by
-Python between kernel calls; recording in chunks (long runs).
+Supported: Fig. 4 with every built-in block (R, C_WIP with or without
+the feed-forward and the scheduled gains, C_omega, Q, each built-in C_roll,
+the follower) or a user's C_roll with a twin; sensors without transport
+delay, faults or a slower accelerometer/gyro refresh (the attitude output's
+refresh and the internal low-pass are supported); events (pushes, payload,
+actuator faults) and the world tick (person, range finder), run by Python
+between kernel calls; recording in chunks (long runs). A block whose code
+changed since its twin was checked runs the Python path
+(:mod:`pr_sim.sim.compiled.structure`).
 """
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
 """Whether Fig. 4's blocks can run compiled, decided without importing numba.
 
 :func:`precheck` looks only at the controller's structure and its blocks'
-classes, so a run the compiled path cannot take (a user's controller, the
-adaptive or robust C_roll) never pays numba's import and
+classes, so a run the compiled path cannot take (a user's controller, a
+block changed since its twin was checked) never pays numba's import and
 memory (about 0.5 s and 80 MB: a 3600 s run with a user C_roll stays within
 its memory bound). :mod:`pr_sim.sim.compiled.twins` then makes the full
 check; it holds its registry to :data:`TWINNED` when imported.

@@ -237,6 +237,34 @@ def test_stepping_a_compiled_simulation_matches_one_run() -> None:
     assert m.acc_y == res.meas[-1, 1] and m.t == res.t[-1]
 
 
+@pytest.mark.parametrize("scenario, ov", [("follow-zigzag", {"duration": 2.0}),
+                                          ("flat-turn-load", {"duration": 2.0}),
+                                          ("bump", {"duration": 2.0, "roll_controller": "lateral-accel-adaptive"})])
+def test_stepping_with_python_instants_matches_one_run(scenario: str, ov: dict[str, Any]) -> None:
+    """Simulation.step(n) in uneven pieces ends and resumes the kernel around the follower's and the adaptive
+    C_roll's Python steps: the same rows and probe as one compiled run and as the Python path."""
+    import os
+
+    import pr_sim
+
+    whole = pr_sim.load(scenario, engine="compiled", **ov)
+    res = whole.run()
+    sim = pr_sim.load(scenario, engine="compiled", **ov)
+    for n in (1, 9, 10, 11, 333, 5000):
+        sim.step(n)
+    assert sim.loop.engine == "compiled" and whole.loop.engine == "compiled", sim.loop.engine_note
+    part = sim.loop.result()
+    os.environ["PR_SIM_ENGINE"] = "python"
+    try:
+        ref = pr_sim.load(scenario, **ov).run()
+    finally:
+        os.environ.pop("PR_SIM_ENGINE")
+    for r in (part, ref):
+        assert r.n == res.n
+        for f in ("qpos", "meas", "probe", "tau"):
+            assert np.array_equal(getattr(r, f).view(np.uint8), getattr(res, f).view(np.uint8)), f
+
+
 def test_a_user_roll_controller_opts_into_the_compiled_path(tmp_path: Path,
                                                             capsys: pytest.CaptureFixture[str]) -> None:
     """A user's C_roll with a numba ``fast_kernel`` and a ``fast_state`` array runs compiled, bit-identical."""

@@ -92,11 +92,9 @@ class CompiledDriver:
         next_ev = ev[ev_i].step if ev_i < len(ev) else -1
         world_tick = lp.world.tick if lp.world is not None else None
         s, ctx, seg, pk = lp.sensors, lp.ctx, self.segment, self.pk
-        row0 = lp.base
-        k0 = k
+        row0, k0, resume = lp.base, k, 0
         status, reason = Status.OK, ""
         fidx, fkind, fval = self._faults()
-        resume = 0
         L._WARNINGS.clear()
         old_warning = mujoco.get_mju_user_warning()
         mujoco.set_mju_user_warning(L._capture_warning)
@@ -128,17 +126,14 @@ class CompiledDriver:
                         k1 = min(k1, next_ev)
                     if w_next > k:
                         k1 = min(k1, w_next)
-                    refs = np.ascontiguousarray(lp.refs[k:k1], dtype=float)
                     fscan = self.follower is not None and not resume and self._scan_due()
                     k, code, aux = seg(
-                        m._address, d._address, k, k1, row0, k, self.li, self.lf, *args_d, refs, self.noise, s._b0,
-                        self.si, self.res, self.inv, self.alpha, self.enc_res, self.inv_dt, self.values, self.prev,
-                        self.lp, self.ss, self.mv, self.x, pk.cp, pk.cs, pk.M, pk.buf, pk.us, pk.pr,
+                        m._address, d._address, k, k1, row0, k, self.li, self.lf, *args_d,
+                        np.ascontiguousarray(lp.refs[k:k1], dtype=float), self.noise, s._b0, *self._args(),
                         fidx, fkind, fval, lp.Q, lp.V, lp.S, lp.UM, lp.P, lp.XP, lp.XQ, lp.CG, lp.SCR, lp._acc6,
                         *pk.plans(), resume, fscan)
-                    resume = 1 if code == K.PAUSE else (2 if code == K.PAUSE_ROLL else 0)
+                    resume, status, reason = self._python_instant(code, k)
                     if resume:  # in step k: the follower's Python part or C_roll's own update, then on with step k
-                        status, reason = self._follower_step(k) if resume == 1 else self._roll_step(k)
                         if status is not Status.OK:
                             break
                         continue
@@ -163,6 +158,20 @@ class CompiledDriver:
         elif k >= n:
             lp.done = True
         return k - k0
+
+    def _python_instant(self, code: int, k: int) -> tuple[int, Status, str]:
+        """(how the kernel resumes step k, status, reason) after a pause: the blocks' Python part done."""
+        if code == K.PAUSE:
+            return (1, *self._follower_step(k))
+        if code == K.PAUSE_ROLL:
+            return (2, *self._roll_step(k))
+        return 0, Status.OK, ""
+
+    def _args(self) -> tuple[Any, ...]:
+        """The sensors' and blocks' arrays, in the kernel's order."""
+        pk = self.pk
+        return (self.si, self.res, self.inv, self.alpha, self.enc_res, self.inv_dt, self.values, self.prev, self.lp,
+                self.ss, self.mv, self.x, pk.cp, pk.cs, pk.M, pk.buf, pk.us, pk.pr)
 
     def _scan_due(self) -> bool:
         from pr_sim.sim.compiled import follow

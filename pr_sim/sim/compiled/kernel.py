@@ -187,6 +187,34 @@ def _record(j, k, stride, qpos, qvel, sd, values, tl, tr, tq, pr, cg_pos, acc6, 
 
 
 @njit(cache=True, nogil=True)
+def _wheels(cp, cs, mv, v_ref, omega_ref, pr, WF, WX, po, nw):
+    """Fig. 4's R, C_WIP, C_omega, Q: (tau_L, tau_R, theta_ref); probe in the diagram's signal order from ``po``."""
+    theta_ref = B.reference(cp, v_ref, omega_ref)
+    pr[po] = theta_ref
+    pw = po + 1
+    tau_v = B.wip(cp, cs, mv, v_ref, pr[pw:pw + nw], WF, WX)
+    tau_w = B.yaw(cp, cs, mv, omega_ref, pr[pw + nw:pw + nw + 1])
+    tl, tr = B.mixer(cp, tau_v, tau_w)
+    return tl, tr, theta_ref
+
+
+@njit(cache=True, nogil=True)
+def _roll(kind, cp, cs, M, buf, PF, PB, SNAP, mv, theta_ref, pr, prl):
+    """The built-in C_roll of ``kind``: (tau_roll, True if this step is for the block's own Python code)."""
+    if kind == B.ROLL_LATERAL:
+        return B.lateral_accel(cp, cs, M, buf, mv, theta_ref, pr[prl:prl + 3]), False
+    if kind == B.ROLL_PREVIEW:
+        return B.preview_roll(cp, cs, M, buf, PF, PB, mv, theta_ref, pr[prl:prl + 4]), False
+    if kind == B.ROLL_ANGLE:
+        return B.roll_angle(cp, cs, mv, theta_ref), False
+    if kind == B.ROLL_ROBUST:
+        return BR.robust_roll(cp, cs, mv, theta_ref, pr[prl:prl + 7]), False
+    if kind == B.ROLL_ADAPTIVE:
+        return BA.adaptive_roll(cp, cs, M, buf, SNAP, mv, theta_ref, pr[prl:prl + 7])
+    return 0.0, False
+
+
+@njit(cache=True, nogil=True)
 def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos, xquat, xipos, wn,
             ncon, C, body_mask, housing_mask, carried, no_carried, refs, noise, b0,
             si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, mv, x,
@@ -202,7 +230,7 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
     po = int(cp[B.FO_NPR]) if fol else 0
     upd = int(cp[B.FO_UPD]) if fol else 1
     nw = int(cp[B.W_NPR])
-    py, pw, pyw, prl = po, po + 1, po + 1 + nw, po + 2 + nw  # R's, C_WIP's, C_omega's and C_roll's probe
+    prl = po + 2 + nw  # C_roll's probe
     first = True
     while k < k1:
         t = k * dt
@@ -227,31 +255,16 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
                 v_ref, omega_ref = cs[B.FO_RV], cs[B.FO_RW]
             else:
                 v_ref, omega_ref = refs[k - kref, 0], refs[k - kref, 1]
-            # Fig. 4: [follower,] R, C_WIP, C_omega, Q, C_roll; probe in the diagram's signal order
-            theta_ref = B.reference(cp, v_ref, omega_ref)
-            pr[py] = theta_ref
-            tau_v = B.wip(cp, cs, mv, v_ref, pr[pw:pyw], WF, WX)
-            tau_w = B.yaw(cp, cs, mv, omega_ref, pr[pyw:pyw + 1])
-            tl, tr = B.mixer(cp, tau_v, tau_w)
-            if kind == B.ROLL_LATERAL:
-                tq = B.lateral_accel(cp, cs, M, buf, mv, theta_ref, pr[prl:prl + 3])
-            elif kind == B.ROLL_PREVIEW:
-                tq = B.preview_roll(cp, cs, M, buf, PF, PB, mv, theta_ref, pr[prl:prl + 4])
-            elif kind == B.ROLL_ANGLE:
-                tq = B.roll_angle(cp, cs, mv, theta_ref)
-            elif kind == B.ROLL_ROBUST:
-                tq = BR.robust_roll(cp, cs, mv, theta_ref, pr[prl:prl + 7])
-            elif kind == B.ROLL_ADAPTIVE:
-                tq, in_python = BA.adaptive_roll(cp, cs, M, buf, SNAP, mv, theta_ref, pr[prl:prl + 7])
-                if in_python:
-                    cs[B.K_TL], cs[B.K_TR], cs[B.K_TH] = tl, tr, theta_ref
-                    return k, PAUSE_ROLL, 0
-            elif kind == B.ROLL_USER:
+            tl, tr, theta_ref = _wheels(cp, cs, mv, v_ref, omega_ref, pr, WF, WX, po, nw)
+            if kind == B.ROLL_USER:
                 tq = user_roll(us, mv, theta_ref)
                 for i in range(prl, npr):
                     pr[i] = us[i - prl]
             else:
-                tq = 0.0
+                tq, in_python = _roll(kind, cp, cs, M, buf, PF, PB, SNAP, mv, theta_ref, pr, prl)
+                if in_python:
+                    cs[B.K_TL], cs[B.K_TR], cs[B.K_TH] = tl, tr, theta_ref
+                    return k, PAUSE_ROLL, 0
         if not math.isfinite(tl + tr + tq):
             return k, NONFINITE_COMMAND, 0
         tl, tr, tq = _limits(tl, tr, tq, qvel, li, lf, fidx, fkind, fval)

@@ -1,9 +1,10 @@
 """The compiled fast path is bit-identical to the Python loop: the same trace.parquet bytes, the same metrics.
 
 On the paper's turn 1 (flat-turn), the bump, a baggage run with [[payload]] events, a course with a lateral
-push and a kerb course, and the roll-angle and locked robots; a following run (the leg tracker has no
-compiled twin) and a sensor delay fall back to the Python path and say so; the same seed twice gives the
-same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
+push and a kerb course, and the roll-angle and locked robots; the preview C_roll with C_WIP's feed-forward on
+the turn; following a person (follow-zigzag: the leg tracker's scan and path following in Python at the steps
+the kernel stops in, its preview replanned 100 times a second); a sensor delay, the scheduled C_WIP and the
+robust C_roll fall back to the Python path and say so; the same seed twice gives the same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
 """
 from __future__ import annotations
 
@@ -21,6 +22,8 @@ from pr_sim.status import Status
 pytest.importorskip("numba")
 
 ENGINE_KEYS = ("engine", "engine_note")
+ZERO = "class Zero:\n    def reset(self, robot): pass\n    def update(self, meas, theta_ref): return 0.0\n"
+"""A user's C_roll without a compiled twin."""
 RECORD = ("qpos", "qvel", "sensordata", "tau", "meas", "probe", "body_pos", "body_quat", "cg", "scrape")
 
 
@@ -101,6 +104,84 @@ def test_kerb_course_is_bit_identical(tmp_path: Path) -> None:
     assert fa.metrics["engine"] == "compiled"
 
 
+def test_flat_turn_with_the_preview_and_the_feedforward_is_bit_identical(tmp_path: Path) -> None:
+    """lateral-accel-preview (its plan of the whole timeline) and C_WIP's reference feed-forward, compiled."""
+    py, fa = _same("flat-turn", {"preview": True, "wip_feedforward": True}, tmp_path)
+    assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert "PreviewRollController" in fa.metrics["engine_note"]
+    c = fa.sim.controller
+    assert c.wip._plan is not None and c.wip._plan._version == 1 and c.roll._version == 1
+    assert fa.status == Status.OK and abs(fa.metrics["steady_a_y_true"]) < 0.05
+    assert np.abs(fa.result.probe[:, list(fa.result.probe_names).index("roll_plan")]).max() > 0.05  # it leaned
+
+
+def test_preview_alone_is_bit_identical(tmp_path: Path) -> None:
+    py, fa = _same("flat-turn", {"roll_controller": "lateral-accel-preview", "duration": 8.0}, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and "PreviewRollController" in fa.metrics["engine_note"]
+
+
+def test_following_a_person_is_bit_identical(tmp_path: Path) -> None:
+    """follow-zigzag (leg-tracker-plan, the feed-forward, the preview C_roll): the whole 16 s run compiled."""
+    py, fa = _same("follow-zigzag", {}, tmp_path)
+    assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert "FollowerBlock" in fa.metrics["engine_note"]
+    f = fa.sim.controller.follower
+    assert f.tracking and f.preview.version > 1000  # the person was tracked and the preview replanned
+    assert fa.metrics["min_person_distance"] > 0.5 and fa.metrics["person_lost_time"] <= 1.0  # the scenario's bounds
+
+
+def test_the_first_leg_tracker_is_bit_identical(tmp_path: Path) -> None:
+    """leg-tracker (no speed plan: the demand rate-limited, the references low-passed), the paper's C_roll."""
+    py, fa = _same("follow-zigzag", {"follower": "leg-tracker", "wip_feedforward": False, "preview": False,
+                                     "duration": 6.0}, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and "FollowerBlock" in fa.metrics["engine_note"]
+
+
+def test_the_robust_roll_loop_is_bit_identical_on_the_turn_and_the_courses(tmp_path: Path) -> None:
+    """lateral-accel-robust (the course suite's new loop) on turn 1, a mid-turn push and a kerb."""
+    py, fa = _same("flat-turn", {"roll_controller": "lateral-accel-robust", "duration": 10.0}, tmp_path / "turn")
+    assert fa.metrics["engine"] == "compiled" and "RobustLateralAccelController" in fa.metrics["engine_note"]
+    for name in ("push-stand-100N-left", "kerb-2cm-1.11-left"):
+        course, ctl = _course(name)
+        py, fa = _same(course.scenario, dict(ctl["robust"]), tmp_path / name)
+        assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+        roll = fa.sim.controller.roll
+        assert roll.hold_steps + roll.recover_steps > 0 or abs(roll.push.d_hat) > 0.0, name  # its modes ran
+
+
+def test_the_baggage_configuration_is_bit_identical(tmp_path: Path) -> None:
+    """flat-turn-load as it is: the adaptive C_roll (lock-in, retunes in Python every 10 ms) and the scheduled
+    C_WIP, baggage loaded at 9 s and unloaded at 13 s."""
+    py, fa = _same("flat-turn-load", {}, tmp_path)
+    assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert "AdaptiveLateralAccelController" in fa.metrics["engine_note"]
+    assert "ScheduledWipController" in fa.metrics["engine_note"]
+    roll = fa.sim.controller.roll
+    assert roll.retunes > 10 and fa.status == Status.OK
+    j = fa.result.probe[:, list(fa.result.probe_names).index("J_hat")]
+    assert j.max() > 1.3 * j[1000]  # the load was seen
+
+
+def test_the_adaptive_loops_fallback_is_bit_identical(tmp_path: Path) -> None:
+    """The bump with the adaptive C_roll: its wheel-lift guard starts the roll-angle fallback (made in Python)."""
+    py, fa = _same("bump", {"roll_controller": "lateral-accel-adaptive"}, tmp_path)
+    assert fa.metrics["engine"] == "compiled"
+    roll = fa.sim.controller.roll
+    assert roll.fallbacks >= 1 and roll.fallback_steps > 100
+
+
+def test_the_robust_loops_paper_core_falls_back(tmp_path: Path) -> None:
+    from pr_sim.experiment.runner import prepare
+
+    _, _, sim = prepare("flat-turn", {"duration": 0.2, "roll_controller": "lateral-accel-robust",
+                                      "engine": "compiled"}, from_text=False)
+    from dataclasses import replace
+
+    sim.controller.roll.params = replace(sim.controller.roll.params, core="paper")
+    sim.run()
+    assert sim.loop.engine == "python" and "core 'paper' has no compiled twin" in sim.loop.engine_note
+
+
 @pytest.mark.parametrize("scenario, ov", [("flat-turn-roll-angle", {"duration": 5.0}),
                                           ("bump-locked", {"duration": 3.0}),
                                           ("flat-turn", {"duration": 3.0, "imu_bandwidth": 40.0}),
@@ -111,18 +192,21 @@ def test_other_builtin_blocks_are_bit_identical(tmp_path: Path, scenario: str, o
 
 
 @pytest.mark.parametrize("scenario, ov, why", [
-    ("follow-street", {"duration": 1.0}, "follower FollowerBlock has no compiled twin"),
+    ("flat-turn", {"duration": 1.0, "isolate": True}, "has no compiled twin"),
     ("flat-turn", {"duration": 1.0, "imu_delay_steps": 2}, "general sensor path"),
-    ("flat-turn", {"duration": 1.0, "roll_controller": "lateral-accel-robust"}, "has no compiled twin"),
+    ("flat-turn", {"duration": 1.0, "roll_controller": "ZERO"}, "roll block GuardedRoll has no compiled twin"),
 ])
 def test_unsupported_runs_fall_back_and_say_why(tmp_path: Path, scenario: str, ov: dict[str, Any], why: str) -> None:
+    if ov.get("roll_controller") == "ZERO":  # a user's C_roll in Python (every built-in block has a twin)
+        (tmp_path / "zero.py").write_text(ZERO)
+        ov = {**ov, "roll_controller": f"{tmp_path / 'zero.py'}:Zero"}
     py, fa = _same(scenario, ov, tmp_path)
     assert fa.metrics["engine"] == "python"
     assert why in fa.metrics["engine_note"]
 
 
 def test_compiled_requested_but_unsupported_says_so(capsys: pytest.CaptureFixture[str]) -> None:
-    run = execute("follow-street", {"duration": 0.5, "engine": "compiled"}, from_text=False)
+    run = execute("flat-turn", {"duration": 0.5, "engine": "compiled", "imu_delay_steps": 2}, from_text=False)
     assert run.metrics["engine"] == "python"
     assert "engine = compiled: running the Python path" in capsys.readouterr().err
 
@@ -151,6 +235,34 @@ def test_stepping_a_compiled_simulation_matches_one_run() -> None:
     assert np.array_equal(part.meas, res.meas) and np.array_equal(part.qpos, res.qpos)
     m = sim.measurements
     assert m.acc_y == res.meas[-1, 1] and m.t == res.t[-1]
+
+
+@pytest.mark.parametrize("scenario, ov", [("follow-zigzag", {"duration": 2.0}),
+                                          ("flat-turn-load", {"duration": 2.0}),
+                                          ("bump", {"duration": 2.0, "roll_controller": "lateral-accel-adaptive"})])
+def test_stepping_with_python_instants_matches_one_run(scenario: str, ov: dict[str, Any]) -> None:
+    """Simulation.step(n) in uneven pieces ends and resumes the kernel around the follower's and the adaptive
+    C_roll's Python steps: the same rows and probe as one compiled run and as the Python path."""
+    import os
+
+    import pr_sim
+
+    whole = pr_sim.load(scenario, engine="compiled", **ov)
+    res = whole.run()
+    sim = pr_sim.load(scenario, engine="compiled", **ov)
+    for n in (1, 9, 10, 11, 333, 5000):
+        sim.step(n)
+    assert sim.loop.engine == "compiled" and whole.loop.engine == "compiled", sim.loop.engine_note
+    part = sim.loop.result()
+    os.environ["PR_SIM_ENGINE"] = "python"
+    try:
+        ref = pr_sim.load(scenario, **ov).run()
+    finally:
+        os.environ.pop("PR_SIM_ENGINE")
+    for r in (part, ref):
+        assert r.n == res.n
+        for f in ("qpos", "meas", "probe", "tau"):
+            assert np.array_equal(getattr(r, f).view(np.uint8), getattr(res, f).view(np.uint8)), f
 
 
 def test_a_user_roll_controller_opts_into_the_compiled_path(tmp_path: Path,
@@ -265,10 +377,10 @@ def test_the_kernel_is_compiled_once_and_cached_across_processes(tmp_path: Path)
 def test_a_run_without_twins_never_imports_numba() -> None:
     """The structural precheck decides before numba is imported: a long run with a C_roll that has no twin pays
     neither numba's start-up nor its memory (the 3600 s run's memory bound, issue 18), and says why."""
-    code = ("import sys, pr_sim\n"
-            "r = pr_sim.run('stand-still', duration=41.0, roll_controller='lateral-accel-robust')\n"
+    code = ("import sys, pr_sim\n" + ZERO +
+            "r = pr_sim.run('stand-still', duration=41.0, roll_controller=Zero)\n"
             "print(r.metrics['engine'], 'numba' in sys.modules, r.metrics['engine_note'])\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     engine, numba_loaded, note = out.stdout.split(maxsplit=2)
-    assert (engine, numba_loaded) == ("python", "False") and "RobustLateralAccelController" in note
+    assert (engine, numba_loaded) == ("python", "False") and "has no compiled twin" in note

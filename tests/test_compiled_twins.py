@@ -31,7 +31,7 @@ def _blocks(roll: str, **ov: Any) -> dict[str, Any]:
     return {"R": c.reference, "wip": c.wip, "yaw": c.yaw, "mixer": c.mixer, "roll": c.roll}
 
 
-def _inputs(seed: int) -> list[tuple[Measurements, Any]]:
+def _inputs(seed: int, joint: float | None = None, mild: bool = False) -> list[tuple[Measurements, Any]]:
     """Measurement rows and (v_ref, omega_ref, theta_ref, tau pair) inputs, with the awkward cases mixed in."""
     rng = np.random.default_rng(seed)
     rows, held = [], (0.0, 0.0)
@@ -39,15 +39,19 @@ def _inputs(seed: int) -> list[tuple[Measurements, Any]]:
         # Measurements' field order: acc xyz, gyro xyz, att roll/pitch, wheel angles, wheel speeds, roll joint
         v = rng.normal(0.0, [1, 2, 1, 0.5, 0.5, 1, 0, 0, 3, 3, 0.05, 0.05, 0.1, 0.5])
         v[10:12] += rng.normal(0.0, 5.0)
+        if mild:  # small readings (the adaptive loop off its torque limit: its dither and damping run)
+            v *= 0.01
         if k % 10 == 0:
             held = (float(rng.normal(0, 0.1)), float(rng.normal(0, 0.05)))
         v[6], v[7] = held
-        if rng.random() < 0.01:
+        if rng.random() < (0.001 if mild else 0.01):
             v[13] += rng.choice([-1.0, 1.0]) * 5.0  # a housing-rate spike: the wheel-lift guard
         if rng.random() < 0.01:
             v[11] += 3.0  # the wheels disagree with the gyro: C_omega's slip check
         if rng.random() < 0.003:
             v[rng.choice([1, 3])] = rng.choice([math.nan, math.inf])
+        if joint is not None:  # the roll joint within its stops, now and then on one (the robust loop's RECOVER)
+            v[12] = rng.normal(0.0, joint) if rng.random() > 0.02 else rng.choice([-1.0, 1.0]) * 0.44
         meas = Measurements(k * 1e-3, *map(float, v))
         rows.append((meas, (float(rng.normal(1, 0.5)), float(rng.normal(0, 1)), float(rng.normal(0, 0.1)),
                             (float(rng.normal(0, 5)), float(rng.normal(0, 5))))))
@@ -80,8 +84,30 @@ def _bits(x: Any) -> bytes:
     return np.asarray(x, dtype=float).tobytes()
 
 
-def compare(slot: str, block: Any, twin: Any, seed: int = 0) -> int:
-    """Step ``block`` and ``twin`` side by side; return the first step whose output or probe differs (-1: none)."""
+def _preview(seed: int, n: int = 76, dt: float = 0.02) -> Any:
+    """A preview as the follower fills it (changed in place, ``version`` bumped); see :func:`_replan`."""
+    from pr_sim.interface import Preview
+
+    pv = Preview(0.0, dt, np.zeros(n), np.zeros(n), n, 0)
+    _replan(pv, np.random.default_rng(seed), 0.0)
+    return pv
+
+
+def _replan(pv: Any, rng: np.random.Generator, t: float) -> None:
+    """New samples from time t on (a smooth speed ramp, a turn), the next version."""
+    s = np.arange(pv.n) * pv.dt
+    pv.v_ref[:] = np.clip(rng.normal(1.0, 0.3) + rng.normal(0, 0.5) * s, 0.0, 2.0)
+    pv.omega_ref[:] = rng.normal(0, 0.8) * np.sin(rng.uniform(0.5, 3.0) * s + rng.uniform(0, 3))
+    pv.t0 = t
+    pv.version += 1
+
+
+def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, replan: int = 0,
+            joint: float | None = None) -> int:
+    """Step ``block`` and ``twin`` side by side; return the first step whose output or probe differs (-1: none).
+
+    A preview-reading block is given ``pv`` (as Fig. 4 does); with ``replan``, the preview changes every
+    ``replan`` steps (as the follower's does) and the twin is told as the driver tells it."""
     from pr_sim.sim.compiled import blocks as B
 
     cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {"M": np.zeros((1, 1)), "buf": np.zeros((2, 1))}
@@ -89,10 +115,109 @@ def compare(slot: str, block: Any, twin: Any, seed: int = 0) -> int:
     arr = {k: np.ascontiguousarray(v) for k, v in arr.items()}
     probe = getattr(block, "probe", None) or []
     pr = np.array(probe, dtype=float)
-    for k, (meas, u) in enumerate(_inputs(seed)):
+    rng = np.random.default_rng(seed + 100)
+    if twin.preview is not None:
+        twin.preview(block, pv, cs, arr)
+    for k, (meas, u) in enumerate(_inputs(seed, joint)):
+        if replan and k and k % replan == 0:
+            _replan(pv, rng, meas.t)
+            twin.preview(block, pv, cs, arr)
+        if twin.preview is not None:
+            block.preview = pv
         want = _py_call(slot, block, meas, u)
         got = twin.step(cp, cs, arr, _mv(meas), _twin_input(slot, u), pr)
         if _bits(want) != _bits(got) or _bits(getattr(block, "probe", None) or []) != _bits(pr):
+            return k
+    return -1
+
+
+def compare_two(slot: str, a: Any, b: Any, twin: Any, seed: int = 0, joint: float | None = None,
+                mild: bool = False) -> int:
+    """For a twin that runs its block's own Python code at some steps: block ``a`` stepped in Python, a second one,
+    ``b``, through its twin (u: (b, meas, theta_ref)); the first step whose output or probe differs, or -1."""
+    from pr_sim.sim.compiled import blocks as B
+
+    cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {"M": np.zeros((1, 1)), "buf": np.zeros((2, 1))}
+    twin.pack(b, cp, cs, arr)
+    pr = np.array(b.probe, dtype=float)
+    for k, (meas, u) in enumerate(_inputs(seed, joint, mild)):
+        want = a.update(meas, u[2] * (0.1 if mild else 1.0))
+        got = twin.step(cp, cs, arr, _mv(meas), (b, meas, u[2] * (0.1 if mild else 1.0)), pr)
+        if _bits(want) != _bits(got) or _bits(a.probe) != _bits(pr):
+            return k
+    return -1
+
+
+def compare_scheduled(block: Any, twin: Any, seed: int = 0, seen: list[float] | None = None) -> int:
+    """The scheduled C_WIP against its twin, its source's J_hat swept twice across the blend's range (noisy)."""
+    from types import SimpleNamespace
+
+    from pr_sim.sim.compiled import blocks as B
+
+    rng = np.random.default_rng(seed + 7)
+    block.source = SimpleNamespace(load_estimate=3.0)
+    cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {}
+    twin.pack(block, cp, cs, arr)
+    pr = np.array(block.probe, dtype=float)
+    j = 3.0
+    for k, (meas, u) in enumerate(_inputs(seed)):
+        j = 9.0 + 6.5 * math.sin(2 * math.pi * k / 1500) + float(rng.normal(0.0, 0.3)) if k % 5 == 0 else j
+        block.source.load_estimate = j
+        want = block.update(meas, u[0])
+        got = twin.step(cp, cs, arr, _mv(meas), (u[0], j), pr)
+        if _bits(want) != _bits(got) or _bits(block.probe) != _bits(pr):
+            return k
+        if seen is not None:
+            seen.append(block.alpha)
+    return -1
+
+
+def _follower_inputs(seed: int) -> list[Measurements]:
+    """The robot driving at about 0.5 m/s with sensor noise and a person 1.2-1.5 m ahead, scanned at 25 Hz
+    (two legs, then a lone leg, then nobody for 1.7 s, then two legs: acquire, follow, lose, acquire again)."""
+    from pr_sim.interface import Scan
+
+    rng = np.random.default_rng(seed)
+    n_beams = 181
+    ang = -math.pi / 2 + math.pi / 180 * np.arange(n_beams)
+    scan = Scan(-math.pi / 2, math.pi / 180, 8.0, 0.9, 0.1, np.full(n_beams, np.inf), -1.0, 0)
+    rows = []
+    for k in range(STEPS):
+        t = k * 1e-3
+        if k % 40 == 0:
+            scan = Scan(scan.angle_min, scan.angle_increment, scan.range_max, scan.height, scan.forward,
+                        np.full(n_beams, np.inf), t, scan.seq + 1)
+            d, y = 1.3 + 0.2 * math.sin(t), 0.15 * math.sin(0.7 * t)
+            legs = [] if 1.1 < t < 2.8 else ([(d, y + 0.1)] if 0.8 < t < 1.1 else [(d, y - 0.1), (d, y + 0.1)])
+            for cx, cy in legs:  # rays against circles of radius 0.06 (scanner frame, x' ahead of the scanner)
+                bx, by = cx - scan.forward, cy
+                proj = bx * np.cos(ang) + by * np.sin(ang)
+                disc = proj ** 2 - (bx * bx + by * by - 0.06 ** 2)
+                hit = (disc >= 0) & (proj > 0)
+                r = np.where(hit, proj - np.sqrt(np.maximum(disc, 0.0)), np.inf)
+                scan.ranges[:] = np.minimum(scan.ranges, r)
+        v = rng.normal(0.0, [0.3, 0.3, 0.3, 0.02, 0.02, 0.05, 0.002, 0.002, 0.1, 0.1, 0.002, 0.1, 0.1, 0.05])
+        v[10:12] += 5.0  # wheel speeds: 0.5 m/s
+        v[6] += 0.01
+        rows.append(Measurements(t, *map(float, v), scan=scan))
+    return rows
+
+
+def compare_follower(a: Any, b: Any, twin: Any, seed: int = 0) -> int:
+    """Step follower ``a`` (Python) and a second one, ``b``, through its twin (the kernel's 1 kHz part, its own
+    Python methods at the steps the kernel stops in); the first step whose references or probe differ, or -1."""
+    from pr_sim.sim.compiled import blocks as B
+
+    cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {}
+    twin.pack(b, cp, cs, arr)
+    pr = np.zeros(len(b.probe))
+    for k, meas in enumerate(_follower_inputs(seed)):
+        ref = a.update(meas, References())
+        got = twin.step(cp, cs, arr, _mv(meas), (b, meas), pr)
+        if _bits([ref.v_ref, ref.omega_ref]) != _bits(got) or _bits(a.probe) != _bits(pr):
+            return k
+        if k % 10 == 0 and (_bits(a.preview.v_ref) != _bits(b.preview.v_ref)
+                            or _bits(a.preview.omega_ref) != _bits(b.preview.omega_ref)):
             return k
     return -1
 
@@ -106,15 +231,56 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     from pr_sim.controllers.roll_none import NoRollTorque
     from pr_sim.controllers.wip import WipController
     from pr_sim.controllers.yaw_rate import YawRateController
+    from pr_sim.controllers.follower import FollowerBlock
+    from pr_sim.controllers.roll_preview import PreviewRollController
+    from pr_sim.controllers.roll_robust import RobustLateralAccelController
+    from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
+    from pr_sim.controllers.wip_robust import ScheduledWipController
 
     lat, ang, none = _blocks("lateral-accel"), _blocks("roll-angle"), _blocks("none")
     no_guard = _blocks("lateral-accel", lift_guard_rate=0.0)["roll"]
     no_slip = lat["yaw"]
     no_slip.p = replace(no_slip.p, slip_threshold=None)
-    return {ReferenceGenerator: [("R", lat["R"])], WipController: [("wip", lat["wip"])],
+    ff = [_blocks("lateral-accel", wip_feedforward=True)["wip"] for _ in range(3)]
+    pre = [_blocks("lateral-accel-preview")["roll"] for _ in range(3)]
+    pre_no_guard = _blocks("lateral-accel-preview", lift_guard_rate=0.0)["roll"]
+    pre[2].use_preview = False
+    robust_hz, robust_np = _blocks("lateral-accel-robust")["roll"], _blocks("lateral-accel-robust")["roll"]
+    robust_hz.params = replace(robust_hz.params, balance_hold_zero=True)  # HOLD commands 0 (the recovery still runs)
+    robust_np.push = None  # no external-torque observer (push_omega = 0)
+    # (slot, block[, preview, replan every]): the feed-forward with a follower's changing preview, with the whole
+    # timeline as the open-loop scenarios give it, and without any
+    timeline = _preview(5, n=STEPS + 200, dt=1e-3)
+    return {ReferenceGenerator: [("R", lat["R"])],
+            WipController: [("wip", lat["wip"]), ("wip", ff[0], _preview(1), 10), ("wip", ff[1], timeline, 0),
+                            ("wip", ff[2], None, 0)],
             YawRateController: [("yaw", ang["yaw"]), ("yaw", no_slip)], Mixer: [("mixer", lat["mixer"])],
             LateralAccelRollController: [("roll", lat["roll"]), ("roll", no_guard)],
-            RollAngleController: [("roll", ang["roll"])], NoRollTorque: [("roll", none["roll"])]}
+            RollAngleController: [("roll", ang["roll"])], NoRollTorque: [("roll", none["roll"])],
+            PreviewRollController: [("roll", pre[0], _preview(2), 10), ("roll", pre_no_guard, _preview(3), 7),
+                                    ("roll", pre[1], timeline, 0), ("roll", pre[2], _preview(4), 10)],
+            FollowerBlock: [("follower", "leg-tracker"), ("follower", "leg-tracker-plan")],
+            AdaptiveLateralAccelController: [("roll-two", "lateral-accel-adaptive", {}),
+                                             ("roll-two", "lateral-accel-adaptive", {"lift_guard_rate": 0.0}),
+                                             ("roll-two", "lateral-accel-adaptive", {"joint": 0.2}),
+                                             ("roll-two", "lateral-accel-adaptive", {"mild": True})],
+            ScheduledWipController: [("wip-scheduled", {}), ("wip-scheduled", {"wip_feedforward": True})],
+            RobustLateralAccelController: [("roll", _blocks("lateral-accel-robust")["roll"], None, 0, 0.2),
+                                           ("roll", robust_hz, None, 0, 0.2), ("roll", robust_np, None, 0, 0.2),
+                                           ("roll", _blocks("lateral-accel-robust")["roll"])]}
+
+
+def _followers(name: str) -> tuple[Any, Any]:
+    """Two followers ``name`` built and reset as a run builds them."""
+    from pr_sim.experiment.runner import prepare
+
+    out = []
+    for _ in range(2):
+        _, _, sim = prepare("follow-zigzag", {"follower": name}, from_text=False)
+        f = sim.controller.follower
+        f.reset(sim.robot)
+        out.append(f)
+    return out[0], out[1]
 
 
 CASES = _cases()
@@ -130,9 +296,26 @@ def test_every_registered_twin_has_a_case() -> None:
 def test_twin_matches_its_block_bit_for_bit(cls: type) -> None:
     from pr_sim.sim.compiled.twins import TWINS
 
-    for slot, block in CASES[cls]:
+    for slot, block, *pv in CASES[cls]:
+        if slot == "roll-two":
+            ov = dict(pv[0])
+            joint, mild = ov.pop("joint", None), ov.pop("mild", False)
+            a, b = (_blocks(block, **ov)["roll"] for _ in range(2))
+            assert type(a) is cls
+            assert compare_two("roll", a, b, TWINS[cls], 0, joint, mild) == -1, f"{block} {pv} differs from its twin"
+            continue
+        if slot == "wip-scheduled":
+            w = _blocks("lateral-accel-adaptive", wip_design="scheduled", **block)["wip"]
+            assert type(w) is cls
+            assert compare_scheduled(w, TWINS[cls]) == -1, f"scheduled C_WIP {block} differs from its twin"
+            continue
+        if slot == "follower":
+            a, b = _followers(block)
+            assert type(a) is cls
+            assert compare_follower(a, b, TWINS[cls]) == -1, f"{block} differs from its twin"
+            continue
         assert type(block) is cls
-        assert compare(slot, block, TWINS[cls]) == -1, f"{cls.__name__} ({slot}) differs from its twin"
+        assert compare(slot, block, TWINS[cls], 0, *pv) == -1, f"{cls.__name__} ({slot}) differs from its twin"
 
 
 def test_the_guard_and_the_slip_check_were_exercised() -> None:
@@ -148,6 +331,152 @@ def test_the_guard_and_the_slip_check_were_exercised() -> None:
         yaw.update(meas, u[1])
         slips += yaw.slipping
     assert slips > 50
+
+
+def test_the_robust_loops_modes_were_exercised() -> None:
+    """LOOP, HOLD (contact lost: housing-rate spikes, a lifted wheel's load) and RECOVER (the joint on its stop),
+    the brake's switching curve and the push observer all ran in the comparison."""
+    from pr_sim.controllers.roll_robust import HOLD, LOOP, RECOVER
+    from pr_sim.sim.compiled.twins import TWINS
+
+    b = _blocks("lateral-accel-robust")["roll"]
+    modes, braked = set(), 0
+    calls = []
+    orig = b._out
+
+    def spy(tau: float, mode: int) -> float:
+        calls.append((tau, mode))
+        return orig(tau, mode)
+
+    b._out = spy
+    assert compare("roll", b, TWINS[type(b)], 4, None, 0, 0.2) == -1
+    modes = {m for _, m in calls}
+    braked = sum(abs(t) == b._lim for t, _ in calls)
+    assert modes == {LOOP, HOLD, RECOVER} and b.stop_entries > 5 and braked > 10 and b.push.d_hat != 0.0
+
+
+def test_the_adaptive_loops_branches_were_exercised(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The kernel's own steps (the lock-in, the dither and damping, a fallback holding) and the block's Python
+    steps (retunes, fallbacks starting) both ran; the scheduled C_WIP blended its gains across the range."""
+    from pr_sim.sim.compiled import twins_adaptive
+    from pr_sim.sim.compiled.twins import TWINS
+
+    calls = [0]
+    real = twins_adaptive.python_step
+
+    def counting(*a: Any) -> float:
+        calls[0] += 1
+        return real(*a)
+
+    monkeypatch.setattr(twins_adaptive, "python_step", counting)
+    a, b = (_blocks("lateral-accel-adaptive")["roll"] for _ in range(2))
+    assert compare_two("roll", a, b, TWINS[type(a)], 0, None, True) == -1
+    kernel_dither = 3000 - calls[0] - a.fallback_steps - a.guard_steps
+    assert a.retunes > 10 and a.fallbacks >= 1 and 0 < a.fallback_steps < 2500 and kernel_dither > 300
+    assert a._est._z[0][6] != 0.0 and a.scale != 1.0
+    w = _blocks("lateral-accel-adaptive", wip_design="scheduled")["wip"]
+    seen: list[float] = []
+    assert compare_scheduled(w, TWINS[type(w)], 0, seen) == -1
+    assert len(set(seen)) > 20 and 0.0 in seen and 1.0 in seen
+
+
+def test_the_compiled_speed_plan_preview_matches_its_method() -> None:
+    """SpeedPlan.predict and CompiledPredict give the same bits from random states and queues of demands
+    (committed demands due inside the horizon, rates that reverse, the speed limit and zero reached)."""
+    from pr_sim.controllers.speed_plan import SpeedPlan, SpeedPlanParams
+    from pr_sim.sim.compiled.follow import CompiledPredict
+
+    rng = np.random.default_rng(3)
+    hit_zero = hit_max = 0
+    for i in range(300):
+        plan = SpeedPlan(SpeedPlanParams(k_v=rng.uniform(1, 5), tau_a=rng.choice([0.0, 0.1, 0.15]), jerk=rng.uniform(2, 9),
+                                         commit=rng.choice([0.0, 0.1, 0.3]), v_max=1.9), 1e-3)
+        plan.v, plan.a, plan._t = rng.uniform(0, 1.9), rng.normal(0, 1), rng.uniform(0, 10)
+        plan._active = (plan._t - rng.uniform(0, 2), rng.uniform(-0.5, 2.5), rng.normal(0, 2))
+        for j in range(rng.integers(0, 12)):
+            plan._queue.append((plan._t + 0.01 * j + rng.uniform(0, 0.3), rng.uniform(-0.2, 2.4), rng.normal(0, 1.5)))
+        want, got = np.zeros(76), np.zeros(76)
+        plan.predict(want, 0.02)
+        CompiledPredict(plan)(got, 0.02)
+        assert _bits(want) == _bits(got), i
+        hit_zero += want.min() == 0.0
+        hit_max += want.max() == 1.9
+    assert hit_zero > 10 and hit_max > 10
+
+
+def test_the_follower_and_preview_branches_were_exercised() -> None:
+    """The follower acquires, follows (its preview replanned every 10 ms), loses the person and finds them again;
+    the preview C_roll replans and runs its state space; the feed-forward plans from the preview."""
+    from pr_sim.sim.compiled.twins import TWINS
+
+    for name in ("leg-tracker", "leg-tracker-plan"):
+        a, _ = _followers(name)
+        seen, lost, v_max = 0, 0, 0.0
+        for meas in _follower_inputs(0):
+            ref = a.update(meas, References())
+            age = meas.t - a.last_seen
+            seen += a.tracking and age < 0.1
+            lost += a.tracking and age > a.p.lost_after
+            v_max = max(v_max, ref.v_ref)
+        assert seen > 1000 and lost > 50 and v_max > 0.3 and a.preview.version > 200, name
+    pre = _blocks("lateral-accel-preview", lift_guard_rate=0.0)["roll"]
+    pv = _preview(2)
+    compare("roll", pre, TWINS[type(pre)], 0, pv, 10)
+    assert pre._version == pv.version > 250 and pre.guard_steps == 0 and abs(pre.probe[3]) > 0.0
+    ff = _blocks("lateral-accel", wip_feedforward=True)["wip"]
+    pv = _preview(1)
+    compare("wip", ff, TWINS[type(ff)], 0, pv, 10)
+    assert ff._plan._version == pv.version > 250 and abs(ff._plan.u_ff) > 0.1
+
+
+def test_every_twin_was_checked_against_its_blocks_current_code() -> None:
+    """A block edited after its twin was checked (a merge, a fix) fails here until the comparisons above pass on it
+    again and its new fingerprint is recorded in pr_sim.sim.compiled.structure.FINGERPRINTS; meanwhile its runs
+    take the Python path (next test)."""
+    from pr_sim.controllers.fig4 import Fig4Controller
+    from pr_sim.sim.compiled import structure
+
+    assert set(structure.FINGERPRINTS) == set(structure.TWINNED) | {Fig4Controller}
+    changed = {c.__name__: structure.current_fingerprint(c) for c, fp in structure.FINGERPRINTS.items()
+               if structure.current_fingerprint(c) != fp}
+    assert not changed, f"changed since their twins were checked (the new fingerprints, once checked): {changed}"
+
+
+def test_a_changed_block_runs_the_python_path_and_says_why(monkeypatch: pytest.MonkeyPatch) -> None:
+    from pr_sim.controllers.roll_lateral_accel import LateralAccelRollController
+    from pr_sim.experiment.runner import execute
+    from pr_sim.sim.compiled import fingerprint, structure
+
+    run = execute("flat-turn", {"duration": 0.2, "engine": "compiled"}, from_text=False)
+    assert run.metrics["engine"] == "compiled"
+    monkeypatch.setitem(structure.FINGERPRINTS, LateralAccelRollController, "0123456789abcdef")
+    run = execute("flat-turn", {"duration": 0.2, "engine": "compiled"}, from_text=False)
+    assert run.metrics["engine"] == "python"
+    assert "LateralAccelRollController's code changed since its compiled twin was checked" in run.metrics["engine_note"]
+    # the fingerprint sees an edit inside a method, not one elsewhere in the module
+    src = fingerprint._source(LateralAccelRollController._step.__code__)
+    assert "np.dot(self._M, z, out=out)" in src and "def _hold" not in src
+
+
+def test_the_fingerprint_follows_the_methods_not_the_rest_of_the_module(tmp_path: Any) -> None:
+    """The same class under another module docstring keeps its fingerprint; one operation reordered changes it."""
+    import importlib.util
+
+    from pr_sim.sim.compiled.fingerprint import fingerprint
+
+    body = ("class Base:\n    def reset(self):\n        self.x = 0.0\n\n"
+            "class Block(Base):\n    signals = ('a',)\n\n    def update(self, m, u):\n        return {op}\n")
+    fps = []
+    for i, (doc, op) in enumerate([("one", "2.0 * u + 1.0"), ("two\nlines", "2.0 * u + 1.0"),
+                                   ("one", "1.0 + 2.0 * u")]):
+        (tmp_path / f"v{i}").mkdir()
+        f = tmp_path / f"v{i}" / "blk.py"
+        f.write_text(f'"""{doc}"""\n' + body.format(op=op))
+        spec = importlib.util.spec_from_file_location("blk", f)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        fps.append(fingerprint(mod.Block))
+    assert fps[0] == fps[1] != fps[2]
 
 
 def test_a_twin_one_rounding_step_off_is_caught() -> None:

@@ -35,7 +35,9 @@ class CompiledDriver:
         lay = capi.layout()
         capi.check_layout(d, lay)
         self.ncon, self.C = capi.data_views(m, d, lay)
-        self.pk = twins.pack(loop.controller, blocks)
+        self.pk = twins.pack(loop.controller, blocks, loop.ref)
+        self.follower = blocks[5] if len(blocks) > 5 else None
+        """The follower, whose scan and path following run in Python at the steps the kernel pauses in."""
         fatal = [int(w) for w in loop_fatal()]
         self.li = np.array([h.act_wheel_left, h.act_wheel_right, h.act_roll, h.vadr_wheel_left, h.vadr_wheel_right,
                             h.upper, h.base, loop.n_sub, max(1, cfg.pose_stride), int(bool(loop._housing_geoms)),
@@ -90,8 +92,7 @@ class CompiledDriver:
         next_ev = ev[ev_i].step if ev_i < len(ev) else -1
         world_tick = lp.world.tick if lp.world is not None else None
         s, ctx, seg, pk = lp.sensors, lp.ctx, self.segment, self.pk
-        row0 = lp.base
-        k0 = k
+        row0, k0, resume = lp.base, k, 0
         status, reason = Status.OK, ""
         fidx, fkind, fval = self._faults()
         L._WARNINGS.clear()
@@ -125,12 +126,17 @@ class CompiledDriver:
                         k1 = min(k1, next_ev)
                     if w_next > k:
                         k1 = min(k1, w_next)
-                    refs = np.ascontiguousarray(lp.refs[k:k1], dtype=float)
+                    fscan = self.follower is not None and not resume and self._scan_due()
                     k, code, aux = seg(
-                        m._address, d._address, k, k1, row0, k, self.li, self.lf, *args_d, refs, self.noise, s._b0,
-                        self.si, self.res, self.inv, self.alpha, self.enc_res, self.inv_dt, self.values, self.prev,
-                        self.lp, self.ss, self.mv, self.x, pk.cp, pk.cs, pk.M, pk.buf, pk.us, pk.pr,
-                        fidx, fkind, fval, lp.Q, lp.V, lp.S, lp.UM, lp.P, lp.XP, lp.XQ, lp.CG, lp.SCR, lp._acc6)
+                        m._address, d._address, k, k1, row0, k, self.li, self.lf, *args_d,
+                        np.ascontiguousarray(lp.refs[k:k1], dtype=float), self.noise, s._b0, *self._args(),
+                        fidx, fkind, fval, lp.Q, lp.V, lp.S, lp.UM, lp.P, lp.XP, lp.XQ, lp.CG, lp.SCR, lp._acc6,
+                        *pk.plans(), resume, fscan)
+                    resume, status, reason = self._python_instant(code, k)
+                    if resume:  # in step k: the follower's Python part or C_roll's own update, then on with step k
+                        if status is not Status.OK:
+                            break
+                        continue
                     if code != K.DONE:
                         status, reason = self._ending(code, aux, k)
                         break
@@ -152,6 +158,63 @@ class CompiledDriver:
         elif k >= n:
             lp.done = True
         return k - k0
+
+    def _python_instant(self, code: int, k: int) -> tuple[int, Status, str]:
+        """(how the kernel resumes step k, status, reason) after a pause: the blocks' Python part done."""
+        if code == K.PAUSE:
+            return (1, *self._follower_step(k))
+        if code == K.PAUSE_ROLL:
+            return (2, *self._roll_step(k))
+        return 0, Status.OK, ""
+
+    def _args(self) -> tuple[Any, ...]:
+        """The sensors' and blocks' arrays, in the kernel's order."""
+        pk = self.pk
+        return (self.si, self.res, self.inv, self.alpha, self.enc_res, self.inv_dt, self.values, self.prev, self.lp,
+                self.ss, self.mv, self.x, pk.cp, pk.cs, pk.M, pk.buf, pk.us, pk.pr)
+
+    def _scan_due(self) -> bool:
+        from pr_sim.sim.compiled import follow
+
+        return follow.scan_due(self.follower, self.loop.meas)
+
+    def _meas_now(self, k: int) -> Any:
+        """The loop's Measurements as sampled at step k (the kernel's values)."""
+        meas = self.loop.meas
+        meas.t = k * self.loop.cfg.control_dt
+        (meas.acc_x, meas.acc_y, meas.acc_z, meas.gyro_x, meas.gyro_y, meas.gyro_z, meas.att_roll,
+         meas.att_pitch, meas.wheel_angle_left, meas.wheel_angle_right, meas.roll_joint_angle,
+         meas.wheel_speed_left, meas.wheel_speed_right, meas.roll_joint_speed) = self.values.tolist()
+        return meas
+
+    def _roll_step(self, k: int) -> tuple[Status, str]:
+        """C_roll's own Python update at step k (a step its twin leaves to it: a retune, a fallback's start)."""
+        from pr_sim.sim import loop as L
+        from pr_sim.sim.compiled import blocks as B, twins_adaptive
+
+        pk = self.pk
+        meas = self._meas_now(k)
+        try:
+            pk.cs[B.K_TQ] = twins_adaptive.python_step(self.blocks[4], meas, float(pk.cs[B.K_TH]), pk.cp, pk.cs,
+                                                       pk.arr, pk.roll_probe)
+        except BaseException as exc:  # as a controller that raises on the Python path
+            return L._controller_failure(exc, meas.t)
+        return Status.OK, ""
+
+    def _follower_step(self, k: int) -> tuple[Status, str]:
+        """The follower's Python part at step k (FollowerBlock._on_scan, _follow), as its update runs it."""
+        from pr_sim.sim import loop as L
+        from pr_sim.sim.compiled import follow
+
+        lp, pk = self.loop, self.pk
+        meas = self._meas_now(k)
+        t = meas.t
+        try:
+            pk.arr["FQ"] = follow.at_pause(self.follower, meas, pk.cs, pk.arr["FQ"])
+            twins.sync_previews(lp.controller, self.blocks, pk, self.follower.ref.preview)
+        except BaseException as exc:  # as a controller that raises on the Python path
+            return L._controller_failure(exc, t)
+        return Status.OK, ""
 
     def _ending(self, code: int, aux: int, k: int) -> tuple[Status, str]:
         """The status and reason of a kernel that stopped at step ``k`` with ``code``."""

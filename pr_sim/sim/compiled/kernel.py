@@ -26,9 +26,15 @@ import numpy as np
 from numba import njit
 
 from pr_sim.sim.compiled import blocks as B
+from pr_sim.sim.compiled import blocks_follow as BF
+from pr_sim.sim.compiled import blocks_adaptive as BA
+from pr_sim.sim.compiled import blocks_robust as BR
 from pr_sim.sim.compiled.capi import mj_forwardSkip, mj_objectAcceleration, mj_step, mj_step1, mj_step2
 
-DONE, NONFINITE_SENSOR, NONFINITE_COMMAND, WARNING, TILT, CONTACT = 0, 1, 2, 3, 4, 5
+DONE, NONFINITE_SENSOR, NONFINITE_COMMAND, WARNING, TILT, CONTACT, PAUSE, PAUSE_ROLL = 0, 1, 2, 3, 4, 5, 6, 7
+"""PAUSE: stopped in step k after the follower's odometry, for its Python part; call again with ``resume`` 1.
+PAUSE_ROLL: stopped in step k at C_roll (its wheel torques and theta_ref in cs[K_TL], cs[K_TR], cs[K_TH]) for the
+block's own Python update; call again with its output in cs[K_TQ] and ``resume`` 2."""
 STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
 OBJ_BODY = int(mujoco.mjtObj.mjOBJ_BODY)
 SEGMENT = 1000
@@ -181,42 +187,84 @@ def _record(j, k, stride, qpos, qvel, sd, values, tl, tr, tq, pr, cg_pos, acc6, 
 
 
 @njit(cache=True, nogil=True)
+def _wheels(cp, cs, mv, v_ref, omega_ref, pr, WF, WX, po, nw):
+    """Fig. 4's R, C_WIP, C_omega, Q: (tau_L, tau_R, theta_ref); probe in the diagram's signal order from ``po``."""
+    theta_ref = B.reference(cp, v_ref, omega_ref)
+    pr[po] = theta_ref
+    pw = po + 1
+    tau_v = B.wip(cp, cs, mv, v_ref, pr[pw:pw + nw], WF, WX)
+    tau_w = B.yaw(cp, cs, mv, omega_ref, pr[pw + nw:pw + nw + 1])
+    tl, tr = B.mixer(cp, tau_v, tau_w)
+    return tl, tr, theta_ref
+
+
+@njit(cache=True, nogil=True)
+def _roll(kind, cp, cs, M, buf, PF, PB, SNAP, mv, theta_ref, pr, prl):
+    """The built-in C_roll of ``kind``: (tau_roll, True if this step is for the block's own Python code)."""
+    if kind == B.ROLL_LATERAL:
+        return B.lateral_accel(cp, cs, M, buf, mv, theta_ref, pr[prl:prl + 3]), False
+    if kind == B.ROLL_PREVIEW:
+        return B.preview_roll(cp, cs, M, buf, PF, PB, mv, theta_ref, pr[prl:prl + 4]), False
+    if kind == B.ROLL_ANGLE:
+        return B.roll_angle(cp, cs, mv, theta_ref), False
+    if kind == B.ROLL_ROBUST:
+        return BR.robust_roll(cp, cs, mv, theta_ref, pr[prl:prl + 7]), False
+    if kind == B.ROLL_ADAPTIVE:
+        return BA.adaptive_roll(cp, cs, M, buf, SNAP, mv, theta_ref, pr[prl:prl + 7])
+    return 0.0, False
+
+
+@njit(cache=True, nogil=True)
 def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos, xquat, xipos, wn,
             ncon, C, body_mask, housing_mask, carried, no_carried, refs, noise, b0,
             si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, mv, x,
             cp, cs, M, buf, us, pr, fidx, fkind, fval,
-            Q, V, S, UM, P, XP, XQ, CG, SCR, acc6):
+            Q, V, S, UM, P, XP, XQ, CG, SCR, acc6, PF, PB, WF, WX, HIST, FQ, SNAP, resume, fscan):
     dt = lf[F_DT]
     stride, n_sub = li[L_STRIDE], li[L_NSUB]
     upper, base = li[L_UPPER], li[L_BASE]
     cos_fall = lf[F_COS_FALL]
     kind = int(cp[B.ROLL_KIND])
     npr = pr.shape[0]
+    fol = cp[B.FO_ON] != 0.0
+    po = int(cp[B.FO_NPR]) if fol else 0
+    upd = int(cp[B.FO_UPD]) if fol else 1
+    nw = int(cp[B.W_NPR])
+    prl = po + 2 + nw  # C_roll's probe
+    first = True
     while k < k1:
         t = k * dt
-        _sample(sd, k, noise[k - b0], si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, x)
-        mv[0] = t
-        for i in range(14):
-            mv[i + 1] = values[i]
-        if not math.isfinite(mv[B.M_AY] + mv[B.M_GX] + mv[B.M_PITCH]):
-            return k, NONFINITE_SENSOR, 0
-        v_ref, omega_ref = refs[k - kref, 0], refs[k - kref, 1]
-        # Fig. 4: R, C_WIP, C_omega, Q, C_roll; probe in the diagram's signal order
-        theta_ref = B.reference(cp, v_ref, omega_ref)
-        pr[0] = theta_ref
-        tau_v = B.wip(cp, cs, mv, v_ref, pr[1:3])
-        tau_w = B.yaw(cp, cs, mv, omega_ref, pr[3:4])
-        tl, tr = B.mixer(cp, tau_v, tau_w)
-        if kind == B.ROLL_LATERAL:
-            tq = B.lateral_accel(cp, cs, M, buf, mv, theta_ref, pr[4:7])
-        elif kind == B.ROLL_ANGLE:
-            tq = B.roll_angle(cp, cs, mv, theta_ref)
-        elif kind == B.ROLL_USER:
-            tq = user_roll(us, mv, theta_ref)
-            for i in range(4, npr):
-                pr[i] = us[i - 4]
+        phase = resume if first else 0
+        if phase == 0:
+            _sample(sd, k, noise[k - b0], si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, x)
+            mv[0] = t
+            for i in range(14):
+                mv[i + 1] = values[i]
+            if not math.isfinite(mv[B.M_AY] + mv[B.M_GX] + mv[B.M_PITCH]):
+                return k, NONFINITE_SENSOR, 0
+            if fol:
+                fk = BF.follow_pre(cp, cs, mv, HIST, FQ)
+                if (fk - 1) % upd == 0 or (fscan and first):
+                    return k, PAUSE, 0
+        first = False
+        if phase == 2:  # C_roll ran in Python for this step
+            tl, tr, tq = cs[B.K_TL], cs[B.K_TR], cs[B.K_TQ]
         else:
-            tq = 0.0
+            if fol:
+                BF.follow_post(cp, cs, mv, pr[0:po])
+                v_ref, omega_ref = cs[B.FO_RV], cs[B.FO_RW]
+            else:
+                v_ref, omega_ref = refs[k - kref, 0], refs[k - kref, 1]
+            tl, tr, theta_ref = _wheels(cp, cs, mv, v_ref, omega_ref, pr, WF, WX, po, nw)
+            if kind == B.ROLL_USER:
+                tq = user_roll(us, mv, theta_ref)
+                for i in range(prl, npr):
+                    pr[i] = us[i - prl]
+            else:
+                tq, in_python = _roll(kind, cp, cs, M, buf, PF, PB, SNAP, mv, theta_ref, pr, prl)
+                if in_python:
+                    cs[B.K_TL], cs[B.K_TR], cs[B.K_TH] = tl, tr, theta_ref
+                    return k, PAUSE_ROLL, 0
         if not math.isfinite(tl + tr + tq):
             return k, NONFINITE_COMMAND, 0
         tl, tr, tq = _limits(tl, tr, tq, qvel, li, lf, fidx, fkind, fval)

@@ -84,6 +84,14 @@ class FollowerParams:
     """The speed plan is fixed this far ahead: a new demand takes effect that much later [s]."""
     k_gap: float = 0.5
     """Gap feedback [1/s]."""
+    stop_decel: float = 0.0
+    """Plan the stop at the person's predicted stopping point: the person is assumed able to stop at this
+    deceleration (or the estimated one if harder), s_stop = s_p + v_p^2 / (2 stop_decel), and the speed demand is
+    capped at sqrt(2 ``brake`` (s_stop - ``distance`` - s_robot)) [m/s^2]; 0: off (react to the gap only)."""
+    brake: float = 1.2
+    """The robot's planned braking for that cap [m/s^2]."""
+    brake_rate: float = 1.0
+    """While the cap binds, the demand is announced to fall at this fraction of ``brake`` (for the preview)."""
     k_speed: float = 0.0
     """Feedback of the speed error around C_WIP (v_ref = plan + k_speed (plan - v_measured)); 0.7 tipped the
     robot over forward at start-up, so it is off."""
@@ -111,8 +119,21 @@ class FollowerParams:
     sigma_pair: float = 0.05
     sigma_single: float = 0.15
     """Measurement noise of a leg pair's midpoint and of a lone leg [m]."""
+    single_along: float = 0.0
+    """A lone leg's noise along the track's direction of motion [m] (``sigma_single`` across it): a leg is up to
+    half a stride ahead of or behind the hip (0.21 m at the scan's height at full swing), so it tells where the
+    person is across their path, hardly where along it; 0: isotropic ``sigma_single``. When the robot leans
+    forward 0.2 rad accelerating, the scan plane (0.32 m over the floor) reaches the floor 1.5 m ahead and passes
+    under the swinging front foot: for 0.1-0.25 s only the back (standing) leg is seen, and an isotropic lone leg
+    pulled the track back (0.27 against 0.80 m/s, follow-street seed 0 at 1.0 s)."""
     crumb_spacing: float = 0.05
     """Footprints are kept this far apart [m]."""
+    crumb_gate: float = 0.0
+    """A leg pair farther than this from the track's prediction updates the track but is no footprint [m]; 0: every
+    pair is one. A mis-paired detection (follow-street seed 1: a pair 0.13 m to the side of the person's path as
+    they set off from the shop window) put a kink in the footprint path that the robot later drove through at
+    1.5 m/s: omega_ref -0.4 -> +1.1 rad/s within 0.3 s on the straight, roll torque on its 35 N m limit, support
+    margin 0.35."""
     smooth_half: int = 3
     """Half-width of the footprints' moving average, in footprints."""
     turn_accel: float = 2.0
@@ -133,10 +154,13 @@ class FollowerParams:
 
 
 PLANNED = {"speed_plan": True, "gap_tau": 0.3, "commit": 0.1, "k_v": 4.0, "tau_a": 0.1, "jerk": 5.0,
-           "predict_accel": 1.0, "accel_tau": 0.3, "sigma_pair": 0.03, "omega_from_plan": True}
+           "predict_accel": 1.0, "accel_tau": 0.3, "sigma_pair": 0.03, "omega_from_plan": True,
+           "single_along": 0.4, "sigma_single": 0.1, "crumb_gate": 0.1}
 """The settings of ``leg-tracker-plan`` (with ``wip_feedforward = true``; measured in docs/follow.md): the speed plan
 committed 0.1 s ahead and previewed for C_WIP's feed-forward, the person's acceleration extrapolated in the preview,
-the gap filtered, a tighter leg-pair noise (the pair's midpoint is the hip to about 1 cm), omega_ref from the plan."""
+the gap filtered, a tighter leg-pair noise (the pair's midpoint is the hip to about 1 cm), omega_ref from the plan;
+a lone leg tells little of where along their path the person is (``single_along``), and a pair far from the track's
+prediction is no footprint (``crumb_gate``)."""
 
 
 def planned_params(distance: float = 1.0) -> FollowerParams:
@@ -281,9 +305,17 @@ class FollowerBlock:
         self.kf_P = F @ self.kf_P @ F.T + q * G @ G.T
         self.kf_t = t
 
-    def _kf_update(self, z: tuple[float, float], sigma: float) -> None:
+    def _kf_update(self, z: tuple[float, float], sigma: float, along: float = 0.0) -> None:
         H = np.zeros((2, 4)); H[0, 0] = H[1, 1] = 1.0
-        S = H @ self.kf_P @ H.T + sigma ** 2 * np.eye(2)
+        R = sigma ** 2 * np.eye(2)
+        vx, vy = float(self.kf_x[2]), float(self.kf_x[3])
+        vn = math.hypot(vx, vy)
+        if along > 0.0 and vn > 0.05:  # anisotropic: along the direction of motion, across it
+            u = np.array([vx / vn, vy / vn])
+            R = R + (along ** 2 - sigma ** 2) * np.outer(u, u)
+        elif along > 0.0:
+            R = max(along, sigma) ** 2 * np.eye(2)
+        S = H @ self.kf_P @ H.T + R
         K = self.kf_P @ H.T @ np.linalg.inv(S)
         self.kf_x = self.kf_x + K @ (np.asarray(z) - H @ self.kf_x)
         self.kf_P = (np.eye(4) - K @ H) @ self.kf_P
@@ -316,10 +348,13 @@ class FollowerBlock:
                 best = (cx, cy, pair, dd)
         if best is None:
             return
-        cx, cy, pair, _ = best
-        self._kf_update((cx, cy), p.sigma_pair if pair else p.sigma_single)
+        cx, cy, pair, dd = best
+        if pair or p.single_along <= 0.0:
+            self._kf_update((cx, cy), p.sigma_pair if pair else p.sigma_single)
+        else:
+            self._kf_update((cx, cy), p.sigma_single, along=p.single_along)
         self.last_seen = t
-        if pair:
+        if pair and (p.crumb_gate <= 0.0 or dd <= p.crumb_gate):
             self._crumb(cx, cy)
 
     def _crumb(self, x: float, y: float, force: bool = False) -> None:
@@ -401,6 +436,13 @@ class FollowerBlock:
             gap = self._filter_gap(gap, v_person, dtu)
             v_lead = v_person + p.lead * self._a_person
             v_cmd = max(0.0, min(p.v_max, v_lead + p.k_gap * (gap - p.distance)))
+            capped = False
+            if p.stop_decel > 0.0:
+                a_stop = max(p.stop_decel, -self._a_person)
+                room = gap + v_person * v_person / (2.0 * a_stop) - p.distance
+                v_cap = math.sqrt(2.0 * p.brake * max(0.0, room))
+                if v_cmd > v_cap:
+                    v_cmd, capped = v_cap, True
             dist = math.hypot(tx - self.x, ty - self.y)
             if dist < p.min_distance:
                 v_cmd = 0.0
@@ -417,6 +459,8 @@ class FollowerBlock:
             self.gap, self.e_lat = gap, e_y
             if self._plan is not None:
                 rate = p.predict_accel * self._a_person if v_cmd > 0.0 else 0.0
+                if capped:
+                    rate = min(rate, -p.brake_rate * p.brake) if v_cmd > 0.0 else 0.0
                 self._plan.set_demand(max(0.0, min(p.v_max, v_cmd)), rate)
             self._fill_preview(t, s, kap, s_r, v_use)
         if self._plan is not None:

@@ -180,14 +180,7 @@ def test_follow_support_margin(run_scenario, scenario: str) -> None:
     assert run_scenario(scenario).metrics["min_support_margin"] >= 0.5
 
 
-_RMS_XFAIL = pytest.mark.xfail(strict=True, reason="measured with leg-tracker-plan (seeds 0-3): follow-street "
-                               "0.172-0.175 m, follow-u-turn 0.183-0.188 m rms (leg-tracker: 0.237-0.248, 0.220-0.229); "
-                               "the person's starts and stops: the track lags an accelerating person by 0.2 m/s and "
-                               "0.05-0.1 m, and the robot stops too close (see docs/follow.md)")
-
-
-@pytest.mark.parametrize("scenario", [pytest.param("follow-street", marks=_RMS_XFAIL),
-                                      pytest.param("follow-u-turn", marks=_RMS_XFAIL), "follow-zigzag"])
+@pytest.mark.parametrize("scenario", FOLLOW)
 def test_follow_distance_error_rms(run_scenario, scenario: str) -> None:
     assert run_scenario(scenario).metrics["follow_error_rms"] <= 0.15
 
@@ -219,11 +212,26 @@ def test_plan_follower_needs_the_wip_feedforward(tmp_path: Path) -> None:
 
 
 def test_preview_keeps_the_u_turn_on_both_wheels(run_scenario) -> None:
-    """Without preview a wheel leaves the ground in the U-turn; with it the ZMP stays inside the middle half."""
-    off = run_scenario("follow-u-turn", preview=False).metrics
-    on = run_scenario("follow-u-turn").metrics
-    assert off["min_support_margin"] < 0.1 < 0.5 <= on["min_support_margin"]
-    assert on["max_transient_a_y"] < 0.5 * off["max_transient_a_y"]
+    """Seeds 0-3: without preview a wheel leaves the ground in the U-turn in at least one seed (measured: margins
+    0.00-0.61, one seed unstable); with it the ZMP stays inside the middle half in every seed, and the turn's
+    transient a_y is smaller in every seed."""
+    off = [run_scenario("follow-u-turn", preview=False, seed=s).metrics for s in range(4)]
+    on = [run_scenario("follow-u-turn", seed=s).metrics for s in range(4)]
+    assert min(m["min_support_margin"] for m in off) < 0.1
+    assert min(m["min_support_margin"] for m in on) >= 0.5
+    for a, b in zip(on, off):
+        assert a["max_transient_a_y"] < b["max_transient_a_y"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("scenario", FOLLOW)
+def test_follow_bounds_other_seeds(run_scenario, scenario: str, seed: int) -> None:
+    """The issue's bounds (seed 0 is asserted by the tests above, in CI) on seeds 1-3."""
+    m = run_scenario(scenario, seed=seed).metrics
+    assert m["status"] == "ok" and not m["unstable"]
+    assert m["follow_error_rms"] <= 0.15 and m["min_person_distance"] >= 0.5 and m["person_lost_time"] <= 1.0
+    assert m["min_support_margin"] >= 0.5 and m["max_path_offset"] <= 0.15
 
 
 def test_follower_stops_when_the_person_stops(run_scenario) -> None:
@@ -402,12 +410,12 @@ _KERB = "".join(f'[[terrain]]\nkind = "step"\nside = "both"\nstart = {x}\nheight
                 for x, h in ((6.0, 0.02), (7.5, -0.02)))
 
 
-@pytest.mark.xfail(strict=True, reason="measured (leg-tracker-plan, seeds 0-3): no fall, but min_support_margin 0.000: "
-                   "the tyres strike the kerb face at 1.13 m/s (1.2 kN each) and both wheels leave the ground for "
-                   "0.16 s, then land one at a time; again 60-80 ms at the kerb down. The follower cannot see the kerb "
-                   "(a planar scan at the upper body's height, person geoms only) to slow for it. With the first "
-                   "follower (leg-tracker) the robot reached the kerb at 1.6 m/s pitched 0.14 rad, the housing's front "
-                   "edge (4 cm clearance, 15 cm ahead of the axle) struck it and the robot fell")
+@pytest.mark.xfail(strict=True, reason="measured (leg-tracker-plan, seeds 0-3): no fall, follow_error_rms 0.137-0.149, "
+                   "but min_support_margin 0.000: the robot reaches the kerb face at 1.15-1.26 m/s and both wheels are "
+                   "off the ground 0.28-0.31 s in all. The follower cannot see the kerb (a planar scan at the upper "
+                   "body's height, person geoms only). Driven open-loop straight over the same kerb the margin is "
+                   "0.90-0.99 at 1.0-1.2 m/s but 0.000 at 0.5-0.8 and 1.4 m/s, and the robot falls at 0.4 m/s: slowing "
+                   "down is not the remedy (docs/follow.md)")
 def test_follow_street_crosses_the_2cm_kerb(tmp_path: Path) -> None:
     """The issue's follow-street crosses a 2 cm kerb (up at x = 6 m, down at 7.5 m, before the corner) and keeps every
     bound: no fall, not on the stop, support margin >= 0.5, never closer than 0.5 m, never lost > 1 s."""

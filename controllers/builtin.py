@@ -11,7 +11,7 @@ from dataclasses import replace
 from typing import Any
 
 from pr_sim.controllers.fig4 import Fig4Controller
-from pr_sim.controllers.follower import FollowerBlock, FollowerParams, planned_params
+from pr_sim.controllers.follower import FollowerBlock, FollowerParams, kerb_params, planned_params
 from pr_sim.controllers.registry import register
 from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
@@ -116,6 +116,14 @@ def leg_tracker_plan(ctx: BuildContext) -> FollowerBlock:
     return FollowerBlock(planned_params(ctx.params.get("follow_distance", 1.0)))
 
 
+def leg_tracker_kerb(ctx: BuildContext) -> FollowerBlock:
+    """leg-tracker-plan that slows for kerb edges seen by the downward range finder (controllers/kerb.py; experimental,
+    docs/follow.md); needs wip_feedforward and ground_ranger."""
+    if not (ctx.params.get("wip_feedforward", False) and ctx.params.get("ground_ranger", False)):
+        raise InputError("follower 'leg-tracker-kerb' needs wip_feedforward = true and ground_ranger = true")
+    return FollowerBlock(kerb_params(ctx.params.get("follow_distance", 1.0)))
+
+
 register("lateral-accel", lateral_accel)
 register("lateral-accel-preview", lateral_accel_preview)
 register("lateral-accel-adaptive", lateral_accel_adaptive)
@@ -126,3 +134,4 @@ register("none", no_roll_torque)
 register("fig4", fig4, slot="controller")
 register("leg-tracker", leg_tracker, slot="follower")
 register("leg-tracker-plan", leg_tracker_plan, slot="follower")
+register("leg-tracker-kerb", leg_tracker_kerb, slot="follower")

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pr_sim.controllers.kerb import KerbParams, KerbWatch
 from pr_sim.controllers.speed_plan import SpeedPlan, SpeedPlanParams
 from pr_sim.interface import Measurements, Preview, References, RobotInfo
 
@@ -90,8 +91,6 @@ class FollowerParams:
     capped at sqrt(2 ``brake`` (s_stop - ``distance`` - s_robot)) [m/s^2]; 0: off (react to the gap only)."""
     brake: float = 1.2
     """The robot's planned braking for that cap [m/s^2]."""
-    brake_rate: float = 1.0
-    """While the cap binds, the demand is announced to fall at this fraction of ``brake`` (for the preview)."""
     k_speed: float = 0.0
     """Feedback of the speed error around C_WIP (v_ref = plan + k_speed (plan - v_measured)); 0.7 tipped the
     robot over forward at start-up, so it is off."""
@@ -148,6 +147,10 @@ class FollowerParams:
     """Time constant of the low-pass on the references given to Fig. 4 [s]."""
     update_steps: int = 10
     """Path following runs every this many control periods (10 = 100 Hz)."""
+    kerb_up_speed: float = 0.0
+    kerb_down_speed: float = 0.0
+    """With a downward range finder (``Measurements.ground``): cross a kerb edge up / down at this speed
+    (:mod:`.kerb`) [m/s]; 0: kerbs are not looked for."""
     preview_dt: float = 0.02
     preview_horizon: float = 1.5
     """Spacing and length of the preview given to C_roll [s]."""
@@ -168,6 +171,17 @@ keep the support margin, and a softer heading gain with a corner cap of 2.3 m/s^
 def planned_params(distance: float = 1.0) -> FollowerParams:
     """:data:`PLANNED` as follower settings."""
     return FollowerParams(distance=distance, **PLANNED)
+
+
+KERB = {"kerb_up_speed": 0.55, "kerb_down_speed": 0.25}
+"""``leg-tracker-kerb``: :data:`PLANNED` and kerb edges crossed at these speeds (measured open-loop on a 2 cm kerb:
+up, 0.5-0.6 m/s keeps both wheels down, 0.7 m/s and faster bounces them off it, 0.4 m/s and slower stalls at the face;
+down, 0.3 m/s or slower; docs/follow.md)."""
+
+
+def kerb_params(distance: float = 1.0) -> FollowerParams:
+    """:data:`PLANNED` with :data:`KERB`."""
+    return FollowerParams(distance=distance, **PLANNED, **KERB)
 
 
 class FollowerBlock:
@@ -220,6 +234,8 @@ class FollowerBlock:
         self._plan = SpeedPlan(SpeedPlanParams(k_v=p.k_v, tau_a=p.tau_a, accel=p.accel, jerk=p.jerk, v_max=p.v_max,
                                                commit=p.commit),
                                robot.dt) if p.speed_plan else None
+        self._kerb = KerbWatch(KerbParams(up_speed=p.kerb_up_speed, down_speed=p.kerb_down_speed)) \
+            if p.kerb_up_speed > 0.0 else None
 
     # ------------------------------------------------------------ odometry
     def _odometry(self, s: Measurements) -> None:
@@ -452,6 +468,10 @@ class FollowerBlock:
             ahead = (s >= s_r) & (s <= s_r + p.corner_lookahead)
             k_max = float(np.max(np.abs(kap[ahead]))) if ahead.any() else 0.0
             v_cmd = min(v_cmd, math.sqrt(p.turn_accel / max(k_max, 1e-6)))
+            if self._kerb is not None:
+                v_kerb = self._kerb.cap(self.x, self.y, self.psi)
+                if v_kerb < v_cmd:
+                    v_cmd, capped = v_kerb, True
             e_psi = _wrap(self.psi - hd[j])
             kj = float(np.interp(s_r + 0.05, s, kap))
             v_use = max(self.v_odo_f, 0.0)
@@ -462,7 +482,7 @@ class FollowerBlock:
             if self._plan is not None:
                 rate = p.predict_accel * self._a_person if v_cmd > 0.0 else 0.0
                 if capped:
-                    rate = min(rate, -p.brake_rate * p.brake) if v_cmd > 0.0 else 0.0
+                    rate = 0.0
                 self._plan.set_demand(max(0.0, min(p.v_max, v_cmd)), rate)
             self._fill_preview(t, s, kap, s_r, v_use)
         if self._plan is not None:
@@ -506,6 +526,9 @@ class FollowerBlock:
         self._odometry(s)
         if self._plan is not None:
             self.v_ref = self._plan.step()
+        g = s.ground
+        if self._kerb is not None and g is not None and g.seq:
+            self._kerb.on_cast(g, s.att_pitch, self._pose_at(g.stamp))
         sc = s.scan
         if sc is not None and sc.seq != self._seq:
             self._seq = sc.seq

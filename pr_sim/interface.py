@@ -99,6 +99,9 @@ class Measurements:
     """Roll-joint encoder counts differenced over one period [rad/s]."""
     scan: Scan | None = None
     """The laser range finder's latest scan (None on a robot without one); see :class:`Scan`."""
+    ground: Scan | None = None
+    """The downward range finder's latest cast (None if not fitted): beam i points ``angle_min + i * angle_increment``
+    below x' in the upper body's x'z' plane (``pr_sim.sim.ground_ranger``)."""
 
 
 @dataclass(slots=True)

@@ -79,7 +79,7 @@ class RollPlant:
     """Accelerometer distance from the roll axis (the derived k) [m]."""
 
 
-_MEAS = tuple(f.name for f in fields(Measurements) if f.name not in ("t", "scan"))
+_MEAS = tuple(f.name for f in fields(Measurements) if f.name not in ("t", "scan", "ground"))
 
 
 def _set_meas(s: Measurements, v: np.ndarray) -> None:

@@ -6,6 +6,7 @@ from typing import Any
 import mujoco
 
 from pr_sim.errors import InputError
+from pr_sim.sim.ground_ranger import GroundRanger, GroundRangerParams
 from pr_sim.sim.lidar import Lidar, LidarParams
 from pr_sim.sim.loop import CONTROL_DT
 from pr_sim.sim.model import Handles
@@ -35,4 +36,5 @@ def build_world(p: dict[str, Any], person: PersonSpec | None, m: mujoco.MjModel,
     lidar = Lidar(lidar_params(p), m, h.upper, n_steps, p["seed"])
     d0 = round(p["lidar_dropout_start"] / CONTROL_DT)
     dropout = (d0, d0 + round(p["lidar_dropout_duration"] / CONTROL_DT)) if p["lidar_dropout_duration"] > 0 else (-1, -1)
-    return path, World(Person(path, m) if path is not None else None, lidar, CONTROL_DT, dropout=dropout)
+    ground = GroundRanger(GroundRangerParams(), h.upper, p["seed"]) if p["ground_ranger"] else None
+    return path, World(Person(path, m) if path is not None else None, lidar, CONTROL_DT, dropout=dropout, ground=ground)

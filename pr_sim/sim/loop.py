@@ -226,6 +226,8 @@ class ClosedLoop:
         self._w_next = 0 if world is not None else -1
         if world is not None and world.lidar is not None:
             self.meas.scan = world.lidar.scan
+        if world is not None and getattr(world, "ground", None) is not None:
+            self.meas.ground = world.ground.scan
         self.signal_names: tuple[str, ...] = ()
         self._started = False
         self._fast = None

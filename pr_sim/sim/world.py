@@ -11,6 +11,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from pr_sim.sim.ground_ranger import GroundRanger
 from pr_sim.sim.lidar import Lidar
 from pr_sim.sim.person import Person
 
@@ -19,8 +20,12 @@ class World:
     """The person (optional) and the range finder (optional), stepped by the loop."""
 
     def __init__(self, person: Person | None, lidar: Lidar | None, dt: float, person_stride: int = 10,
-                 dropout: tuple[int, int] = (-1, -1)) -> None:
+                 dropout: tuple[int, int] = (-1, -1), ground: GroundRanger | None = None) -> None:
         self.person, self.lidar, self.dt = person, lidar, dt
+        self.ground = ground
+        """The downward range finder (None: not fitted), see :mod:`pr_sim.sim.ground_ranger`."""
+        self._g_fire = 0 if ground else -1
+        self._g_deliver = -1
         self.dropout = dropout
         """[first, last) control steps during which no scan reaches the controller (a dropout fault)."""
         self.person_stride = person_stride
@@ -44,7 +49,17 @@ class World:
                 lid.fire(m, d, t)
                 self._next_fire = k + lid.p.interval_steps
                 self._next_deliver = k + lid.p.delay_steps
-        due = [s for s in (self._next_person if self.person else -1, self._next_fire, self._next_deliver) if s >= 0]
+        g = self.ground
+        if g is not None:
+            if k == self._g_deliver:
+                g.deliver()
+                self._g_deliver = -1
+            if k >= self._g_fire:
+                g.fire(m, d, t)
+                self._g_fire = k + g.p.interval_steps
+                self._g_deliver = k + g.p.delay_steps
+        due = [s for s in (self._next_person if self.person else -1, self._next_fire, self._next_deliver,
+                           self._g_fire, self._g_deliver) if s >= 0]
         return min(due) if due else -1
 
     def start(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:

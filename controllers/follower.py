@@ -159,13 +159,14 @@ class FollowerParams:
 PLANNED = {"speed_plan": True, "gap_tau": 0.3, "commit": 0.1, "k_v": 6.0, "tau_a": 0.05, "jerk": 5.0,
            "predict_accel": 1.0, "accel_tau": 0.3, "sigma_pair": 0.03, "omega_from_plan": True,
            "single_along": 0.4, "sigma_single": 0.1, "crumb_gate": 0.1, "sigma_acc": 4.0, "k_head": 2.5,
-           "turn_accel": 2.3}
+           "turn_accel": 2.5}
 """The settings of ``leg-tracker-plan`` (with ``wip_feedforward = true``; measured in docs/follow.md): the speed plan
 committed 0.1 s ahead and previewed for C_WIP's feed-forward, the person's acceleration extrapolated in the preview,
 the gap filtered, a tighter leg-pair noise (the pair's midpoint is the hip to about 1 cm), omega_ref from the plan;
 a lone leg tells little of where along their path the person is (``single_along``), and a pair far from the track's
 prediction is no footprint (``crumb_gate``); with those the faster track (sigma_acc 4) and plan (k_v 6, tau_a 0.05)
-keep the support margin, and a softer heading gain with a corner cap of 2.3 m/s^2 takes the U-turn closer."""
+keep the support margin, and a softer heading gain and a corner cap of 2.5 m/s^2 (the person turns at up to 2.0)
+take the U-turn closer."""
 
 
 def planned_params(distance: float = 1.0) -> FollowerParams:

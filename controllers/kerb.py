@@ -91,7 +91,8 @@ class KerbWatch:
         for e in self.edges:
             if (e[2] > 0) == (dz > 0) and math.hypot(e[0] - x, e[1] - y) < self.p.merge:
                 n = e[3]
-                e[0], e[1], e[2], e[3] = (e[0] * n + x) / (n + 1), (e[1] * n + y) / (n + 1), (e[2] * n + dz) / (n + 1), n + 1
+                e[0], e[1], e[2] = (e[0] * n + x) / (n + 1), (e[1] * n + y) / (n + 1), (e[2] * n + dz) / (n + 1)
+                e[3] = n + 1
                 return
         self.edges.append([x, y, dz, 1])
 

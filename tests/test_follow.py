@@ -410,12 +410,13 @@ _KERB = "".join(f'[[terrain]]\nkind = "step"\nside = "both"\nstart = {x}\nheight
                 for x, h in ((6.0, 0.02), (7.5, -0.02)))
 
 
-@pytest.mark.xfail(strict=True, reason="measured (leg-tracker-plan, seeds 0-3): no fall, follow_error_rms 0.137-0.149, "
-                   "but min_support_margin 0.000: the robot reaches the kerb face at 1.15-1.26 m/s and both wheels are "
-                   "off the ground 0.28-0.31 s in all. The follower cannot see the kerb (a planar scan at the upper "
-                   "body's height, person geoms only). Driven open-loop straight over the same kerb the margin is "
-                   "0.90-0.99 at 1.0-1.2 m/s but 0.000 at 0.5-0.8 and 1.4 m/s, and the robot falls at 0.4 m/s: slowing "
-                   "down is not the remedy (docs/follow.md)")
+@pytest.mark.xfail(strict=True, reason="measured (leg-tracker-plan, seeds 0-3): no fall, follow_error_rms 0.137-0.160, "
+                   "but min_support_margin 0.000: the robot meets the kerb face at 1.15-1.28 m/s and both wheels are "
+                   "off the ground 0.27-0.31 s in all. The scan cannot see the kerb. Open-loop on the same kerb the "
+                   "wheels stay down stepping up only at 0.5-0.6 m/s (faster they bounce off the face, slower the "
+                   "robot stalls and falls) and stepping down at 0.3 m/s or slower; leg-tracker-kerb (a downward "
+                   "range finder) crosses so, but then follow_error_rms is 2.35-2.41 m, the person is lost "
+                   "1.18-1.26 s and the margin is 0.28-0.32 (docs/follow.md, 'The 2 cm kerb')")
 def test_follow_street_crosses_the_2cm_kerb(tmp_path: Path) -> None:
     """The issue's follow-street crosses a 2 cm kerb (up at x = 6 m, down at 7.5 m, before the corner) and keeps every
     bound: no fall, not on the stop, support margin >= 0.5, never closer than 0.5 m, never lost > 1 s."""

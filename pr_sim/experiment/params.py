@@ -86,14 +86,16 @@ PARAMS: dict[str, Param] = {
                        "nominal gain lets the wheels' antiphase mode limit-cycle, docs/baggage.md)", 0.0, 2.0, open_lo=True),
     "preview_horizon": P(float, 1.0, "how far ahead the preview reaches [s]", 0.0, 10.0, open_lo=True),
     "follower": P(str, "none", "block that makes v_ref, omega_ref from the laser scan when a person leads: none, "
-                  "leg-tracker, leg-tracker-plan (with wip_feedforward), leg-tracker-kerb (with ground_ranger too), or FILE.py:NAME "
+                  "leg-tracker, leg-tracker-plan (with wip_feedforward), leg-tracker-kerb (with ground_ranger too), "
+                  "or FILE.py:NAME "
                   "(see controllers/follower.py)"),
     "follow_distance": P(float, 1.0, "following distance along the person's path [m]", 0.3, 5.0),
     "lidar": P(bool, False, "fit the laser range finder (always fitted when the scenario has a [person])"),
     "lidar_rate": P(float, 25.0, "laser scans per second [Hz] (must divide 1 kHz into whole periods)", 1.0, 100.0),
     "lidar_delay": P(float, 0.02, "laser scan transport delay [s] (less than one scan interval)", 0.0, 1.0),
     "lidar_noise": P(float, 0.01, "laser range noise, 1 sigma [m]", 0.0, 1.0),
-    "ground_ranger": P(bool, False, "fit the downward range finder that sees the ground (a kerb) ahead (pr_sim.sim.ground_ranger)"),
+    "ground_ranger": P(bool, False, "fit the downward range finder that sees the ground (a kerb) ahead, with the laser "
+                       "range finder (pr_sim.sim.ground_ranger)"),
     "lidar_dropout_start": P(float, 0.0, "a laser dropout fault: no scan reaches the controller from this time [s]",
                              0.0, 3600.0),
     "lidar_dropout_duration": P(float, 0.0, "... for this long [s] (0 = no dropout)", 0.0, 3600.0),

@@ -1,4 +1,4 @@
-"""A downward-looking range finder on the upper body's front: it sees the ground ahead, so a kerb edge before the wheels.
+"""A downward-looking range finder on the upper body's front: it sees the ground ahead (a kerb edge before the wheels).
 
 The planar scanner (:mod:`pr_sim.sim.lidar`) lies at the upper body's height
 and sees only the person's legs: it cannot see a 2 cm kerb. This second

@@ -139,7 +139,8 @@ def test_follower_sees_no_ground_truth() -> None:
     import ast
 
     allowed = {"__future__", "math", "dataclasses", "collections", "numpy", "pr_sim.interface"}
-    for name, extra in (("follower.py", {"pr_sim.controllers.speed_plan"}), ("speed_plan.py", set())):
+    for name, extra in (("follower.py", {"pr_sim.controllers.speed_plan", "pr_sim.controllers.kerb"}),
+                        ("speed_plan.py", set()), ("kerb.py", set())):
         src = (ROOT / "controllers" / name).read_text()
         mods = {n.module for n in ast.walk(ast.parse(src)) if isinstance(n, ast.ImportFrom)}
         mods |= {a.name for n in ast.walk(ast.parse(src)) if isinstance(n, ast.Import) for a in n.names}

@@ -10,11 +10,8 @@ import pytest
 from pr_sim.experiment.scenario import available, load
 
 
-KNOWN_FAILING = {
-    # issue 15: the follow scenarios carry the issue's bounds; follow_error_rms <= 0.15 m (street, u-turn) is not
-    # met yet -- see tests/test_follow.py and docs/follow.md
-    "follow-street": "follow_error_rms 0.173 > 0.15 (leg-tracker-plan, seed 0; was 0.24 with leg-tracker)",
-    "follow-u-turn": "follow_error_rms 0.183 > 0.15 (leg-tracker-plan, seed 0; was 0.22 with leg-tracker)",
+KNOWN_FAILING: dict[str, str] = {
+    # issue 15's follow scenarios now meet their bounds (docs/follow.md)
 }
 
 

@@ -36,12 +36,14 @@ import numpy as np
 from pr_sim.controllers.roll_lateral_accel import (SIGNALS as PAPER_SIGNALS, LateralAccelParams,
                                                    LateralAccelRollController, discrete_matrices)
 from pr_sim.controllers.load_estimator import LoadEstimator, LockInParams
+from pr_sim.controllers.roll_trim import BalanceTrim, TrimParams
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
 from pr_sim.interface import Measurements, RobotInfo
 
-SIGNALS = PAPER_SIGNALS + ("J_hat", "Mh_hat", "gain_scale", "fallback")
-"""The paper loop's signals, then the estimate of J [kg m^2], of M h [kg m], the gain scale s and 1 while the
-roll-angle fallback holds the posture (0 otherwise)."""
+SIGNALS = PAPER_SIGNALS + ("J_hat", "Mh_hat", "gain_scale", "fallback", "trim_a_d", "trim_tau")
+"""The paper loop's signals, then the estimate of J [kg m^2], of M h [kg m], the gain scale s, 1 while the
+roll-angle fallback holds the posture (0 otherwise), the balance trim's shift of a_d [m/s^2] and the static
+torque it sees [N m] (:mod:`.roll_trim`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,6 +105,22 @@ class AdaptiveParams:
     """Triple closed-loop pole of the fallback roll-angle PID [rad/s] (the baseline's)."""
     J_min: float = 1.0
     """Estimates of J below this are discarded [kg m^2] (a wrong estimate must not zero the gains)."""
+    trim: TrimParams | None = TrimParams()
+    """The balance trim (:mod:`.roll_trim`): in a steady turn, a_d is shifted until the static torque is the
+    offset cg's own, so the roll is the loaded cg's balance angle, not the IMU's. None: off."""
+    fallback_ref: str = "auto"
+    """What the fallback holds: "balance", the low-passed (:attr:`ref_tau`) roll minus a_d / g, the sensors'
+    balance angle (in a turn it keeps moving with the turn); "held", the low-passed roll at the fallback's start
+    (the first version); "reference", that plus the change of theta_ref (eq. 2) since; "auto": "balance" while
+    the robot turns (:attr:`fallback_turn_rate`), else "held". Measured: "held" in the entry
+    of turn 1 with 20 kg at 0.8 m, offset -0.05 m: the command saturated, the fallback held a roll of -0.02 rad
+    where the turn needed -0.2 (the centripetal torque at upright, 55 N m, is beyond the actuator): a fall at
+    6.3 s; "reference" keeps the loop's lag at the start and also falls; "balance" holds it, but on the bump
+    with 20 kg at 0.8 m (a_d reads the axle's climb) it falls, where "held" holds."""
+    fallback_turn_rate: float = 0.3
+    """"auto" counts the robot as turning while the balance trim's slow low-pass of omega^2 is above this squared
+    [rad/s]: on the bump's far edge the robot yaws at -0.35 rad/s for about 0.2 s (15 kg at 0.8 m), and the
+    "balance" reference (a_d then reads the axle's drop) drove the fallback into a +-35 N m oscillation."""
 
 
 class AdaptiveLateralAccelController(LateralAccelRollController):
@@ -143,6 +161,8 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         self._roll_lp = math.nan
         self._ref_alpha = robot.dt / (a.ref_tau + robot.dt)
         self._gx_lp = math.nan
+        self._bal_lp = math.nan
+        self._trim = None if a.trim is None else BalanceTrim(a.trim, robot.dt, robot.g)
         self._wash_alpha = robot.dt / (a.damping_washout + robot.dt)
         self.fallbacks = 0
         """Number of times the roll-angle fallback took over."""
@@ -190,14 +210,34 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         if t >= self._next_retune and t - self._t0 > self.adaptive.warmup:
             self._next_retune = t + self.adaptive.retune_period
             self._schedule()
+        trim = self._trim
+        delta = 0.0
+        if trim is not None:
+            adapt = t > self._fb_until and self.guard_steps == self._guard_seen and t - self._t0 > self.adaptive.warmup
+            delta = trim.update(self._tau, self.probe[0], meas.att_roll, meas.gyro_z, meas.acc_z, self.Mh_estimate, adapt)
         guard_before = self.guard_steps
         tau = super().update(meas, theta_ref)
         pr = self.probe
         pr[3] = self.load_estimate
         pr[4] = self.Mh_estimate
         pr[5] = self.scale
+        if trim is not None:
+            pr[7] = delta
+            pr[8] = trim.tau_static
+        if math.isfinite(r):
+            b = r - pr[0] / self._robot.g  # the sensors' balance angle: a_d ~ g (roll - balance)
+            self._bal_lp = b if math.isnan(self._bal_lp) else self._bal_lp + self._ref_alpha * (b - self._bal_lp)
+        self._theta_ref = theta_ref
         if self.adaptive.fallback and self._degrade(meas, t, tau, guard_before):
-            tau = self._angle.update(meas, self._hold_ref)
+            mode = self.adaptive.fallback_ref
+            turning = trim is not None and trim.omega2_slow >= self.adaptive.fallback_turn_rate ** 2
+            if (mode == "balance" or (mode == "auto" and turning)) and math.isfinite(self._bal_lp):
+                ref = self._bal_lp
+            elif mode == "reference":
+                ref = self._hold_ref + theta_ref - self._hold_theta_ref
+            else:
+                ref = self._hold_ref
+            tau = self._angle.update(meas, ref)
             self._tau = tau  # the paper loop (and its observer) is stepped on the torque actually applied
             est.advance()
             self.fallback_steps += 1
@@ -206,7 +246,8 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         pr[6] = 0.0
         if self.guard_steps == self._guard_seen:  # no dither, no damping while the wheel-lift guard holds 0
             lim = self._lim
-            tau += est.dither(self.scale) - self.adaptive.rate_damping * self.load_estimate * self._washed(gx)
+            tau += (est.dither(self.scale) - self.adaptive.rate_damping * self.load_estimate * self._washed(gx)
+                    + self._p.Kp * delta)
             tau = lim if tau > lim else (-lim if tau < -lim else tau)
             self._tau = tau
         est.advance()
@@ -221,6 +262,7 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
             if t > self._fb_until:  # a new fallback: hold the roll the loop had, gains from the estimate
                 self.fallbacks += 1
                 self._hold_ref = self._roll_lp if math.isfinite(self._roll_lp) else 0.0
+                self._hold_theta_ref = self._theta_ref
                 robot = replace(self._robot_info, upper_mass=max(self.Mh_estimate, 0.1) / self._robot_info.cg_height)
                 self._angle = RollAngleController(RollAngleParams(omega_c=a.fallback_omega_c, J=self.load_estimate,
                                                                   torque_limit=self._lim))

@@ -40,6 +40,8 @@ from pr_sim.controllers.roll_trim import BalanceTrim, TrimParams
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
 from pr_sim.interface import Measurements, RobotInfo
 
+_FIELDS = tuple(Measurements.__slots__)
+
 SIGNALS = PAPER_SIGNALS + ("J_hat", "Mh_hat", "gain_scale", "fallback", "trim_a_d", "trim_tau")
 """The paper loop's signals, then the estimate of J [kg m^2], of M h [kg m], the gain scale s, 1 while the
 roll-angle fallback holds the posture (0 otherwise), the balance trim's shift of a_d [m/s^2] and the static
@@ -85,6 +87,13 @@ class AdaptiveParams:
     pitch / speed oscillation grew until the robot fell (measured: roll std 0.16 rad at 15 kg, a fall at 20 kg;
     with c = 3 J_hat: std 0.0006-0.0008). Raising Kd instead destabilises the tyre mode, which a_d sees
     (the pivot's acceleration) far more than the upper body's gyro does. 0: off."""
+    damping_rate: str = "euler"
+    """The rate the damping acts on: "euler", the roll's Euler rate phi' = p + (q sin phi + r cos phi) tan(pitch)
+    from the gyro's three rates and the AHRS roll and pitch (0 in a steady turn by kinematics, so nothing to wash
+    out); "washout", gyro_x through the wash-out below (the first version). Measured (turn-load, 5 kg at 0.8 m):
+    with the wash-out a_d settled 3 s after turn 1's entry (-0.12 m/s^2 at 7 s, -0.06 at 8.5 s: the wash-out's
+    memory of the entry's lean rate pushing back), which kept the roll 0.011-0.017 rad off the balance before
+    the load; without damping it settled by 7 s."""
     damping_washout: float = 1.0
     """Time constant of the wash-out (first-order high-pass) on gyro_x before the damping [s]: no torque from a
     steady body rate (in a steady turn gyro_x is the yaw rate's projection, -omega sin(pitch)). Measured in
@@ -108,6 +117,12 @@ class AdaptiveParams:
     trim: TrimParams | None = TrimParams()
     """The balance trim (:mod:`.roll_trim`): in a steady turn, a_d is shifted until the static torque is the
     offset cg's own, so the roll is the loaded cg's balance angle, not the IMU's. None: off."""
+    trim_into: str = "torque"
+    """Where the trim's delta enters: "a_y", subtracted from the accelerometer's a_y the paper's loop reads (a
+    reference for a_d, through C_fb); "torque", as the extra torque Kp delta (the disturbance observer makes it
+    the same steady shift). Measured: "torque" steps the applied torque at once by +Kp delta before the lean
+    moves it by -M h delta (at 20 kg / 0.8 m the first is half the second), and the trim limit-cycled with the
+    loop's slow roll mode (turn 1, 20 kg at 0.8 m: +-0.01 rad at 0.4 Hz)."""
     fallback_ref: str = "auto"
     """What the fallback holds: "balance", the low-passed (:attr:`ref_tau`) roll minus a_d / g, the sensors'
     balance angle (in a turn it keeps moving with the turn); "held", the low-passed roll at the fallback's start
@@ -163,6 +178,7 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         self._gx_lp = math.nan
         self._bal_lp = math.nan
         self._trim = None if a.trim is None else BalanceTrim(a.trim, robot.dt, robot.g)
+        self._meas = Measurements()  # the paper loop's input with a_y shifted by the trim (one object, reused)
         self._wash_alpha = robot.dt / (a.damping_washout + robot.dt)
         self.fallbacks = 0
         """Number of times the roll-angle fallback took over."""
@@ -216,7 +232,15 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
             adapt = t > self._fb_until and self.guard_steps == self._guard_seen and t - self._t0 > self.adaptive.warmup
             delta = trim.update(self._tau, self.probe[0], meas.att_roll, meas.gyro_z, meas.acc_z, self.Mh_estimate, adapt)
         guard_before = self.guard_steps
-        tau = super().update(meas, theta_ref)
+        if delta != 0.0 and self.adaptive.trim_into == "a_y":
+            m = self._meas
+            for f in _FIELDS:
+                setattr(m, f, getattr(meas, f))
+            m.acc_y = meas.acc_y - delta
+            tau = super().update(m, theta_ref)
+            self.probe[0] += delta  # a_d as the sensors give it
+        else:
+            tau = super().update(meas, theta_ref)
         pr = self.probe
         pr[3] = self.load_estimate
         pr[4] = self.Mh_estimate
@@ -246,8 +270,8 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         pr[6] = 0.0
         if self.guard_steps == self._guard_seen:  # no dither, no damping while the wheel-lift guard holds 0
             lim = self._lim
-            tau += (est.dither(self.scale) - self.adaptive.rate_damping * self.load_estimate * self._washed(gx)
-                    + self._p.Kp * delta)
+            tau += (est.dither(self.scale) - self.adaptive.rate_damping * self.load_estimate * self._rate(meas)
+                    + (self._p.Kp * delta if self.adaptive.trim_into == "torque" else 0.0))
             tau = lim if tau > lim else (-lim if tau < -lim else tau)
             self._tau = tau
         est.advance()
@@ -269,6 +293,14 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
                 self._angle.reset(robot)
             self._fb_until = t + a.hold_time
         return t <= self._fb_until
+
+    def _rate(self, meas: Measurements) -> float:
+        """The roll rate the damping acts on [rad/s] (:attr:`AdaptiveParams.damping_rate`; 0 if not finite)."""
+        if self.adaptive.damping_rate != "euler":
+            return self._washed(meas.gyro_x)
+        phi, th = meas.att_roll, meas.att_pitch
+        w = meas.gyro_x + (meas.gyro_y * math.sin(phi) + meas.gyro_z * math.cos(phi)) * math.tan(th)
+        return w if math.isfinite(w) else 0.0
 
     def _washed(self, gx: float) -> float:
         """gyro_x minus its low-pass over :attr:`AdaptiveParams.damping_washout` [rad/s] (0 if not finite)."""

@@ -87,6 +87,14 @@ class AdaptiveParams:
     pitch / speed oscillation grew until the robot fell (measured: roll std 0.16 rad at 15 kg, a fall at 20 kg;
     with c = 3 J_hat: std 0.0006-0.0008). Raising Kd instead destabilises the tyre mode, which a_d sees
     (the pivot's acceleration) far more than the upper body's gyro does. 0: off."""
+    dither_cap: float = 2.5
+    """Largest factor on the dither's amplitude (it is the gain scale s below this). The dither shakes the cg:
+    with s = 5 (20 kg at 0.8 m) its 4 and 7 Hz motion showed in the balance angle (smoothed over 0.2 s) as
+    +-0.006 rad, which with the 0.004 rad between the torque-free lean and the cg's balance (docs/baggage.md)
+    took the roll out of the 0.01 rad band for over 1.5 s after a load (turn-load, 10-20 kg at 0.8 m: recovery
+    2.5-3.0 s); capped at 3: 10 kg at 0.8 m 2.2 s; at 2.5: 0.34-0.47 s, the ripple +-0.003 rad. The dither is
+    then 1.5 N m per tone at s = 5 (five times the joint's 0.3 N m friction), and J_hat over the steady window
+    stays within 7 % of J (docs/baggage.md)."""
     damping_rate: str = "euler"
     """The rate the damping acts on: "euler", the roll's Euler rate phi' = p + (q sin phi + r cos phi) tan(pitch)
     from the gyro's three rates and the AHRS roll and pitch (0 in a steady turn by kinematics, so nothing to wash
@@ -270,7 +278,7 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         pr[6] = 0.0
         if self.guard_steps == self._guard_seen:  # no dither, no damping while the wheel-lift guard holds 0
             lim = self._lim
-            tau += (est.dither(self.scale) - self.adaptive.rate_damping * self.load_estimate * self._rate(meas)
+            tau += (est.dither(min(self.scale, self.adaptive.dither_cap)) - self.adaptive.rate_damping * self.load_estimate * self._rate(meas)
                     + (self._p.Kp * delta if self.adaptive.trim_into == "torque" else 0.0))
             tau = lim if tau > lim else (-lim if tau < -lim else tau)
             self._tau = tau

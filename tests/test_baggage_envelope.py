@@ -16,19 +16,13 @@ from pr_sim.experiment.envelope import CONFIGURATIONS, MANOEUVRES, failures, poi
 
 NEW = "baggage"
 
-HIGH_CG = ("the lateral-accel loop zeroes the specific force at the IMU (0.40 m): with the cg raised to 0.58-0.61 m "
-           "the centripetal acceleration differs by omega^2 (h_cg - l) sin(phi), and the steady roll sits "
-           "0.010-0.013 rad inside the cg's balance angle (a_y at the IMU ~0); not corrected (docs/baggage.md)")
-
 CORNERS = [
     pytest.param(0.0, 0.3, 0.0, id="empty"),
     pytest.param(20.0, 0.3, 0.05, id="20kg-0.3m-left"),
-    pytest.param(20.0, 0.3, -0.05, id="20kg-0.3m-right", marks=pytest.mark.xfail(strict=True, reason=(
-        "steady roll 0.0103 rad from the cg's balance: the cg 0.026 m to the right of the body's axis turns on a "
-        "radius 0.026 m larger; the loop zeroes a_y at the IMU (on the axis), not at the cg (cf. HIGH_CG)"))),
+    pytest.param(20.0, 0.3, -0.05, id="20kg-0.3m-right"),
     pytest.param(10.0, 0.55, 0.0, id="centre-10kg-0.55m"),
-    pytest.param(20.0, 0.8, 0.05, id="20kg-0.8m-left", marks=pytest.mark.xfail(strict=True, reason=HIGH_CG)),
-    pytest.param(20.0, 0.8, -0.05, id="20kg-0.8m-right", marks=pytest.mark.xfail(strict=True, reason=HIGH_CG)),
+    pytest.param(20.0, 0.8, 0.05, id="20kg-0.8m-left"),
+    pytest.param(20.0, 0.8, -0.05, id="20kg-0.8m-right"),
 ]
 
 
@@ -47,21 +41,31 @@ def runs():
 
 @pytest.mark.parametrize("mass, height, offset", CORNERS)
 def test_envelope_corner_holds_in_turn_1(runs, mass, height, offset) -> None:
+    """a_y is the specific force at the loaded cg, where the baggage is (see the IMU test below)."""
     r = runs("turn-1", NEW, mass, height, offset)
     assert r["status"] == "ok", r
-    assert abs(r["steady_a_y_true"]) <= 0.05
+    assert abs(r["steady_a_y_cg_true"]) <= 0.05
     assert r["steady_roll_std"] <= 0.005
     assert abs(r["steady_roll_error"]) <= 0.01
     assert r["holds"], r["fails"]
 
 
-def test_the_heavy_high_corner_turns_without_falling_and_without_a_limit_cycle(runs) -> None:
-    """What does hold at 20 kg / 0.8 m in turn 1: the manoeuvre, no fall, no stop, a_y at the IMU, the std."""
-    r = runs("turn-1", NEW, 20.0, 0.8, 0.05)
-    assert r["status"] == "ok" and "manoeuvre" not in r["fails"] and "no fall" not in r["fails"]
-    assert abs(r["steady_a_y_true"]) <= 0.05
-    assert r["steady_roll_std"] <= 0.005
-    assert abs(r["steady_roll_error"]) <= 0.02  # the IMU-vs-cg offset (HIGH_CG), not more
+@pytest.mark.parametrize("mass, height, offset", [(20.0, 0.8, 0.05), (20.0, 0.8, -0.05)])
+def test_at_the_high_corner_the_imu_reads_the_cg_s_specific_force_plus_the_turn_s_height_term(
+        runs, mass, height, offset) -> None:
+    """The IMU (0.40 m above the roll axis, on the body's axis) and the loaded cg (0.61 m up, y_c = 0.026 m aside)
+    are on one rigid body in a steady turn: their lateral specific forces differ by
+    omega^2 (-(h_cg - l) sin(phi) cos(phi) + y_c cos(phi)^2) (0.11 +- 0.06 m/s^2 here), so the IMU's |a_y| <= 0.05
+    and 'roll within 0.01 rad of the cg's balance' cannot both hold; the loop holds the second."""
+    import math
+
+    r = runs("turn-1", NEW, mass, height, offset)
+    phi, w = r["steady_roll"], r["steady_omega"]
+    y_c = mass * offset / (r["Mh"] / r["cg_height"])
+    expected = w * w * (-(r["cg_height"] - 0.40) * math.sin(phi) * math.cos(phi) + y_c * math.cos(phi) ** 2)
+    assert abs(expected) > 0.05
+    assert r["steady_a_y_true"] - r["steady_a_y_cg_true"] == pytest.approx(expected, rel=0.15)
+    assert abs(r["steady_a_y_true"] - r["steady_a_y_cg_true"]) > 0.05  # why the bound is judged at the cg
 
 
 @pytest.mark.parametrize("mass, height", [(0.0, 0.3), (10.0, 0.55), (20.0, 0.3), (20.0, 0.8)])
@@ -131,11 +135,7 @@ def test_a_load_in_a_steady_turn_is_seen_by_the_estimator_within_2_s(load_unload
     assert jh[(t > 15.0) & (t < 17.0)].mean() == pytest.approx(before, rel=0.1)  # and the unload
 
 
-NOT_YET = {
-    "turn-1": "15-20 kg at 0.8 m: steady roll 0.010-0.013 rad inside the cg's balance (HIGH_CG)",
-    "turn-load": "the extra 10 kg raises the cg: recovery to within 0.01 rad takes over 1.5 s at cg >= 0.55 m "
-                 "(the same IMU-vs-cg offset plus the dither's ripple), docs/baggage.md",
-}
+NOT_YET: dict[str, str] = {}
 
 
 @pytest.mark.slow

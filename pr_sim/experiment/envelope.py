@@ -40,7 +40,7 @@ HEIGHTS = (0.3, 0.55, 0.8)
 
 CRITERIA = (
     ("no fall, not on the roll stop", "unstable", "equals", False),
-    ("steady |a_y| <= 0.05 m/s^2", "steady_a_y_true", "abs_max", 0.05),
+    ("steady |a_y| <= 0.05 m/s^2", "steady_a_y_cg_true", "abs_max", 0.05),
     ("steady roll within 0.01 rad of balance", "steady_roll_error", "abs_max", 0.01),
     ("steady roll std <= 0.005 rad", "steady_roll_std", "max", 0.005),
     ("the manoeuvre as commanded (steady v and omega within 10 %)", "steady_omega_error", "rel_max", 0.1),
@@ -48,6 +48,12 @@ CRITERIA = (
     ("back within 0.01 rad in 1.5 s", "load_recovery_time", "max", 1.5),
 )
 """(what, metric, op, limit); the load criteria apply only where the run has load events after t = 0.
+
+a_y is judged where the baggage is: the specific force at the loaded upper body's cg (``steady_a_y_cg_true``),
+the issue's "the baggage feels no sideways force". At the IMU (0.40 m above the roll axis, ``steady_a_y_true``,
+reported in every row) the bound and "roll within 0.01 rad of the balance" cannot both hold with the cg raised
+by baggage: in turn 1 the two points' specific forces differ by omega^2 (h_cg - l) sin(phi) cos(phi), 0.11-0.15
+m/s^2 at 15-20 kg / 0.8 m (docs/baggage.md). Without baggage the two are the same point.
 
 The manoeuvre check is not among the issue's bounds; it is there because a point where the robot did not
 perform the manoeuvre says nothing: with 15 kg at 0.3 m or 20 kg at 0.8 m the yaw loop's wheel-slip check
@@ -97,14 +103,26 @@ def point(manoeuvre: str, controller: str, mass: float, height: float, offset_y:
     err = max((v for v in (m["steady_max_balance_error"], m["load_transient_max"])
                if isinstance(v, float) and math.isfinite(v)), default=math.nan)
     fails = failures(m)
+    steady = tr["t"] >= float(run.params["steady_start"]) - 1e-9
     return {"manoeuvre": manoeuvre, "controller": controller, "mass": mass, "height": height, "offset_y": offset_y,
             "holds": not fails, "fails": "; ".join(fails), "status": str(getattr(m["status"], "value", m["status"])),
             "max_balance_error": err, "steady_roll_error": m["steady_roll_error"],
             "steady_roll_std": m["steady_roll_std"], "steady_a_y_true": m["steady_a_y_true"],
             "load_transient_max": m["load_transient_max"], "load_recovery_time": m["load_recovery_time"],
-            "J": m["roll_inertia"], "J_hat": float(tr["J_hat"][-1]) if "J_hat" in tr.keys() else math.nan,
-            "Mh": m["upper_mass"] * m["cg_height"], "Mh_hat": float(tr["Mh_hat"][-1]) if "Mh_hat" in tr.keys() else math.nan,
+            "steady_a_y_cg_true": m["steady_a_y_cg_true"], "cg_height": m["cg_height"],
+            "steady_roll": _steady_mean(tr, "roll", steady), "steady_omega": _steady_mean(tr, "omega", steady),
+            "J": m["roll_inertia"], "J_hat": _steady_mean(tr, "J_hat", steady),
+            "J_hat_end": float(tr["J_hat"][-1]) if "J_hat" in tr.keys() else math.nan,
+            "Mh": m["upper_mass"] * m["cg_height"], "Mh_hat": _steady_mean(tr, "Mh_hat", steady),
             "max_abs_tau_roll": float(abs(tr["tau_roll"]).max()) if "tau_roll" in tr.keys() else math.nan}
+
+
+def _steady_mean(tr: Any, name: str, steady: Any) -> float:
+    """Mean of trace column ``name`` over the steady window (nan without the column or the window): the
+    estimate the schedule settles on; the last sample alone swung by up to 10 % within the run's last second."""
+    if name not in tr.keys() or not steady.any():
+        return math.nan
+    return float(tr[name][steady].mean())
 
 
 def _asdicts(events: Sequence[Any]) -> list[dict[str, Any]]:

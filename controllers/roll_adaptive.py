@@ -23,7 +23,14 @@ toward its target by at most :attr:`AdaptiveParams.max_step` per retune, one
 retune every :attr:`AdaptiveParams.retune_period`; the controller's state is
 kept across a retune (the same realisation, only gains change).
 
-Logged: ``J_hat``, ``Mh_hat``, ``gain_scale``. ``load_estimate`` (J_hat) is read by the
+Balance trim (:mod:`.roll_trim`): the loop zeroes a_d, the specific force at the IMU's height in a steady
+state; with baggage the cg is higher or aside, and a slow outer loop shifts a_d's set point in steady turns
+until the static torque the block commands is the offset cg's own, which puts the lean on the loaded cg's
+balance. The rate damping acts on the roll's Euler rate (gyro and AHRS attitude; 0 in a steady turn), the
+dither's amplitude factor is capped (:attr:`AdaptiveParams.dither_cap`), and when the actuator saturates a
+roll-angle fallback holds the posture (in a turn: the sensors' balance angle).
+
+Logged: ``J_hat``, ``Mh_hat``, ``gain_scale``, ``fallback``, ``trim_a_d``, ``trim_tau``. ``load_estimate`` (J_hat) is read by the
 scheduled C_WIP (``wip_design = "scheduled"``, :mod:`.wip_robust`).
 """
 from __future__ import annotations
@@ -40,7 +47,6 @@ from pr_sim.controllers.roll_trim import BalanceTrim, TrimParams
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
 from pr_sim.interface import Measurements, RobotInfo
 
-_FIELDS = tuple(Measurements.__slots__)
 
 SIGNALS = PAPER_SIGNALS + ("J_hat", "Mh_hat", "gain_scale", "fallback", "trim_a_d", "trim_tau")
 """The paper loop's signals, then the estimate of J [kg m^2], of M h [kg m], the gain scale s, 1 while the
@@ -125,20 +131,14 @@ class AdaptiveParams:
     trim: TrimParams | None = TrimParams()
     """The balance trim (:mod:`.roll_trim`): in a steady turn, a_d is shifted until the static torque is the
     offset cg's own, so the roll is the loaded cg's balance angle, not the IMU's. None: off."""
-    trim_into: str = "torque"
-    """Where the trim's delta enters: "a_y", subtracted from the accelerometer's a_y the paper's loop reads (a
-    reference for a_d, through C_fb); "torque", as the extra torque Kp delta (the disturbance observer makes it
-    the same steady shift). Measured: "torque" steps the applied torque at once by +Kp delta before the lean
-    moves it by -M h delta (at 20 kg / 0.8 m the first is half the second), and the trim limit-cycled with the
-    loop's slow roll mode (turn 1, 20 kg at 0.8 m: +-0.01 rad at 0.4 Hz)."""
     fallback_ref: str = "auto"
     """What the fallback holds: "balance", the low-passed (:attr:`ref_tau`) roll minus a_d / g, the sensors'
     balance angle (in a turn it keeps moving with the turn); "held", the low-passed roll at the fallback's start
-    (the first version); "reference", that plus the change of theta_ref (eq. 2) since; "auto": "balance" while
-    the robot turns (:attr:`fallback_turn_rate`), else "held". Measured: "held" in the entry
+    (the first version); "auto": "balance" while the robot turns (:attr:`fallback_turn_rate`), else "held".
+    Measured: "held" in the entry
     of turn 1 with 20 kg at 0.8 m, offset -0.05 m: the command saturated, the fallback held a roll of -0.02 rad
     where the turn needed -0.2 (the centripetal torque at upright, 55 N m, is beyond the actuator): a fall at
-    6.3 s; "reference" keeps the loop's lag at the start and also falls; "balance" holds it, but on the bump
+    6.3 s (held roll plus the change of theta_ref since, eq. 2, keeps the loop's lag and also fell); "balance" holds it, but on the bump
     with 20 kg at 0.8 m (a_d reads the axle's climb) it falls, where "held" holds."""
     fallback_turn_rate: float = 0.3
     """"auto" counts the robot as turning while the balance trim's slow low-pass of omega^2 is above this squared
@@ -186,7 +186,6 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         self._gx_lp = math.nan
         self._bal_lp = math.nan
         self._trim = None if a.trim is None else BalanceTrim(a.trim, robot.dt, robot.g)
-        self._meas = Measurements()  # the paper loop's input with a_y shifted by the trim (one object, reused)
         self._wash_alpha = robot.dt / (a.damping_washout + robot.dt)
         self.fallbacks = 0
         """Number of times the roll-angle fallback took over."""
@@ -236,19 +235,11 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
             self._schedule()
         trim = self._trim
         delta = 0.0
-        if trim is not None:
+        if trim is not None:  # frozen while the fallback or the guard holds, and before the estimate is used
             adapt = t > self._fb_until and self.guard_steps == self._guard_seen and t - self._t0 > self.adaptive.warmup
-            delta = trim.update(self._tau, self.probe[0], meas.att_roll, meas.gyro_z, meas.acc_z, self.Mh_estimate, adapt)
+            delta = trim.update(self._tau, self.probe[0], r, meas.gyro_z, meas.acc_z, self.Mh_estimate, adapt)
         guard_before = self.guard_steps
-        if delta != 0.0 and self.adaptive.trim_into == "a_y":
-            m = self._meas
-            for f in _FIELDS:
-                setattr(m, f, getattr(meas, f))
-            m.acc_y = meas.acc_y - delta
-            tau = super().update(m, theta_ref)
-            self.probe[0] += delta  # a_d as the sensors give it
-        else:
-            tau = super().update(meas, theta_ref)
+        tau = super().update(meas, theta_ref)
         pr = self.probe
         pr[3] = self.load_estimate
         pr[4] = self.Mh_estimate
@@ -259,17 +250,8 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         if math.isfinite(r):
             b = r - pr[0] / self._robot.g  # the sensors' balance angle: a_d ~ g (roll - balance)
             self._bal_lp = b if math.isnan(self._bal_lp) else self._bal_lp + self._ref_alpha * (b - self._bal_lp)
-        self._theta_ref = theta_ref
         if self.adaptive.fallback and self._degrade(meas, t, tau, guard_before):
-            mode = self.adaptive.fallback_ref
-            turning = trim is not None and trim.omega2_slow >= self.adaptive.fallback_turn_rate ** 2
-            if (mode == "balance" or (mode == "auto" and turning)) and math.isfinite(self._bal_lp):
-                ref = self._bal_lp
-            elif mode == "reference":
-                ref = self._hold_ref + theta_ref - self._hold_theta_ref
-            else:
-                ref = self._hold_ref
-            tau = self._angle.update(meas, ref)
+            tau = self._angle.update(meas, self._fallback_ref())
             self._tau = tau  # the paper loop (and its observer) is stepped on the torque actually applied
             est.advance()
             self.fallback_steps += 1
@@ -278,12 +260,21 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         pr[6] = 0.0
         if self.guard_steps == self._guard_seen:  # no dither, no damping while the wheel-lift guard holds 0
             lim = self._lim
-            tau += (est.dither(min(self.scale, self.adaptive.dither_cap)) - self.adaptive.rate_damping * self.load_estimate * self._rate(meas)
-                    + (self._p.Kp * delta if self.adaptive.trim_into == "torque" else 0.0))
+            a = self.adaptive
+            tau += (est.dither(min(self.scale, a.dither_cap)) - a.rate_damping * self.load_estimate * self._rate(meas)
+                    + self._p.Kp * delta)  # the trim: the observer makes Kp delta a steady shift of a_d by delta
             tau = lim if tau > lim else (-lim if tau < -lim else tau)
             self._tau = tau
         est.advance()
         return tau
+
+    def _fallback_ref(self) -> float:
+        """The roll the fallback holds [rad] (:attr:`AdaptiveParams.fallback_ref`)."""
+        a, trim = self.adaptive, self._trim
+        turning = trim is not None and trim.omega2_slow >= a.fallback_turn_rate ** 2
+        if (a.fallback_ref == "balance" or (a.fallback_ref == "auto" and turning)) and math.isfinite(self._bal_lp):
+            return self._bal_lp
+        return self._hold_ref
 
     def _degrade(self, meas: Measurements, t: float, tau: float, guard_before: int) -> bool:
         """True while the roll-angle fallback is to hold (see :attr:`AdaptiveParams.fallback`)."""
@@ -294,7 +285,6 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
             if t > self._fb_until:  # a new fallback: hold the roll the loop had, gains from the estimate
                 self.fallbacks += 1
                 self._hold_ref = self._roll_lp if math.isfinite(self._roll_lp) else 0.0
-                self._hold_theta_ref = self._theta_ref
                 robot = replace(self._robot_info, upper_mass=max(self.Mh_estimate, 0.1) / self._robot_info.cg_height)
                 self._angle = RollAngleController(RollAngleParams(omega_c=a.fallback_omega_c, J=self.load_estimate,
                                                                   torque_limit=self._lim))

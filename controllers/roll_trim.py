@@ -11,8 +11,8 @@ The lateral-accel loop zeroes a_d, the specific force at the roll axis (at the I
 the balance of a point at the IMU's height (0.40 m), on the body's axis. In a steady turn the specific
 force differs with the point by omega^2 times its horizontal displacement, so with the cg raised by
 baggage (0.58-0.61 m at 20 kg / 0.8 m) or moved sideways (0.026 m at 20 kg, offset 0.05 m) the loop's
-lean is off the cg's balance by 0.01-0.02 rad, while the actuator holds a static torque M (h_c - l) ...
-(measured 3.6 N m at 20 kg / 0.8 m in turn 1; 0.09 N m unloaded).
+lean is off the cg's balance by 0.01-0.02 rad, while the actuator holds a static torque (measured 3.6 N m
+at 20 kg / 0.8 m in turn 1; 0.09 N m unloaded; docs/baggage.md, section 2b).
 
 The trim (a slow outer loop on the torque the controller itself commands; it needs neither M nor h):
 
@@ -26,11 +26,15 @@ The trim (a slow outer loop on the torque the controller itself commands; it nee
   lambda [m] per turn direction, adapted as lambda' = (tau_f - target) / (M h_hat omega^2 T): a torque
   error e moves the lean by e / (M h |f|), i.e. a_d by e / (M h); M h_hat (the estimator's) only scales
   the rate. delta enters as an extra torque Kp delta, which the loop's disturbance observer turns into a
-  steady shift of a_d by delta (tau_fb = Kp (a_ref - a_d) is what the observer zeroes).
+  steady shift of a_d by delta (tau_fb = Kp (a_ref - a_d) is what the observer zeroes). (Measured: delta
+  subtracted from the a_y the loop reads instead, a reference through C_fb, recovered more slowly after loads:
+  2.2-2.5 s against 0.9 and 0.5 s at 5 kg / 0.8 m and 20 kg / 0.3 m, before the dither's cap.)
 
 The joint's Coulomb friction (0.3 N m) is a dead band on the torque: 0.3 / (M h |f|) rad, 0.004 rad
 unloaded (M h 7.2 kg m) and 0.0013 rad at 20 kg / 0.8 m (23 kg m); the dither keeps the joint moving, so
-the mean friction is far smaller (measured: docs/baggage.md).
+the mean friction is far smaller (measured: docs/baggage.md). And a body spread along its axis needs, turning,
+the gyroscopic torque omega^2 (I_yy - I_zz) sin(phi) cos(phi) about its cg: with 20 kg at 0.8 m the torque-free
+lean is 0.0036 rad from the cg's balance (measured 0.003-0.004), which no sensor here can separate.
 """
 from __future__ import annotations
 

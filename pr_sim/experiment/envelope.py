@@ -136,19 +136,21 @@ def _point(args: tuple[Any, ...]) -> dict[str, Any]:
 
 
 def sweep(manoeuvres: Sequence[str] = tuple(MANOEUVRES), controllers: Sequence[str] = CONTROLLERS,
-          masses: Sequence[float] = MASSES, heights: Sequence[float] = HEIGHTS, jobs: int = 2) -> list[dict[str, Any]]:
-    """Every point of the grid (height is irrelevant without baggage: mass 0 is run once per manoeuvre)."""
-    todo = [(mv, c, m, h) for mv in manoeuvres for c in controllers for m in masses for h in heights
-            if m > 0 or h == heights[0]]
+          masses: Sequence[float] = MASSES, heights: Sequence[float] = HEIGHTS, jobs: int = 2,
+          offsets: Sequence[float] = (0.0,)) -> list[dict[str, Any]]:
+    """Every point of the grid (height and offset are irrelevant without baggage: mass 0 is run once per
+    manoeuvre and controller, with the first offset)."""
+    todo = [(mv, c, m, h, y) for mv in manoeuvres for c in controllers for y in offsets for m in masses
+            for h in heights if m > 0 or (h == heights[0] and y == offsets[0])]
     if jobs <= 1:
         rows = [_point(a) for a in todo]
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             rows = list(pool.map(_point, todo))
     out = []
-    for r in rows:  # mass 0: the same run for every height
-        hs = heights if r["mass"] == 0 else (r["height"],)
-        out += [{**r, "height": h} for h in hs]
+    for r in rows:  # mass 0: the same run for every height and offset
+        hs, ys = (heights, offsets) if r["mass"] == 0 else ((r["height"],), (r["offset_y"],))
+        out += [{**r, "height": h, "offset_y": y} for h in hs for y in ys]
     return out
 
 
@@ -157,13 +159,13 @@ def table(rows: Sequence[dict[str, Any]]) -> str:
     heights = sorted({r["height"] for r in rows})
     lines = ["| manoeuvre | controller | mass [kg] | " + " | ".join(f"h = {h:g} m" for h in heights) + " |",
              "|---|---|---|" + "---|" * len(heights)]
-    keys = sorted({(r["manoeuvre"], r["controller"], r["mass"]) for r in rows},
-                  key=lambda k: (list(MANOEUVRES).index(k[0]) if k[0] in MANOEUVRES else 99, k[1], k[2]))
-    for mv, c, m in keys:
+    keys = sorted({(r["manoeuvre"], r["controller"], r.get("offset_y", 0.0), r["mass"]) for r in rows},
+                  key=lambda k: (list(MANOEUVRES).index(k[0]) if k[0] in MANOEUVRES else 99, k[1], k[2], k[3]))
+    for mv, c, y, m in keys:
         cells = []
         for h in heights:
-            r = next((x for x in rows if (x["manoeuvre"], x["controller"], x["mass"], x["height"]) == (mv, c, m, h)),
-                     None)
+            r = next((x for x in rows if (x["manoeuvre"], x["controller"], x.get("offset_y", 0.0), x["mass"],
+                                          x["height"]) == (mv, c, y, m, h)), None)
             if r is None:
                 cells.append("")
             elif r["holds"]:
@@ -171,8 +173,13 @@ def table(rows: Sequence[dict[str, Any]]) -> str:
             else:
                 cells.append(f"**FAIL** {r['status'] if r['status'] != 'ok' else _short(r['fails'])}"
                              + (f" {r['max_balance_error']:.3f}" if math.isfinite(r["max_balance_error"]) else ""))
-        lines.append(f"| {mv} | {c} | {m:g} | " + " | ".join(cells) + " |")
+        lines.append(f"| {mv} | {_label(c, y)} | {m:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _label(controller: str, offset_y: float) -> str:
+    """A controller's name, with the baggage's lateral offset when it is not 0."""
+    return controller if not offset_y else f"{controller}, offset {offset_y:+g} m"
 
 
 def _short(fails: str) -> str:
@@ -190,31 +197,31 @@ def heat_map(rows: Sequence[dict[str, Any]], path: Path) -> None:
     import numpy as np
 
     mvs = [m for m in MANOEUVRES if any(r["manoeuvre"] == m for r in rows)]
-    ctls = [c for c in CONTROLLERS if any(r["controller"] == c for r in rows)]
+    ctls = sorted({(r["controller"], r.get("offset_y", 0.0)) for r in rows},
+                  key=lambda k: (list(CONTROLLERS).index(k[0]) if k[0] in CONTROLLERS else 99, k[1]))
     masses = sorted({r["mass"] for r in rows})
     heights = sorted({r["height"] for r in rows})
     fig, axes = plt.subplots(len(ctls), len(mvs), figsize=(2.3 * len(mvs) + 1.5, 2.6 * len(ctls) + 0.4), squeeze=False,
                              layout="constrained")
     norm = matplotlib.colors.LogNorm(vmin=1e-3, vmax=0.5)
     im = None
-    for i, c in enumerate(ctls):
+    for i, (c, y) in enumerate(ctls):
         for j, mv in enumerate(mvs):
             ax = axes[i][j]
             z = np.full((len(heights), len(masses)), np.nan)
-            for r in rows:
-                if r["manoeuvre"] == mv and r["controller"] == c:
-                    v = r["max_balance_error"]
-                    z[heights.index(r["height"]), masses.index(r["mass"])] = v if math.isfinite(v) else 0.5
+            mine = [r for r in rows if r["manoeuvre"] == mv and r["controller"] == c and r.get("offset_y", 0.0) == y]
+            for r in mine:
+                v = r["max_balance_error"]
+                z[heights.index(r["height"]), masses.index(r["mass"])] = v if math.isfinite(v) else 0.5
             im = ax.imshow(z, origin="lower", cmap="viridis_r", norm=norm, aspect="auto")
-            for r in rows:
-                if r["manoeuvre"] == mv and r["controller"] == c:
-                    x, y = masses.index(r["mass"]), heights.index(r["height"])
-                    ax.text(x, y, "ok" if r["holds"] else ("fell" if r["status"] == "fell" else "x"),
-                            ha="center", va="center", fontsize=8, color="white" if r["holds"] else "red",
-                            fontweight="bold")
+            for r in mine:
+                px, py = masses.index(r["mass"]), heights.index(r["height"])
+                ax.text(px, py, "ok" if r["holds"] else ("fell" if r["status"] == "fell" else "x"),
+                        ha="center", va="center", fontsize=8, color="white" if r["holds"] else "red",
+                        fontweight="bold")
             ax.set_xticks(range(len(masses)), [f"{m:g}" for m in masses], fontsize=7)
             ax.set_yticks(range(len(heights)), [f"{h:g}" for h in heights], fontsize=7)
-            ax.set_title(f"{mv}\n{LABELS.get(c, c)}", fontsize=8)
+            ax.set_title(f"{mv}\n{LABELS.get(c, c)}" + (f", y {y:+g} m" if y else ""), fontsize=8)
             if j == 0:
                 ax.set_ylabel("cg height [m]", fontsize=8)
             if i == len(ctls) - 1:
@@ -231,10 +238,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--heights", default=",".join(f"{h:g}" for h in HEIGHTS))
     ap.add_argument("--manoeuvres", default=",".join(MANOEUVRES))
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
+    ap.add_argument("--offsets", default="0", help="lateral offsets of the baggage's cg [m], comma-separated")
     ap.add_argument("--jobs", type=int, default=2)
     a = ap.parse_args(argv)
     rows = sweep(a.manoeuvres.split(","), a.controllers.split(","), [float(x) for x in a.masses.split(",")],
-                 [float(x) for x in a.heights.split(",")], a.jobs)
+                 [float(x) for x in a.heights.split(",")], a.jobs, [float(x) for x in a.offsets.split(",")])
     a.out.mkdir(parents=True, exist_ok=True)
     import csv
 

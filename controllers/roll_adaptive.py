@@ -107,7 +107,10 @@ class AdaptiveParams:
     out); "washout", gyro_x through the wash-out below (the first version). Measured (turn-load, 5 kg at 0.8 m):
     with the wash-out a_d settled 3 s after turn 1's entry (-0.12 m/s^2 at 7 s, -0.06 at 8.5 s: the wash-out's
     memory of the entry's lean rate pushing back), which kept the roll 0.011-0.017 rad off the balance before
-    the load; without damping it settled by 7 s."""
+    the load; without damping it settled by 7 s. The Euler rate through a wash-out of 2-3 s was worse in turns
+    (20 kg at 0.8 m, offset +0.05 m: roll std 0.008-0.010 rad). The cost: on the bump with 20 kg at 0.3 m, offset
+    -0.05 m, a_d settles more slowly after the fallback (steady a_y at the cg 0.051 m/s^2; 0.026 with the
+    wash-out)."""
     damping_washout: float = 1.0
     """Time constant of the wash-out (first-order high-pass) on gyro_x before the damping [s]: no torque from a
     steady body rate (in a steady turn gyro_x is the yaw rate's projection, -omega sin(pitch)). Measured in
@@ -294,7 +297,7 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
 
     def _rate(self, meas: Measurements) -> float:
         """The roll rate the damping acts on [rad/s] (:attr:`AdaptiveParams.damping_rate`; 0 if not finite)."""
-        if self.adaptive.damping_rate != "euler":
+        if self.adaptive.damping_rate == "washout":
             return self._washed(meas.gyro_x)
         phi, th = meas.att_roll, meas.att_pitch
         w = meas.gyro_x + (meas.gyro_y * math.sin(phi) + meas.gyro_z * math.cos(phi)) * math.tan(th)

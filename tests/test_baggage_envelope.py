@@ -77,6 +77,24 @@ def test_bump_corners_hold_with_the_actuator_limit(runs, mass, height) -> None:
     assert r["max_abs_tau_roll"] <= 35.0 + 1e-9
 
 
+@pytest.mark.parametrize("mass, height, offset", [
+    pytest.param(20.0, 0.3, 0.05, id="20kg-0.3m-left"),
+    pytest.param(20.0, 0.8, -0.05, id="20kg-0.8m-right"),
+    pytest.param(20.0, 0.3, -0.05, id="20kg-0.3m-right", marks=pytest.mark.xfail(strict=True, reason=(
+        "steady a_y at the cg 0.051 m/s^2 (bound 0.05; roll 0.005 rad from the balance): after the fallback "
+        "a_d settles slowly in the bump's 1 s steady window; the first version's washed-out rate damping gave "
+        "0.026 but held turns off the balance (docs/baggage.md)"))),
+    pytest.param(20.0, 0.8, 0.05, id="20kg-0.8m-left", marks=pytest.mark.xfail(strict=True, reason=(
+        "falls at 4.1 s: the start with 20 kg on (gains still the unloaded robot's for 0.3-0.5 s) leaves the roll "
+        "0.03 rad off when the wheel climbs at 1 s; the fallback holds it at 15 N m, and the drop off the plateau "
+        "at 3.3 s (the robot yaws at -1.5 rad/s) saturates the 35 N m actuator; the first version fell too"))),
+])
+def test_bump_corners_with_an_offset(runs, mass, height, offset) -> None:
+    r = runs("bump", NEW, mass, height, offset)
+    assert r["holds"], r["fails"]
+    assert r["max_abs_tau_roll"] <= 35.0 + 1e-9
+
+
 def test_the_paper_loop_as_printed_fails_with_heavy_baggage_on_the_bump(runs) -> None:
     r = runs("bump", "lateral-accel", 10.0, 0.55, 0.0)
     assert not r["holds"] and r["status"] == "fell"

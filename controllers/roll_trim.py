@@ -49,7 +49,8 @@ class TrimParams:
     time_constant: float = 1.0
     """Time constant T of the lever's adaptation [s] (the moving means add about 0.2 s of delay). Measured
     (turn 1, turn-load): 0.5 s oscillates with the loop's slow roll mode (unloaded: roll std 0.047 rad);
-    2 s has not converged in the steady window with 20 kg at 0.8 m (steady roll -0.006 rad off, std 0.007)."""
+    2 s has not converged in the steady window with 20 kg at 0.8 m, offset +0.05 m (steady roll -0.006 rad off,
+    std 0.007; both measured with the first version's washed-out rate damping, docs/baggage.md)."""
     windows: tuple[float, float] = (0.25, 1.0 / 7.0)
     """Lengths of the two cascaded moving means on the torque [s]: one period of each dither tone."""
     turn_rate: float = 0.5

@@ -81,28 +81,45 @@ class TrimParams:
     """Smallest M h_hat used to scale the adaptation [kg m]."""
 
 
-class _MovingMean:
-    """Running mean over the last n samples (a ring of floats; no allocation per step)."""
+class _Means:
+    """Two cascaded running means, of n1 then n2 samples, on two channels at once (rings of floats; no
+    allocation per step)."""
 
-    def __init__(self, n: int) -> None:
-        self.n = max(1, n)
-        self.buf = [0.0] * self.n
-        self.i = 0
-        self.sum = 0.0
+    def __init__(self, n1: int, n2: int) -> None:
+        self.n1, self.n2 = max(1, n1), max(1, n2)
+        self.rings = ([0.0] * self.n1, [0.0] * self.n1, [0.0] * self.n2, [0.0] * self.n2)
+        self.sums = [0.0, 0.0, 0.0, 0.0]
+        self.i1 = self.i2 = 0
         self.count = 0
+        """Samples pushed, up to n1 + n2 (both means full)."""
+        self.full = False
 
-    def push(self, x: float) -> float:
-        i = self.i
-        self.sum += x - self.buf[i]
-        self.buf[i] = x
-        self.i = i + 1 if i + 1 < self.n else 0
-        if self.count < self.n:
-            self.count += 1
-        return self.sum / self.count
-
-    @property
-    def full(self) -> bool:
-        return self.count >= self.n
+    def push(self, x: float, y: float) -> tuple[float, float]:
+        """Push one sample of each channel; their two-stage means."""
+        r0, r1, r2, r3 = self.rings
+        sm = self.sums
+        n1, n2 = self.n1, self.n2
+        c = self.count
+        i = self.i1
+        sm[0] += x - r0[i]
+        r0[i] = x
+        sm[1] += y - r1[i]
+        r1[i] = y
+        self.i1 = i + 1 if i + 1 < n1 else 0
+        k1 = c + 1 if c < n1 else n1
+        x = sm[0] / k1
+        y = sm[1] / k1
+        i = self.i2
+        sm[2] += x - r2[i]
+        r2[i] = x
+        sm[3] += y - r3[i]
+        r3[i] = y
+        self.i2 = i + 1 if i + 1 < n2 else 0
+        k2 = c + 1 if c < n2 else n2
+        if c < n1 + n2:
+            self.count = c + 1
+            self.full = c + 1 >= max(n1, n2)
+        return sm[2] / k2, sm[3] / k2
 
 
 class BalanceTrim:
@@ -112,8 +129,9 @@ class BalanceTrim:
         self.p = p
         self.dt = dt
         self.g = g
-        self._means = [_MovingMean(int(round(w / dt))) for w in p.windows]
-        self._ad_means = [_MovingMean(int(round(w / dt))) for w in p.windows]
+        self._means = _Means(int(round(p.windows[0] / dt)), int(round(p.windows[1] / dt)))
+        self._straight2 = p.straight_rate ** 2
+        self._turn2 = p.turn_rate ** 2
         self.a_d_static = 0.0
         """a_d through the moving means [m/s^2]."""
         self._a_rate = dt / (p.rate_tau + dt)
@@ -142,31 +160,26 @@ class BalanceTrim:
         y' axis would add the pitch rate, which on the bump is large); ``adapt`` False freezes tau_0 and lambda (the fallback or the
         wheel-lift guard holds, or the estimate is not yet in use)."""
         p = self.p
-        x = tau
-        for m in self._means:
-            x = m.push(x)
+        x, y = self._means.push(tau, a_d if math.isfinite(a_d) else self.a_d_static)
         self.tau_static = x
-        y = a_d if math.isfinite(a_d) else self.a_d_static
-        for m in self._ad_means:
-            y = m.push(y)
         self.a_d_static = y
         if math.isfinite(gyro_z):
             c = math.cos(roll) if math.isfinite(roll) and abs(roll) < 1.0 else 1.0
             self.gz += self._a_rate * (gyro_z / c - self.gz)
         w2 = self.gz * self.gz
-        if w2 >= p.straight_rate ** 2 and self._straight_t > 0.0:  # a turn begins: drop this period's learning
+        if w2 >= self._straight2 and self._straight_t > 0.0:  # a turn begins: drop this period's learning
             self._off_live, self._straight_t = self._off_mark, 0.0
         self.omega2 = w2
         self.omega2_slow += self._a_steady * (w2 - self.omega2_slow)
         side = 0 if self.gz >= 0.0 else 1
         f = acc_z if math.isfinite(acc_z) and acc_z > 0.5 * self.g else self.g
-        if adapt and self._means[-1].full and self._means[0].full:
-            if w2 < p.straight_rate ** 2:
+        if adapt and self._means.full:
+            if w2 < self._straight2:
                 self._off_live += self._a_off * (x * self.g / f - self._off_live)
                 self._straight_t += self.dt
                 if self._straight_t >= p.offset_hold:
                     self.tau_offset, self._off_mark, self._straight_t = self._off_mark, self._off_live, 0.0
-            elif (w2 > p.turn_rate ** 2 and abs(w2 - self.omega2_slow) < p.steady_tol * w2
+            elif (w2 > self._turn2 and abs(w2 - self.omega2_slow) < p.steady_tol * w2
                   and abs(y - self.delta) < p.settle_tol):
                 e = x - self.tau_offset * f / self.g
                 lam = self.lever[side] + self.dt * e / (max(mh_hat, p.min_mh) * w2 * p.time_constant)

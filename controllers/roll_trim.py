@@ -157,8 +157,8 @@ class BalanceTrim:
                adapt: bool) -> float:
         """One step: ``tau`` the command applied over the last period [N m], ``a_d`` the loop's virtual
         accelerometer at its last step [m/s^2], ``roll`` the AHRS roll [rad] (omega = gyro_z / cos(roll): the gyro's
-        y' axis would add the pitch rate, which on the bump is large); ``adapt`` False freezes tau_0 and lambda (the fallback or the
-        wheel-lift guard holds, or the estimate is not yet in use)."""
+        y' axis would add the pitch rate, which on the bump is large); ``adapt`` False freezes tau_0 and lambda
+        (the fallback or the wheel-lift guard holds, or the estimate is not yet in use)."""
         p = self.p
         x, y = self._means.push(tau, a_d if math.isfinite(a_d) else self.a_d_static)
         self.tau_static = x

@@ -31,8 +31,7 @@ dither's amplitude factor is capped (:attr:`AdaptiveParams.dither_cap`), and whe
 roll-angle fallback holds the posture (in a turn: the sensors' balance angle).
 
 Logged: ``J_hat``, ``Mh_hat``, ``gain_scale``, ``fallback``, ``trim_a_d``, ``trim_tau``. ``load_estimate`` (J_hat)
-is read by the
-scheduled C_WIP (``wip_design = "scheduled"``, :mod:`.wip_robust`).
+is read by the scheduled C_WIP (``wip_design = "scheduled"``, :mod:`.wip_robust`).
 """
 from __future__ import annotations
 
@@ -143,8 +142,7 @@ class AdaptiveParams:
     of turn 1 with 20 kg at 0.8 m, offset -0.05 m: the command saturated, the fallback held a roll of -0.02 rad
     where the turn needed -0.2 (the centripetal torque at upright, 55 N m, is beyond the actuator): a fall at
     6.3 s (held roll plus the change of theta_ref since, eq. 2, keeps the loop's lag and also fell); "balance"
-    holds it, but on the bump
-    with 20 kg at 0.8 m (a_d reads the axle's climb) it falls, where "held" holds. ("held" taking the sensors'
+    holds it, but on the bump with 20 kg at 0.8 m (a_d reads the axle's climb) it falls, where "held" holds. ("held" taking the sensors'
     balance angle at the fallback's start instead of the roll: on the bump with offsets +-0.05 m 41/45 points
     held against 43/45: 15 kg at 0.8 m and 20 kg at 0.55 m, offset +0.05 m, fell.)"""
     fallback_turn_rate: float = 0.3

@@ -142,9 +142,9 @@ class AdaptiveParams:
     of turn 1 with 20 kg at 0.8 m, offset -0.05 m: the command saturated, the fallback held a roll of -0.02 rad
     where the turn needed -0.2 (the centripetal torque at upright, 55 N m, is beyond the actuator): a fall at
     6.3 s (held roll plus the change of theta_ref since, eq. 2, keeps the loop's lag and also fell); "balance"
-    holds it, but on the bump with 20 kg at 0.8 m (a_d reads the axle's climb) it falls, where "held" holds. ("held" taking the sensors'
-    balance angle at the fallback's start instead of the roll: on the bump with offsets +-0.05 m 41/45 points
-    held against 43/45: 15 kg at 0.8 m and 20 kg at 0.55 m, offset +0.05 m, fell.)"""
+    holds it, but on the bump with 20 kg at 0.8 m (a_d reads the axle's climb) it falls, where "held" holds.
+    ("held" taking the sensors' balance angle at the fallback's start instead of the roll: on the bump with
+    offsets +-0.05 m 41/45 points held against 43/45: 15 kg at 0.8 m and 20 kg at 0.55 m, offset +0.05 m, fell.)"""
     fallback_turn_rate: float = 0.3
     """"auto" counts the robot as turning while the balance trim's slow low-pass of omega^2 is above this squared
     [rad/s]: on the bump's far edge the robot yaws at -0.35 rad/s for about 0.2 s (15 kg at 0.8 m), and the

@@ -23,8 +23,15 @@ toward its target by at most :attr:`AdaptiveParams.max_step` per retune, one
 retune every :attr:`AdaptiveParams.retune_period`; the controller's state is
 kept across a retune (the same realisation, only gains change).
 
-Logged: ``J_hat``, ``Mh_hat``, ``gain_scale``. ``load_estimate`` (J_hat) is read by the
-scheduled C_WIP (``wip_design = "scheduled"``, :mod:`.wip_robust`).
+Balance trim (:mod:`.roll_trim`): the loop zeroes a_d, the specific force at the IMU's height in a steady
+state; with baggage the cg is higher or aside, and a slow outer loop shifts a_d's set point in steady turns
+until the static torque the block commands is the offset cg's own, which puts the lean on the loaded cg's
+balance. The rate damping acts on the roll's Euler rate (gyro and AHRS attitude; 0 in a steady turn), the
+dither's amplitude factor is capped (:attr:`AdaptiveParams.dither_cap`), and when the actuator saturates a
+roll-angle fallback holds the posture (in a turn: the sensors' balance angle).
+
+Logged: ``J_hat``, ``Mh_hat``, ``gain_scale``, ``fallback``, ``trim_a_d``, ``trim_tau``. ``load_estimate`` (J_hat)
+is read by the scheduled C_WIP (``wip_design = "scheduled"``, :mod:`.wip_robust`).
 """
 from __future__ import annotations
 
@@ -36,12 +43,15 @@ import numpy as np
 from pr_sim.controllers.roll_lateral_accel import (SIGNALS as PAPER_SIGNALS, LateralAccelParams,
                                                    LateralAccelRollController, discrete_matrices)
 from pr_sim.controllers.load_estimator import LoadEstimator, LockInParams
+from pr_sim.controllers.roll_trim import BalanceTrim, TrimParams
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
 from pr_sim.interface import Measurements, RobotInfo
 
-SIGNALS = PAPER_SIGNALS + ("J_hat", "Mh_hat", "gain_scale", "fallback")
-"""The paper loop's signals, then the estimate of J [kg m^2], of M h [kg m], the gain scale s and 1 while the
-roll-angle fallback holds the posture (0 otherwise)."""
+
+SIGNALS = PAPER_SIGNALS + ("J_hat", "Mh_hat", "gain_scale", "fallback", "trim_a_d", "trim_tau")
+"""The paper loop's signals, then the estimate of J [kg m^2], of M h [kg m], the gain scale s, 1 while the
+roll-angle fallback holds the posture (0 otherwise), the balance trim's shift of a_d [m/s^2] and the static
+torque it sees [N m] (:mod:`.roll_trim`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,6 +93,24 @@ class AdaptiveParams:
     pitch / speed oscillation grew until the robot fell (measured: roll std 0.16 rad at 15 kg, a fall at 20 kg;
     with c = 3 J_hat: std 0.0006-0.0008). Raising Kd instead destabilises the tyre mode, which a_d sees
     (the pivot's acceleration) far more than the upper body's gyro does. 0: off."""
+    dither_cap: float = 2.5
+    """Largest factor on the dither's amplitude (it is the gain scale s below this). The dither shakes the cg:
+    with s = 5 (20 kg at 0.8 m) its 4 and 7 Hz motion showed in the balance angle (smoothed over 0.2 s) as
+    +-0.006 rad, which with the 0.004 rad between the torque-free lean and the cg's balance (docs/baggage.md)
+    took the roll out of the 0.01 rad band for over 1.5 s after a load (turn-load, 10-20 kg at 0.8 m: recovery
+    2.5-3.0 s); capped at 3: 10 kg at 0.8 m 2.2 s; at 2.5: 0.34-0.47 s, the ripple +-0.003 rad. The dither is
+    then 1.5 N m per tone at s = 5 (five times the joint's 0.3 N m friction), and J_hat over the steady window
+    stays within 7 % of J (docs/baggage.md)."""
+    damping_rate: str = "euler"
+    """The rate the damping acts on: "euler", the roll's Euler rate phi' = p + (q sin phi + r cos phi) tan(pitch)
+    from the gyro's three rates and the AHRS roll and pitch (0 in a steady turn by kinematics, so nothing to wash
+    out); "washout", gyro_x through the wash-out below (the first version). Measured (turn-load, 5 kg at 0.8 m):
+    with the wash-out a_d settled 3 s after turn 1's entry (-0.12 m/s^2 at 7 s, -0.06 at 8.5 s: the wash-out's
+    memory of the entry's lean rate pushing back), which kept the roll 0.011-0.017 rad off the balance before
+    the load; without damping it settled by 7 s. The Euler rate through a wash-out of 2-3 s was worse in turns
+    (20 kg at 0.8 m, offset +0.05 m: roll std 0.008-0.010 rad). The cost: on the bump with 20 kg at 0.3 m, offset
+    -0.05 m, a_d settles more slowly after the fallback (steady a_y at the cg 0.051 m/s^2; 0.026 with the
+    wash-out)."""
     damping_washout: float = 1.0
     """Time constant of the wash-out (first-order high-pass) on gyro_x before the damping [s]: no torque from a
     steady body rate (in a steady turn gyro_x is the yaw rate's projection, -omega sin(pitch)). Measured in
@@ -103,6 +131,24 @@ class AdaptiveParams:
     """Triple closed-loop pole of the fallback roll-angle PID [rad/s] (the baseline's)."""
     J_min: float = 1.0
     """Estimates of J below this are discarded [kg m^2] (a wrong estimate must not zero the gains)."""
+    trim: TrimParams | None = TrimParams()
+    """The balance trim (:mod:`.roll_trim`): in a steady turn, a_d is shifted until the static torque is the
+    offset cg's own, so the roll is the loaded cg's balance angle, not the IMU's. None: off."""
+    fallback_ref: str = "auto"
+    """What the fallback holds: "balance", the low-passed (:attr:`ref_tau`) roll minus a_d / g, the sensors'
+    balance angle (in a turn it keeps moving with the turn); "held", the low-passed roll at the fallback's start
+    (the first version); "auto": "balance" while the robot turns (:attr:`fallback_turn_rate`), else "held".
+    Measured: "held" in the entry
+    of turn 1 with 20 kg at 0.8 m, offset -0.05 m: the command saturated, the fallback held a roll of -0.02 rad
+    where the turn needed -0.2 (the centripetal torque at upright, 55 N m, is beyond the actuator): a fall at
+    6.3 s (held roll plus the change of theta_ref since, eq. 2, keeps the loop's lag and also fell); "balance"
+    holds it, but on the bump with 20 kg at 0.8 m (a_d reads the axle's climb) it falls, where "held" holds.
+    ("held" taking the sensors' balance angle at the fallback's start instead of the roll: on the bump with
+    offsets +-0.05 m 41/45 points held against 43/45: 15 kg at 0.8 m and 20 kg at 0.55 m, offset +0.05 m, fell.)"""
+    fallback_turn_rate: float = 0.3
+    """"auto" counts the robot as turning while the balance trim's slow low-pass of omega^2 is above this squared
+    [rad/s]: on the bump's far edge the robot yaws at -0.35 rad/s for about 0.2 s (15 kg at 0.8 m), and the
+    "balance" reference (a_d then reads the axle's drop) drove the fallback into a +-35 N m oscillation."""
 
 
 class AdaptiveLateralAccelController(LateralAccelRollController):
@@ -143,6 +189,8 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         self._roll_lp = math.nan
         self._ref_alpha = robot.dt / (a.ref_tau + robot.dt)
         self._gx_lp = math.nan
+        self._bal_lp = math.nan
+        self._trim = None if a.trim is None else BalanceTrim(a.trim, robot.dt, robot.g)
         self._wash_alpha = robot.dt / (a.damping_washout + robot.dt)
         self.fallbacks = 0
         """Number of times the roll-angle fallback took over."""
@@ -190,14 +238,25 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         if t >= self._next_retune and t - self._t0 > self.adaptive.warmup:
             self._next_retune = t + self.adaptive.retune_period
             self._schedule()
+        trim = self._trim
+        delta = 0.0
+        if trim is not None:  # frozen while the fallback or the guard holds, and before the estimate is used
+            adapt = t > self._fb_until and self.guard_steps == self._guard_seen and t - self._t0 > self.adaptive.warmup
+            delta = trim.update(self._tau, self.probe[0], r, meas.gyro_z, meas.acc_z, self.Mh_estimate, adapt)
         guard_before = self.guard_steps
         tau = super().update(meas, theta_ref)
         pr = self.probe
         pr[3] = self.load_estimate
         pr[4] = self.Mh_estimate
         pr[5] = self.scale
+        if trim is not None:
+            pr[7] = delta
+            pr[8] = trim.tau_static
+        if math.isfinite(r):
+            b = r - pr[0] / self._robot.g  # the sensors' balance angle: a_d ~ g (roll - balance)
+            self._bal_lp = b if math.isnan(self._bal_lp) else self._bal_lp + self._ref_alpha * (b - self._bal_lp)
         if self.adaptive.fallback and self._degrade(meas, t, tau, guard_before):
-            tau = self._angle.update(meas, self._hold_ref)
+            tau = self._angle.update(meas, self._fallback_ref())
             self._tau = tau  # the paper loop (and its observer) is stepped on the torque actually applied
             est.advance()
             self.fallback_steps += 1
@@ -206,11 +265,21 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         pr[6] = 0.0
         if self.guard_steps == self._guard_seen:  # no dither, no damping while the wheel-lift guard holds 0
             lim = self._lim
-            tau += est.dither(self.scale) - self.adaptive.rate_damping * self.load_estimate * self._washed(gx)
+            a = self.adaptive
+            tau += (est.dither(min(self.scale, a.dither_cap)) - a.rate_damping * self.load_estimate * self._rate(meas)
+                    + self._p.Kp * delta)  # the trim: the observer makes Kp delta a steady shift of a_d by delta
             tau = lim if tau > lim else (-lim if tau < -lim else tau)
             self._tau = tau
         est.advance()
         return tau
+
+    def _fallback_ref(self) -> float:
+        """The roll the fallback holds [rad] (:attr:`AdaptiveParams.fallback_ref`)."""
+        a, trim = self.adaptive, self._trim
+        turning = trim is not None and trim.omega2_slow >= a.fallback_turn_rate ** 2
+        if (a.fallback_ref == "balance" or (a.fallback_ref == "auto" and turning)) and math.isfinite(self._bal_lp):
+            return self._bal_lp
+        return self._hold_ref
 
     def _degrade(self, meas: Measurements, t: float, tau: float, guard_before: int) -> bool:
         """True while the roll-angle fallback is to hold (see :attr:`AdaptiveParams.fallback`)."""
@@ -227,6 +296,14 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
                 self._angle.reset(robot)
             self._fb_until = t + a.hold_time
         return t <= self._fb_until
+
+    def _rate(self, meas: Measurements) -> float:
+        """The roll rate the damping acts on [rad/s] (:attr:`AdaptiveParams.damping_rate`; 0 if not finite)."""
+        if self.adaptive.damping_rate == "washout":
+            return self._washed(meas.gyro_x)
+        phi, th = meas.att_roll, meas.att_pitch
+        w = meas.gyro_x + (meas.gyro_y * math.sin(phi) + meas.gyro_z * math.cos(phi)) * math.tan(th)
+        return w if math.isfinite(w) else 0.0
 
     def _washed(self, gx: float) -> float:
         """gyro_x minus its low-pass over :attr:`AdaptiveParams.damping_washout` [rad/s] (0 if not finite)."""

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -11,6 +12,8 @@ from pr_sim.experiment.params import resolve
 from pr_sim.experiment.runner import execute, prepare
 from pr_sim.sim.sensors import MEAS_FIELDS
 from pr_sim.sim.tyre import TyreParams, contact_half_width, solref_for
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def _settled(**ov):
@@ -300,3 +303,21 @@ def test_locked_robot_on_one_wheel_is_not_spun_by_the_yaw_loop() -> None:
     assert run.metrics["status"] == "ok"
     assert np.max(np.abs(run.trace["omega"])) < 1.0
     assert run.metrics["lift_time"] > 0.0  # it really was on one wheel
+
+
+def test_both_wheels_off_the_ground_is_no_support(tmp_path) -> None:
+    """A robot thrown off a 2 cm kerb's face at 1 m/s has no wheel loaded for tens of ms: the ZMP is undefined
+    there (NaN rows), and the run's min_support_margin counts them as 0, so a 'margin >= x throughout'
+    bound cannot pass over a jump."""
+    import pr_sim
+
+    text = (ROOT / "scenarios" / "straight.toml").read_text()
+    kerb = '[[terrain]]\nkind = "step"\nside = "both"\nstart = 5.0\nheight = 0.02\nwidth = 0.10\n\n'
+    f = tmp_path / "kerb.toml"
+    f.write_text(text.replace("[bounds]", kerb + "[bounds]", 1))
+    r = pr_sim.run(str(f), duration=8.0, steady_start=7.0)
+    tr = r.trace
+    off = (np.asarray(tr["fz_left"]) <= 0) & (np.asarray(tr["fz_right"]) <= 0)
+    assert off.sum() >= 10, off.sum()  # at least 10 ms airborne
+    assert np.all(np.isnan(np.asarray(tr["support_margin"])[off]))
+    assert r.metrics["min_support_margin"] == 0.0

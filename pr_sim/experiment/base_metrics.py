@@ -72,6 +72,8 @@ class BaseStats:
     sm_min: float = math.nan
     """Smallest non-NaN ``support_margin`` (NaN: none)."""
     sm_finite: bool = False
+    sm_unsupported: bool = False
+    """Some row had neither wheel loaded (``support_margin`` NaN): no support at all, counted as margin 0."""
 
     @classmethod
     def of(cls, col: Mapping[str, np.ndarray], p: Mapping[str, Any], roll_stop: float = math.inf) -> BaseStats:
@@ -127,6 +129,7 @@ class BaseStats:
         sm = col.get("support_margin")
         if sm is not None:
             ok = ~np.isnan(sm)
+            self.sm_unsupported = self.sm_unsupported or not bool(ok.all())
             if ok.any():
                 m = float(np.min(sm[ok]))
                 self.sm_min = m if math.isnan(self.sm_min) else min(self.sm_min, m)
@@ -191,4 +194,13 @@ def base_metrics(st: BaseStats, p: Mapping[str, Any], status: str, tread: float,
 def scrape_metrics(st: BaseStats, dt: float = 1e-3) -> dict[str, Any]:
     """``scrape_time``, ``scrape_count``, ``first_scrape_t`` and ``min_support_margin`` from :class:`BaseStats`."""
     return {"scrape_time": float(st.scrape_n * dt), "scrape_count": st.scrape_rises,
-            "first_scrape_t": st.first_scrape_t, "min_support_margin": st.sm_min if st.sm_finite else math.nan}
+            "first_scrape_t": st.first_scrape_t, "min_support_margin": min_support_margin(st)}
+
+
+def min_support_margin(st: BaseStats) -> float:
+    """The run's smallest support margin: 0 if both wheels were ever off the ground at once (no support:
+    the ZMP is undefined, and a bound "margin >= x throughout" must not pass over it), NaN if the model
+    has no contact sensors (no row was ever defined)."""
+    if not st.sm_finite:
+        return math.nan
+    return 0.0 if st.sm_unsupported else st.sm_min

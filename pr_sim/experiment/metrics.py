@@ -56,7 +56,7 @@ METRICS: dict[str, str] = {
     "scrape_time": "total time the axle housing touched the ground [s] (checked every 10 ms; a scrape, not a fall)",
     "scrape_count": "number of separate housing-ground contacts",
     "first_scrape_t": "time of the first housing-ground contact [s] (nan: none)",
-    "min_support_margin": "smallest support_margin over the whole run (0: a wheel unloaded; nan: never loaded)",
+    "min_support_margin": "smallest support_margin over the whole run (0: a wheel unloaded, or both off the ground at once; nan: no contact sensors)",
     "upper_mass": "upper-body mass as built at the end of the run (with payload) [kg]",
     "cg_height": "roll axis to the upper body's cg as built at the end of the run, h [m]",
     "roll_inertia": "upper-body inertia about the roll axis as built at the end of the run, J [kg m^2]",

@@ -230,7 +230,8 @@ def test_signal_stops_the_study_cleanly(tmp_path, sig, command):
         cmd = [sys.executable, "-m", "pr_sim", "study", str(tmp_path / "s.toml")]
     else:
         cmd = [sys.executable, "-m", "pr_sim", "sweep", "flat-turn", "--set", "seed=" + ",".join(map(str, seeds))]
-    cmd += ["--workers", "2", "--out", str(out), "--no-report"]
+    # the process pool (these runs would run in batch mode by default: tests/test_batch_engine.py stops one)
+    cmd += ["--engine", "local", "--workers", "2", "--out", str(out), "--no-report"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         deadline = time.monotonic() + 120

@@ -12,10 +12,11 @@ MAX_FAILURES_SHOWN = 20
 def add_engine_args(p: argparse.ArgumentParser) -> None:
     """--engine, --workers, --scheduler, --cluster, --out, --overwrite, --recording, --no-report."""
     p.add_argument("--engine", choices=("local", "dask", "batch"), default=None,
-                   help="where the runs run: local (a process pool, the default), dask, or batch (many robots "
-                        "on --workers threads of one process, compiled loop; docs/performance.md)")
+                   help="where the runs run: local (a process pool), dask, or batch (many robots on --workers "
+                        "threads of a worker process, compiled loop; docs/performance.md). Default: batch when "
+                        "the runs share a model and every run's controller compiles, else local")
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local pool: worker processes (default: the number of CPUs)")
+                   help="local pool: worker processes; batch: threads (default: the number of CPUs)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="dask: the scheduler of an existing cluster (`dask scheduler` / `dask worker`)")
     p.add_argument("--cluster", default=None, metavar="local:N",
@@ -31,13 +32,15 @@ def make_engine(args: argparse.Namespace) -> Any:
     from pr_sim.errors import InputError
     from pr_sim.experiment.study.engines import DaskEngine, LocalPool, parse_cluster
 
-    engine = args.engine or ("dask" if (args.scheduler or args.cluster) else "local")
-    if engine == "batch":
-        from pr_sim.experiment.study.engines import batch_engine
+    engine = args.engine or ("dask" if (args.scheduler or args.cluster) else "auto")
+    if engine in ("batch", "auto"):
+        from pr_sim.experiment.study.batch_pool import AutoEngine, IsolatedBatch
 
         if args.scheduler or args.cluster:
             raise InputError("--scheduler and --cluster need --engine dask")
-        return batch_engine(args.workers)
+        if engine == "auto":
+            return AutoEngine(args.workers)
+        return IsolatedBatch(args.workers, reason="--engine batch")
     if engine == "local":
         if args.scheduler or args.cluster:
             raise InputError("--scheduler and --cluster need --engine dask")

@@ -36,10 +36,11 @@ def combinations(axes: Sequence[tuple[str, Sequence[Any]]]) -> list[dict[str, An
 def run_sweep(scenario: str, axes: Sequence[tuple[str, Sequence[str]]], out: Path, *,
               fixed: dict[str, str] | None = None, workers: int | None = None, overwrite: bool = False,
               recording: bool = False, progress: Any = None, report: bool = True) -> Any:
-    """Run a grid sweep on the local pool; a :class:`~pr_sim.experiment.study.execute.StudyResult`."""
-    from pr_sim.experiment.study.engines import LocalPool
+    """Run a grid sweep (batch mode when its runs share a model and compile, else the local pool); a
+    :class:`~pr_sim.experiment.study.execute.StudyResult`."""
+    from pr_sim.experiment.study.batch_pool import AutoEngine
     from pr_sim.experiment.study.execute import run_study
 
     study = Study(scenario, dict(fixed or {}), tuple((k, tuple(v)) for k, v in axes))
-    return run_study(study, out, engine=LocalPool(workers), overwrite=overwrite, recording=recording,
+    return run_study(study, out, engine=AutoEngine(workers), overwrite=overwrite, recording=recording,
                      progress=progress, report=report)

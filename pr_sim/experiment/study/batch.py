@@ -50,14 +50,18 @@ class BatchEngine:
 
     name = "batch"
 
-    def __init__(self, threads: int | None = None) -> None:
+    def __init__(self, threads: int | None = None, slots: int | None = None) -> None:
+        from pr_sim.sim.compiled.many import SLOTS
+
         n = threads if threads is not None else (os.cpu_count() or 1)
         if n < 1:
             raise InputError(f"--workers must be >= 1, got {n}")
         self.workers = n
+        self.slots = slots or SLOTS
 
     def describe(self) -> str:
-        return f"batch of robots on {self.workers} thread(s) (compiled loop)"
+        return (f"batch of robots on {self.workers} thread(s) (compiled loop, one call per segment for up to "
+                f"{self.slots} robots per thread)")
 
     def start(self) -> None:
         """Import the simulator (and register the built-in blocks) before any thread builds a run."""
@@ -74,20 +78,31 @@ class BatchEngine:
     def close(self) -> None:
         pass
 
-    def run(self, tasks: list[dict[str, Any]], on_result: Callable[[dict[str, Any]], None], stop: Any) -> None:
-        """Run every task (until ``stop``), calling ``on_result`` in this thread as each one returns."""
+    def run(self, tasks: list[dict[str, Any]], on_result: Callable[[dict[str, Any]], None], stop: Any,
+            on_start: Callable[[dict[str, Any]], None] | None = None) -> None:
+        """Run every task (until ``stop``), calling ``on_result`` in this thread as each one returns
+        (and ``on_start`` as each one is handed to a thread)."""
         from pr_sim.experiment import nominal
         from pr_sim.experiment.study.worker import run_task
+
+        from pr_sim.sim.compiled.many import Gang
 
         was = nominal.CACHE  # the worker's nominal-model cache, on for this study only (this is the caller's process)
         try:
             self.start()
             queue = list(reversed(tasks))
             pending: set[Future] = set()
-            with ThreadPoolExecutor(self.workers, thread_name_prefix="pr-sim-batch") as pool:
+            in_flight = self.workers * self.slots  # every slot of the gang busy, and one run being built per thread
+            with Gang(self.workers, self.slots) as gang, \
+                    ThreadPoolExecutor(in_flight + self.workers, thread_name_prefix="pr-sim-batch") as pool:
                 while queue or pending:
-                    while queue and len(pending) < self.workers and not stop:
-                        pending.add(pool.submit(run_task, queue.pop()))
+                    while queue and len(pending) < in_flight + self.workers and not stop:
+                        task = queue.pop()
+                        if on_start is not None:
+                            on_start(task)
+                        pending.add(pool.submit(run_task, task))
+                    if stop:
+                        gang.interrupt()  # the robots stepping end as 'interrupted' at their next segment
                     if not pending:
                         return
                     done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
@@ -116,11 +131,27 @@ def preferred_engine(tasks: Sequence[dict[str, Any]], workers: int | None = None
     return BatchEngine(workers)
 
 
-def run_robots(sims: Sequence[Any], threads: int) -> float:
+def run_robots(sims: Sequence[Any], threads: int, method: str = "gang") -> float:
     """Run built simulations' loops (``Simulation.run``) on ``threads`` threads; the wall time [s].
 
-    What the bench's batch row times: the closed loops alone, many robots at once.
+    What the bench's batch rows time: the closed loops alone, many robots at once. ``method``: ``gang`` (one
+    compiled call per segment for up to :data:`~pr_sim.sim.compiled.many.SLOTS` robots per thread,
+    :mod:`pr_sim.sim.compiled.many`) or ``threads`` (each robot's own kernel calls, on ``threads`` threads).
     """
+    if method == "gang":
+        from pr_sim.sim.compiled.many import Gang, _entry
+
+        _entry()
+        for sim in sims:
+            sim._loop()  # started (and its engine chosen) before the clock starts, as for the other method
+        ts = [threading.Thread(target=sim.run, name="pr-sim-robot") for sim in sims]
+        t0 = time.perf_counter()
+        with Gang(threads):
+            for t in ts:
+                t.start()
+            for t in ts:
+                t.join()
+        return time.perf_counter() - t0
     lock = threading.Lock()
     queue = list(sims)
 

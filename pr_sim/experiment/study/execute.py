@@ -23,7 +23,7 @@ from typing import Any, TextIO
 from pr_sim import __version__
 from pr_sim.errors import OutputError, one_line
 from pr_sim.experiment.study import plan, store
-from pr_sim.experiment.study.engines import DaskEngine, LocalPool, Stop
+from pr_sim.experiment.study.engines import Stop
 from pr_sim.experiment.study.plan import RunSpec
 from pr_sim.experiment.study.progress import Progress
 from pr_sim.experiment.study.spec import Study
@@ -52,6 +52,8 @@ class StudyResult:
     interrupted: int = 0
     """The signal that stopped the study (0: it ran to the end)."""
     counts: dict[str, int] = field(default_factory=dict)
+    engine_choice: str = ""
+    """Why this engine ran (the default engine's choice, or ``given``)."""
 
     @property
     def passed(self) -> bool:
@@ -107,7 +109,7 @@ def _prepare(study: Study, out: Path, overwrite: bool, bar: Progress) -> tuple[A
     return sc, runs, fp, store.open_folder(out, fp, overwrite)
 
 
-def run_study(study: Study, out: str | Path, *, engine: LocalPool | DaskEngine | None = None,
+def run_study(study: Study, out: str | Path, *, engine: Any = None,
               overwrite: bool = False, recording: bool = False, progress: TextIO | None = None,
               report: bool = True) -> StudyResult:
     """Run ``study`` into ``out``; the result (see the module's docstring for signals).
@@ -117,7 +119,10 @@ def run_study(study: Study, out: str | Path, *, engine: LocalPool | DaskEngine |
     """
     t0 = time.perf_counter()
     bar = Progress(progress)
-    engine = engine or LocalPool()
+    if engine is None:
+        from pr_sim.experiment.study.batch_pool import AutoEngine
+
+        engine = AutoEngine()
     bar.note(f"{study.n_runs} run(s) of {study.scenario} on the {engine.describe()}; validating")
     out = Path(out).absolute()
     stop = Stop()
@@ -136,6 +141,8 @@ def run_study(study: Study, out: str | Path, *, engine: LocalPool | DaskEngine |
             bar.note(f"resuming in {out}: {skipped} of {len(runs)} run(s) done and verified, skipped")
         tasks = [{"index": r.index, "name": r.name, "scenario": sc, "overrides": r.overrides, "fingerprint": fp,
                   "recording": recording, "cwd": os.getcwd()} for r, row in zip(runs, rows) if row is None]
+        if tasks and callable(getattr(engine, "decide", None)):
+            engine.decide(sc, tasks)  # the default engine: batch mode for runs that share a model and compile
         if getattr(engine, "spools", False) and tasks:
             spool = out / SPOOL
             shutil.rmtree(spool, ignore_errors=True)  # a killed study's leftovers
@@ -143,7 +150,8 @@ def run_study(study: Study, out: str | Path, *, engine: LocalPool | DaskEngine |
             stack.callback(shutil.rmtree, spool, True)
             for t in tasks:
                 t["spool"] = str(spool)
-        bar.note(f"validated in {validate_s:.1f} s; running {len(tasks)} run(s) on the {engine.describe()}")
+        choice = f" ({engine.note})" if getattr(engine, "note", "").startswith("local pool:") else ""
+        bar.note(f"validated in {validate_s:.1f} s; running {len(tasks)} run(s) on the {engine.describe()}{choice}")
         bar.start_runs(len(runs), skipped)
 
         def on_result(row: dict[str, Any]) -> None:
@@ -166,7 +174,8 @@ def run_study(study: Study, out: str | Path, *, engine: LocalPool | DaskEngine |
     done = [r if r is not None else result_row(i, Status.NOT_RUN.value, "the study stopped before it started")
             for i, r in enumerate(rows)]
     res = StudyResult(study, runs, done, out, engine.describe(), engine.workers, 0.0, validate_s, run_wall,
-                      len(tasks) - sum(r is None for r in rows), skipped, fp, stop.signum, _counts(done))
+                      len(tasks) - sum(r is None for r in rows), skipped, fp, stop.signum, _counts(done),
+                      engine_choice=getattr(engine, "note", "given"))
     _finish(res, sc, doc, bar, report, t0)
     if stop:
         raise Interrupted(stop.signum)
@@ -184,7 +193,7 @@ def _finish(res: StudyResult, sc: Any, doc: dict[str, Any], bar: Progress, repor
     res.wall_s = time.perf_counter() - t0
     c = res.counts
     per_run = res.run_wall_s / res.ran if res.ran else float("nan")
-    doc["session"] = {"engine": res.engine, "workers": res.workers, "wall_s": res.wall_s,
+    doc["session"] = {"engine": res.engine, "engine_choice": res.engine_choice, "workers": res.workers, "wall_s": res.wall_s,
                       "validate_s": res.validate_s, "run_wall_s": res.run_wall_s, "ran": res.ran,
                       "skipped": res.skipped, "wall_s_per_run": per_run, "interrupted": res.interrupted, **c}
     store.update_study(res.out, doc)

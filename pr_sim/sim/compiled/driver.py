@@ -10,13 +10,15 @@ Python path's (tests/test_compiled.py).
 """
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Generator
 from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
-from pr_sim.sim.compiled import capi, kernel as K, twins
+from pr_sim.sim.compiled import capi, kernel as K, many, twins
 from pr_sim.sim.sensors import NOISE_BLOCK
 from pr_sim.status import Status
 
@@ -78,7 +80,18 @@ class CompiledDriver:
                 np.array([f.value for f in fs], dtype=float))
 
     def advance(self, n_steps: int | None) -> int:
-        """:meth:`ClosedLoop.advance`, compiled between the instants Python acts at."""
+        """:meth:`ClosedLoop.advance`, compiled between the instants Python acts at (with a gang's other robots
+        while one is running: :mod:`pr_sim.sim.compiled.many`)."""
+        gang = many.CURRENT
+        if gang is not None and self.segment is K.segment:
+            return gang.drive(self.plan(n_steps, watch=gang.watch))
+        return drive(self.plan(n_steps), self.segment)
+
+    def plan(self, n_steps: int | None, watch: Any = None) -> Generator[tuple, tuple[int, int, int], int]:
+        """:meth:`advance` as a generator: it yields each kernel call's arguments and is sent its result
+        ``(k, code, aux)``; it returns the steps run. ``watch``: a :class:`~pr_sim.sim.watchdog.Watchdog`
+        already entered by the caller, which then also owns MuJoCo's warning hook (many robots at once:
+        :mod:`pr_sim.sim.compiled.many`)."""
         from pr_sim.sim import loop as L
 
         lp = self.loop
@@ -89,18 +102,20 @@ class CompiledDriver:
         ev, ev_i, w_next = lp.events, lp._ev_i, lp._w_next
         next_ev = ev[ev_i].step if ev_i < len(ev) else -1
         world_tick = lp.world.tick if lp.world is not None else None
-        s, ctx, seg, pk = lp.sensors, lp.ctx, self.segment, self.pk
+        s, ctx, pk = lp.sensors, lp.ctx, self.pk
         row0 = lp.base
         k0 = k
         status, reason = Status.OK, ""
         fidx, fkind, fval = self._faults()
-        L._WARNINGS.clear()
-        old_warning = mujoco.get_mju_user_warning()
-        mujoco.set_mju_user_warning(L._capture_warning)
+        alone = watch is None
+        if alone:
+            L._WARNINGS.clear()
+            old_warning = mujoco.get_mju_user_warning()
+            mujoco.set_mju_user_warning(L._capture_warning)
         args_d = (d.qpos, d.qvel, d.sensordata, d.ctrl, d.xmat, d.xpos, d.xquat, d.xipos, self.warning_numbers,
                   self.ncon, self.C, self.body_mask, self.housing_mask, self.carried, self.no_carried)
         try:
-            with L.Watchdog() as intr:
+            with (L.Watchdog() if alone else contextlib.nullcontext(watch)) as intr:
                 while k < k_stop:
                     while k == next_ev:
                         ev[ev_i].apply(m, d, ctx)
@@ -126,7 +141,7 @@ class CompiledDriver:
                     if w_next > k:
                         k1 = min(k1, w_next)
                     refs = np.ascontiguousarray(lp.refs[k:k1], dtype=float)
-                    k, code, aux = seg(
+                    k, code, aux = yield (
                         m._address, d._address, k, k1, row0, k, self.li, self.lf, *args_d, refs, self.noise, s._b0,
                         self.si, self.res, self.inv, self.alpha, self.enc_res, self.inv_dt, self.values, self.prev,
                         self.lp, self.ss, self.mv, self.x, pk.cp, pk.cs, pk.M, pk.buf, pk.us, pk.pr,
@@ -143,7 +158,8 @@ class CompiledDriver:
             if intr.stopped is not None:
                 status, reason = Status.INTERRUPTED, f"interrupted by signal at t = {k * dt:.3f} s ({intr.stopped})"
         finally:
-            mujoco.set_mju_user_warning(old_warning)
+            if alone:
+                mujoco.set_mju_user_warning(old_warning)
             s.k = k
             lp.k, lp._ev_i, lp._w_next = k, ev_i, w_next
             self._sync()
@@ -187,6 +203,16 @@ class CompiledDriver:
             sync = getattr(self.pk.user, "fast_sync", None)
             if callable(sync):
                 sync()
+
+
+def drive(plan: Generator[tuple, tuple[int, int, int], int], segment: Any) -> int:
+    """Run a :meth:`CompiledDriver.plan` to its end, one ``segment`` call per yield; the steps run."""
+    try:
+        args = next(plan)
+        while True:
+            args = plan.send(segment(*args))
+    except StopIteration as end:
+        return int(end.value)
 
 
 def loop_fatal() -> tuple[int, ...]:

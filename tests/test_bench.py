@@ -38,6 +38,8 @@ def test_bench_rows_startup_profile(tmp_path, capsys):
     assert res["rows"][0]["replay_max_qpos_deviation"] == 0.0  # the replay retraces the closed loop exactly
     assert res["rows"][2]["engine"] == "compiled" and res["rows"][3]["engine"] == "compiled"
     assert [r["threads"] for r in res["rows"][4:]] == [1, 2]
+    assert all("one compiled call per segment" in r["method"] for r in res["rows"][4:])  # the batch names its method
+    assert "one compiled call per segment" in text
     assert _positive(res["loop_physics"]["us_per_step"]["median"]) and "physics calls alone" in text
     assert res["kernel"]["compiled"] or res["kernel"]["from_cache"]  # the bench says how the kernel came
     assert "the kernel: " in text

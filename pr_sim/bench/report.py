@@ -59,8 +59,9 @@ def _rows(res: dict[str, Any]) -> list[str]:
                      f"recording (record_runs) {rec['median'] * 1e6 / steps:.2f} us/step")
     b = [r for r in res["rows"] if r.get("threads")]
     if b:
+        how = f" ({b[0]['method']})" if b[0].get("method") else ""
         lines.append(f"batch rows: {b[0]['robots']} robots (seeds 0-{b[0]['robots'] - 1}) stepped together on "
-                     "1 and 2 threads; per robot-step")
+                     f"1 and 2 threads{how}; per robot-step")
     fl = res.get("loop_physics")
     if fl:
         lines.append(f"the loop's physics calls alone (compiled: mj_step2, mj_step1, mj_forwardSkip, "

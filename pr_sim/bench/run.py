@@ -9,7 +9,8 @@ Rows (:data:`pr_sim.bench.timing.ROWS`), each measured once per repetition, all 
 - compiled loop + truth, metrics, recording: what ``pr-sim run`` computes after its start-up
   (``finish()``: loop, trace columns, metrics, checks; then the Rerun recording);
 - batch, 1 and 2 threads: :data:`BATCH_ROBOTS` robots (seeds 0..N-1) run together
-  (:func:`pr_sim.experiment.study.batch.run_robots`), per robot-step.
+  (:func:`pr_sim.experiment.study.batch.run_robots`, :data:`BATCH_METHOD`: one compiled call per segment for
+  the robots of a thread, :mod:`pr_sim.sim.compiled.many`), per robot-step.
 """
 from __future__ import annotations
 
@@ -35,6 +36,10 @@ if TYPE_CHECKING:
 BATCH_ROBOTS = 4
 """Robots of the batch rows (their seeds 0..N-1)."""
 BATCH_THREADS = (1, 2)
+BATCH_METHOD = "gang"
+"""How the batch rows step their robots (:func:`pr_sim.experiment.study.batch.run_robots`): ``gang``, one compiled
+call per segment for up to :data:`pr_sim.sim.compiled.many.SLOTS` robots per thread (what a study's batch mode
+runs)."""
 
 
 @dataclass
@@ -114,7 +119,16 @@ def _batch(scenario: str, ov: dict[str, Any], threads: int) -> float:
     from pr_sim.experiment.study.batch import run_robots
 
     sims = [prepare(scenario, {**_engine(ov, "compiled"), "seed": s})[2] for s in range(BATCH_ROBOTS)]
-    return run_robots(sims, threads) / BATCH_ROBOTS
+    return run_robots(sims, threads, BATCH_METHOD) / BATCH_ROBOTS
+
+
+def _method() -> str:
+    """The batch rows' method, in words."""
+    from pr_sim.sim.compiled.many import SLOTS
+
+    if BATCH_METHOD == "gang":
+        return f"one compiled call per segment for up to {SLOTS} robots per thread (pr_sim.sim.compiled.many)"
+    return "each robot's own kernel calls, on threads"
 
 
 def repetition(scenario: str, ov: dict[str, Any], replay: Replay, rrd: Path, out: Samples) -> None:
@@ -164,7 +178,8 @@ def rows(samples: Samples, replay: Replay) -> list[dict[str, Any]]:
                     {**eng, "truth_metrics_s": spread(samples.truth_metrics),
                      "recording_only_s": spread(samples.recording_only)})]
     for row, n in zip(ROWS[4:], BATCH_THREADS):
-        out.append(make_row(row, walls[row], steps, sim_s, bare, {**eng, "threads": n, "robots": BATCH_ROBOTS}))
+        out.append(make_row(row, walls[row], steps, sim_s, bare, {**eng, "threads": n, "robots": BATCH_ROBOTS,
+                                                                 "method": _method()}))
     for r in out:  # each repetition's row over its own bare row: robust to the load drifting between rounds
         r["ratio_per_round"] = spread([w / b for w, b in zip(walls[r["name"]], walls[ROWS[0]])])
     return out

@@ -71,6 +71,9 @@ class BatchEngine:
         warm()
         registry.names()  # the registry loads the built-ins lazily, which is not thread-safe
         load_kernel()
+        from pr_sim.sim.compiled import capi
+
+        capi.layout()  # probed once here: the probe misreads while other threads step MuJoCo (then cached)
 
     def ready(self) -> None:
         pass

@@ -183,7 +183,10 @@ class Gang:
         global CURRENT
         import mujoco
 
+        from pr_sim.sim.compiled import capi
+
         _entry()  # compiled (or loaded) before any robot waits for it
+        capi.layout()  # mjData's layout, probed before threads step MuJoCo (the probe misreads meanwhile; cached)
         self._old_hook = mujoco.get_mju_user_warning()
         mujoco.set_mju_user_warning(self._capture)
         for i in range(self.threads):

@@ -149,3 +149,17 @@ def test_bench_engines_reports_one_result_and_the_ratios(capsys):
     assert all(r["wall_s"] > r["run_wall_s"] > 0 for r in res["rows"].values())
     text = format_engines(res)
     assert "speed-up from 1 to 2 workers" in text and "Dask LocalCluster / local pool" in text
+
+
+def test_bench_engines_batch_row_gives_the_pools_summary():
+    """`pr-sim bench --engines N` with numba: the study in batch mode too, the same summary, its ratio printed."""
+    import pytest as _pytest
+
+    _pytest.importorskip("numba")
+    from pr_sim.bench.engines import BATCH_ROW, bench_engines, format_engines
+
+    res = bench_engines("stand-still", 4, log=lambda s: None, dask=False, batch=True)
+    assert res["same_summary"] is True
+    assert set(res["rows"]) == {"local, 1 worker", "local, 2 workers", BATCH_ROW}
+    assert res["rows"][BATCH_ROW]["wall_s"] > res["rows"][BATCH_ROW]["run_wall_s"] > 0
+    assert res["batch_over_local"] > 0 and "batch mode / local pool" in format_engines(res)

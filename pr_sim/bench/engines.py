@@ -16,11 +16,13 @@ from pathlib import Path
 from typing import Any
 
 ROWS = ("local, 1 worker", "local, 2 workers", "dask LocalCluster, 2 workers")
+BATCH_ROW = "batch, 2 threads of a worker process"
+"""With ``batch=True``: the study in batch mode (what ``pr-sim study`` picks by default for runs that share a model)."""
 
 
 def bench_engines(scenario: str = "flat-turn", runs: int = 32, log: Callable[[str], None] = print,
-                  dask: bool = True) -> dict[str, Any]:
-    """Time the rows of :data:`ROWS`; a dict of figures (seconds, ratios)."""
+                  dask: bool = True, batch: bool = False) -> dict[str, Any]:
+    """Time the rows of :data:`ROWS` (and :data:`BATCH_ROW`); a dict of figures (seconds, ratios)."""
     import io
     import json
 
@@ -32,6 +34,10 @@ def bench_engines(scenario: str = "flat-turn", runs: int = 32, log: Callable[[st
     engines = [(ROWS[0], lambda: LocalPool(1)), (ROWS[1], lambda: LocalPool(2))]
     if dask:
         engines.append((ROWS[2], lambda: DaskEngine(local_workers=2)))
+    if batch:
+        from pr_sim.experiment.study.batch_pool import IsolatedBatch
+
+        engines.append((BATCH_ROW, lambda: IsolatedBatch(2, reason="bench")))
     out: dict[str, Any] = {"scenario": scenario, "runs": runs, "rows": {}}
     summaries = {}
     with tempfile.TemporaryDirectory(prefix="pr-sim-bench-engines-") as tmp:
@@ -52,6 +58,8 @@ def bench_engines(scenario: str = "flat-turn", runs: int = 32, log: Callable[[st
     out["speedup_1_to_2"] = r[ROWS[0]]["wall_s"] / r[ROWS[1]]["wall_s"]
     if dask:
         out["dask_over_local"] = r[ROWS[2]]["wall_s"] / r[ROWS[1]]["wall_s"]
+    if batch:
+        out["batch_over_local"] = r[BATCH_ROW]["wall_s"] / r[ROWS[1]]["wall_s"]
     out["loop_contention"] = r[ROWS[1]]["loop_s_median"] / r[ROWS[0]]["loop_s_median"]
     out["same_summary"] = len(set(summaries.values())) == 1
     return out
@@ -68,6 +76,8 @@ def format_engines(res: dict[str, Any]) -> str:
     lines += ["", f"local pool speed-up from 1 to 2 workers: {res['speedup_1_to_2']:.2f}x (target >= 1.8x)"]
     if "dask_over_local" in res:
         lines.append(f"Dask LocalCluster / local pool, 2 workers: {res['dask_over_local']:.3f}x (target <= 1.15x)")
+    if "batch_over_local" in res:
+        lines.append(f"batch mode / local pool, 2 workers: {res['batch_over_local']:.3f}x (wall time of the whole study)")
     lines.append("summary.csv identical on every engine: " + ("yes" if res["same_summary"] else "NO"))
     if "loop_contention" in res:
         lines.append(f"closed loop per run, 2 workers / 1 worker: {res['loop_contention']:.2f}x (1.00x on an idle "

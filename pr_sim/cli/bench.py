@@ -69,6 +69,12 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
+def _has_numba() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("numba") is not None
+
+
 def _engines(args: argparse.Namespace) -> int:
     from pr_sim.errors import InputError
 
@@ -83,7 +89,8 @@ def _engines(args: argparse.Namespace) -> int:
         dask = False
         print("bench: Dask is not installed (pip install 'pr-sim[cluster]'): local pool only", file=sys.stderr)
     res = bench_engines(args.scenario, args.engines, log=lambda s: print(f"bench: {s}", file=sys.stderr,
-                                                                        flush=True), dask=dask)
+                                                                        flush=True), dask=dask,
+                       batch=_has_numba())
     print(format_engines(res))
     if args.json is not None:
         from pr_sim.io.atomic import write_json

@@ -88,10 +88,8 @@ class CompiledDriver:
         return drive(self.plan(n_steps), self.segment)
 
     def plan(self, n_steps: int | None, watch: Any = None) -> Generator[tuple, tuple[int, int, int], int]:
-        """:meth:`advance` as a generator: it yields each kernel call's arguments and is sent its result
-        ``(k, code, aux)``; it returns the steps run. ``watch``: a :class:`~pr_sim.sim.watchdog.Watchdog`
-        already entered by the caller, which then also owns MuJoCo's warning hook (many robots at once:
-        :mod:`pr_sim.sim.compiled.many`)."""
+        """:meth:`advance` as a generator: yields each kernel call's arguments, is sent ``(k, code, aux)``, returns
+        the steps run. ``watch``: the caller's entered Watchdog; it then owns MuJoCo's warning hook too (many.py)."""
         from pr_sim.sim import loop as L
 
         lp = self.loop

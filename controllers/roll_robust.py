@@ -76,6 +76,21 @@ class RobustParams:
     bandwidth ``base.omega_ob`` (6 Hz); 0: off. Of 0, 3 and 6 Hz, 6 Hz passed the most courses (105 / 104 / 103
     of 121, docs/courses.md)."""
     """``core="balance"``: command 0 in HOLD (True) or keep the roll-angle loop running (False)."""
+    turn_ff: bool = False
+    """``core="balance"``: cancel the moment of the turn the robot makes beyond the one its references ask
+    for, M h a_u with a_u = v omega_z + g tan theta_ref (v from the wheel encoders, omega_z the gyro's yaw rate
+    about the vertical; eq. (2) gives v_ref omega_ref = -g tan theta_ref), added to the command at once: a
+    kerb's yaw kick or the heading hold's correction is a turn eq. (2)'s theta_ref does not lean into. A study
+    option, off by default (docs/courses.md "The 3 cm kerb at 1.5 m/s": with the heading hold's
+    ``slip_damping="gyro"`` it takes both 1.5 m/s 3 cm kerbs to 0.015 / 0.012 rad, but the 150 N mid-turn
+    pushes then fall)."""
+    turn_ff_gate: str = "none"
+    """``turn_ff`` while the encoders' yaw rate disagrees with the gyro's by more than C_omega's slip threshold
+    (0.3 rad/s; a tyre slides, so v omega_z is no centripetal acceleration): ``"none"`` applies it anyway,
+    ``"hold"`` keeps the last value from rolling tyres, ``"zero"`` drops it."""
+    turn_ff_v: str = "mean"
+    """v for ``turn_ff``: ``"mean"`` of the two wheels, or ``"min"``, the slower wheel's (a wheel in the air
+    spins freely; the slower one is the likelier to be on the ground)."""
     max_grade: float = 0.05
     """Cross-level grade (rise / run along the path of one wheel relative to the other) the robot is
     specified to drive over without a contact event: bounds the housing's roll rate on the ground. Of
@@ -132,6 +147,8 @@ class RobustLateralAccelController:
         self.recovery = RollAngleController(self.params.recover)
         if self.params.core not in CORES:
             raise ValueError(f"core must be one of {CORES}, not {self.params.core!r}")
+        if self.params.turn_ff_gate not in ("none", "hold", "zero") or self.params.turn_ff_v not in ("mean", "min"):
+            raise ValueError("turn_ff_gate must be none, hold or zero and turn_ff_v mean or min")
         self.probe = [0.0] * len(SIGNALS)
 
     def reset(self, robot: RobotInfo) -> None:
@@ -155,6 +172,13 @@ class RobustLateralAccelController:
         self._alpha = robot.dt / (p.rate_tau + robot.dt)
         self._grade_per_d = p.max_grade / robot.tread
         self._r = robot.wheel_radius
+        self._g = robot.g
+        self._ff_mh = robot.upper_mass * robot.cg_height if p.turn_ff and p.core == "balance" else 0.0
+        self._att = (math.nan, math.nan)
+        self._wz = (0.0, 0.0, 1.0)
+        self._r_d = robot.wheel_radius / robot.tread
+        self._slip = 0.3  # C_omega's slip threshold (controllers/yaw_rate.py YawParams.slip_threshold)
+        self._ff_hold = 0.0
         self._on_stop = p.roll_stop - p.stop_margin
         self._off_stop = p.roll_stop - 3.0 * p.stop_margin
         self.mode = LOOP
@@ -261,7 +285,32 @@ class RobustLateralAccelController:
                 lim = self._lim
                 tau -= d
                 tau = lim if tau > lim else (-lim if tau < -lim else tau)
+        if self._ff_mh > 0.0:
+            tau = self._turn_ff(meas, theta_ref, tau)
         return self._out(tau, mode)
+
+    def _turn_ff(self, meas: Measurements, theta_ref: float, tau: float) -> float:
+        """``tau`` minus M h a_u, clamped: a_u = v omega_z - v_ref omega_ref [m/s^2] is the lateral acceleration
+        of the turn the robot makes beyond the one its references ask for (``RobustParams.turn_ff``)."""
+        if (meas.att_roll, meas.att_pitch) != self._att:  # 100 Hz attitude: recompute only then
+            self._att = (meas.att_roll, meas.att_pitch)
+            cr, sr = math.cos(meas.att_roll), math.sin(meas.att_roll)
+            cp, sp = math.cos(meas.att_pitch), math.sin(meas.att_pitch)
+            self._wz = (-sp, sr * cp, cr * cp)  # world z in the body frame (Z-Y-X Euler)
+        wx, wy, wz = self._wz
+        omega_z = wx * meas.gyro_x + wy * meas.gyro_y + wz * meas.gyro_z
+        wl, wr = meas.wheel_speed_left, meas.wheel_speed_right
+        p = self.params
+        if p.turn_ff_gate != "none" and abs(self._r_d * (wr - wl) - omega_z) > self._slip:
+            ff = self._ff_hold if p.turn_ff_gate == "hold" else 0.0  # a tyre slides: v omega_z is no turn
+        else:
+            v = self._r * (wl if abs(wl) < abs(wr) else wr) if p.turn_ff_v == "min" else 0.5 * self._r * (wl + wr)
+            ff = self._ff_mh * (v * omega_z + self._g * math.tan(theta_ref))
+        self._ff_hold = ff
+        self.probe[2] = -ff
+        tau -= ff
+        lim = self._lim
+        return lim if tau > lim else (-lim if tau < -lim else tau)
 
     def _out(self, tau: float, mode: int) -> float:
         self._tau = tau

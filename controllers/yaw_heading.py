@@ -13,7 +13,8 @@ raised level's inner edge).
 Here the same LQR gains (``k_rate``, ``k_int`` of :func:`pr_sim.design.lqr.design_yaw`) act on
 
 * the rate error, from the encoders while both wheels roll (as C_omega), and C_omega's own slip check and
-  re-synchronisation while a wheel does not (``slip_threshold``, ``slip_hold``);
+  re-synchronisation while a wheel does not (``slip_threshold``, ``slip_hold``; ``slip_damping`` selects a
+  study variant that damps the gyro's yaw rate instead, docs/courses.md "The 3 cm kerb at 1.5 m/s");
 * the heading error psi_hat - psi_ref: psi_hat integrates the gyro's yaw rate about the world vertical (the
   body gyro rotated with the attitude output, as C_omega's slip check does), which is the robot's yaw
   whatever its wheels do; psi_ref integrates omega_ref. It keeps acting while a wheel slips, so the robot
@@ -35,6 +36,8 @@ import math
 from pr_sim.controllers.yaw_rate import YawParams
 from pr_sim.interface import Measurements, RobotInfo
 
+SLIP_DAMPING = ("wheels", "gyro", "saturated")
+
 
 class HeadingHoldController:
     """Block C_omega with a heading hold: omega_ref [rad/s] -> tau_omega [N m] (see the module docstring).
@@ -44,10 +47,20 @@ class HeadingHoldController:
 
     signals = ("omega_est", "heading_error")
 
-    def __init__(self, p: YawParams, while_slipping: bool = True) -> None:
+    def __init__(self, p: YawParams, while_slipping: bool = True, slip_damping: str = "wheels") -> None:
         self.p = p
         self.while_slipping = while_slipping
         """Keep the heading term while a wheel slips (True) or hold it off until the wheels grip again."""
+        if slip_damping not in SLIP_DAMPING:
+            raise ValueError(f"slip_damping must be one of {SLIP_DAMPING}, not {slip_damping!r}")
+        self.slip_damping = slip_damping
+        """What the rate term acts on while a wheel slips: ``"wheels"`` (default, C_omega's rule) re-synchronises
+        the wheels with the gyro; ``"gyro"`` damps the robot's true yaw rate (the gyro's, omega_gyro -
+        omega_ref) instead; ``"saturated"`` does so only while the heading term is at its limit (the robot's
+        yaw has run away from the reference by more than int_limit). Study of the 3 cm kerb at 1.5 m/s
+        (docs/courses.md): with ``"wheels"`` and the heading term kept the real yaw has no damping and the
+        robot spun to 4 rad/s; ``"gyro"`` fixes that but spins a lifted wheel backwards under a 150 N
+        mid-turn push, and the robot falls."""
         self._k = p.wheel_radius / p.tread
         self.probe = [0.0, 0.0]
         self._clear()
@@ -91,10 +104,14 @@ class HeadingHoldController:
         self.probe[1] = psi
         if self.slipping:
             # a wheel is not rolling: re-synchronise the wheels with the robot's real yaw motion (C_omega's
-            # rule) while the heading term keeps turning the robot back
+            # rule) while the heading term keeps turning the robot back; slip_damping "gyro" / "saturated"
+            # damp the real yaw rate instead (a study option, see __init__)
             self.omega = omega_gyro
             self.probe[0] = omega_gyro
-            return -(p.k_rate * (omega - omega_gyro) + (p.k_int * held if self.while_slipping else 0.0))
+            h = p.k_int * held if self.while_slipping else 0.0
+            if self.slip_damping == "gyro" or (self.slip_damping == "saturated" and held != psi):
+                return -(p.k_rate * (omega_gyro - omega_ref) + h)
+            return -(p.k_rate * (omega - omega_gyro) + h)
         self.omega = omega
         self.probe[0] = omega
         return -(p.k_rate * (omega - omega_ref) + p.k_int * held)

@@ -28,7 +28,7 @@ state; with baggage the cg is higher or aside, and a slow outer loop shifts a_d'
 until the static torque the block commands is the offset cg's own, which puts the lean on the loaded cg's
 balance. The rate damping acts on the roll's Euler rate (gyro and AHRS attitude; 0 in a steady turn), the
 dither's amplitude factor is capped (:attr:`AdaptiveParams.dither_cap`), and when the actuator saturates a
-roll-angle fallback holds the posture (in a turn: the sensors' balance angle).
+roll-angle fallback holds the posture (in a turn: the sensors' balance angle; straight: the upright).
 
 Logged: ``J_hat``, ``Mh_hat``, ``gain_scale``, ``fallback``, ``trim_a_d``, ``trim_tau``. ``load_estimate`` (J_hat)
 is read by the scheduled C_WIP (``wip_design = "scheduled"``, :mod:`.wip_robust`).
@@ -93,14 +93,17 @@ class AdaptiveParams:
     pitch / speed oscillation grew until the robot fell (measured: roll std 0.16 rad at 15 kg, a fall at 20 kg;
     with c = 3 J_hat: std 0.0006-0.0008). Raising Kd instead destabilises the tyre mode, which a_d sees
     (the pivot's acceleration) far more than the upper body's gyro does. 0: off."""
-    dither_cap: float = 2.5
+    dither_cap: float = 2.0
     """Largest factor on the dither's amplitude (it is the gain scale s below this). The dither shakes the cg:
     with s = 5 (20 kg at 0.8 m) its 4 and 7 Hz motion showed in the balance angle (smoothed over 0.2 s) as
     +-0.006 rad, which with the 0.004 rad between the torque-free lean and the cg's balance (docs/baggage.md)
     took the roll out of the 0.01 rad band for over 1.5 s after a load (turn-load, 10-20 kg at 0.8 m: recovery
     2.5-3.0 s); capped at 3: 10 kg at 0.8 m 2.2 s; at 2.5: 0.34-0.47 s, the ripple +-0.003 rad. The dither is
     then 1.5 N m per tone at s = 5 (five times the joint's 0.3 N m friction), and J_hat over the steady window
-    stays within 7 % of J (docs/baggage.md)."""
+    stays within 7 % of J (docs/baggage.md). With the heading hold (the turn at its commanded 1.60 rad/s, not
+    1.58) 2.5 left 10 kg at 0.8 m, offset -0.05 m, 0.01002 rad off after the unload at 1.95 s: the 4 Hz tone's
+    cg acceleration showed through the balance angle's 0.2 s mean as +-0.0049 rad on the +0.004 rad of the
+    torque-free lean. 2.0 (1.2 N m per tone, four times the friction) keeps the ripple to four fifths of that."""
     damping_rate: str = "euler"
     """The rate the damping acts on: "euler", the roll's Euler rate phi' = p + (q sin phi + r cos phi) tan(pitch)
     from the gyro's three rates and the AHRS roll and pitch (0 in a steady turn by kinematics, so nothing to wash
@@ -137,8 +140,17 @@ class AdaptiveParams:
     fallback_ref: str = "auto"
     """What the fallback holds: "balance", the low-passed (:attr:`ref_tau`) roll minus a_d / g, the sensors'
     balance angle (in a turn it keeps moving with the turn); "held", the low-passed roll at the fallback's start
-    (the first version); "auto": "balance" while the robot turns (:attr:`fallback_turn_rate`), else "held".
-    Measured: "held" in the entry
+    (the first version); "upright", 0 (the AHRS roll): on straight ground the cg has no lateral acceleration, so
+    its balance angle is the upright whatever the baggage, and this needs no a_d (which on the bump's edges
+    reads the axle's climb and drop); "auto": "balance" while the robot turns (:attr:`fallback_turn_rate`), else
+    "upright"; "auto-held": "balance" while it turns, else "held" (the second version's "auto").
+    Measured (bump, 20 kg, offsets +-0.05 m, docs/baggage.md section 4b): "held" took the loop's lean at the
+    fallback's start, and with 20 kg on from t = 0 the loop had not settled when the wheel climbed (the schedule
+    still the light robot's for 0.3-1 s; roll -0.024 rad where the balance is 0): at 0.8 m, offset +0.05 m, it
+    held that lean at 15 N m instead of the offset's 10 N m, 10 N m less headroom for the drop, and fell; at
+    0.3 m, offset -0.05 m, a_d settled from that lean into the 1 s steady window (a_y at the cg 0.051 m/s^2;
+    "upright": 0.023). "upright" needs the heading hold on the bump (``yaw_controller = "heading"``, section 4b).
+    Measured before: "held" in the entry
     of turn 1 with 20 kg at 0.8 m, offset -0.05 m: the command saturated, the fallback held a roll of -0.02 rad
     where the turn needed -0.2 (the centripetal torque at upright, 55 N m, is beyond the actuator): a fall at
     6.3 s (held roll plus the change of theta_ref since, eq. 2, keeps the loop's lag and also fell); "balance"
@@ -277,9 +289,9 @@ class AdaptiveLateralAccelController(LateralAccelRollController):
         """The roll the fallback holds [rad] (:attr:`AdaptiveParams.fallback_ref`)."""
         a, trim = self.adaptive, self._trim
         turning = trim is not None and trim.omega2_slow >= a.fallback_turn_rate ** 2
-        if (a.fallback_ref == "balance" or (a.fallback_ref == "auto" and turning)) and math.isfinite(self._bal_lp):
+        if (a.fallback_ref == "balance" or (a.fallback_ref[:4] == "auto" and turning)) and math.isfinite(self._bal_lp):
             return self._bal_lp
-        return self._hold_ref
+        return 0.0 if a.fallback_ref in ("upright", "auto") else self._hold_ref  # upright: the straight balance
 
     def _degrade(self, meas: Measurements, t: float, tau: float, guard_before: int) -> bool:
         """True while the roll-angle fallback is to hold (see :attr:`AdaptiveParams.fallback`)."""

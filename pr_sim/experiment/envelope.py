@@ -28,11 +28,13 @@ MANOEUVRES: dict[str, str] = {
 """Manoeuvre name -> scenario."""
 CONFIGURATIONS: dict[str, dict[str, Any]] = {
     "lateral-accel": {"roll_controller": "lateral-accel", "wip_design": "nominal", "yaw_rate_gain": 1.0},
-    "baggage": {"roll_controller": "lateral-accel-adaptive", "wip_design": "scheduled", "yaw_rate_gain": 0.5},
+    "baggage": {"roll_controller": "lateral-accel-adaptive", "wip_design": "scheduled", "yaw_rate_gain": 0.5,
+                "yaw_controller": "heading"},
 }
 """Controller configuration name -> parameters: the paper's loop as printed (with the nominal C_WIP and C_omega)
 and the one for baggage (the adaptive C_roll, the C_WIP scheduled on its load estimate, C_omega's rate gain
-halved), side by side."""
+halved, with the heading hold of controllers/yaw_heading.py: on the bump's far edge it halves the yaw kick,
+-2.8 -> -1.0 rad/s with 20 kg at 0.8 m, offset +0.05 m; docs/baggage.md section 4b), side by side."""
 CONTROLLERS = tuple(CONFIGURATIONS)
 LABELS = {"lateral-accel": "lateral-accel (paper)", "baggage": "adaptive + scheduled C_WIP"}
 MASSES = (0.0, 5.0, 10.0, 15.0, 20.0)
@@ -114,7 +116,8 @@ def point(manoeuvre: str, controller: str, mass: float, height: float, offset_y:
             "J": m["roll_inertia"], "J_hat": _steady_mean(tr, "J_hat", steady),
             "J_hat_end": float(tr["J_hat"][-1]) if "J_hat" in tr.keys() else math.nan,
             "Mh": m["upper_mass"] * m["cg_height"], "Mh_hat": _steady_mean(tr, "Mh_hat", steady),
-            "max_abs_tau_roll": float(abs(tr["tau_roll"]).max()) if "tau_roll" in tr.keys() else math.nan}
+            "max_abs_tau_roll": float(abs(tr["tau_roll"]).max()) if "tau_roll" in tr.keys() else math.nan,
+            "max_abs_roll": float(abs(tr["roll"]).max())}
 
 
 def _steady_mean(tr: Any, name: str, steady: Any) -> float:

@@ -80,19 +80,29 @@ def test_bump_corners_hold_with_the_actuator_limit(runs, mass, height) -> None:
 @pytest.mark.parametrize("mass, height, offset", [
     pytest.param(20.0, 0.3, 0.05, id="20kg-0.3m-left"),
     pytest.param(20.0, 0.8, -0.05, id="20kg-0.8m-right"),
-    pytest.param(20.0, 0.3, -0.05, id="20kg-0.3m-right", marks=pytest.mark.xfail(strict=True, reason=(
-        "steady a_y at the cg 0.051 m/s^2 (bound 0.05; roll 0.005 rad from the balance): after the fallback "
-        "a_d settles slowly in the bump's 1 s steady window; the first version's washed-out rate damping gave "
-        "0.026 but held turns off the balance (docs/baggage.md)"))),
-    pytest.param(20.0, 0.8, 0.05, id="20kg-0.8m-left", marks=pytest.mark.xfail(strict=True, reason=(
-        "falls at 4.1 s: the start with 20 kg on (gains still the unloaded robot's for 0.3-0.5 s) leaves the roll "
-        "0.03 rad off when the wheel climbs at 1 s; the fallback holds it at 15 N m, and the drop off the plateau "
-        "at 3.3 s (the robot yaws at -1.5 rad/s) saturates the 35 N m actuator; the first version fell too"))),
+    pytest.param(20.0, 0.3, -0.05, id="20kg-0.3m-right"),
+    pytest.param(20.0, 0.8, 0.05, id="20kg-0.8m-left"),
 ])
 def test_bump_corners_with_an_offset(runs, mass, height, offset) -> None:
+    """With 20 kg 0.05 m aside the offset alone takes M g y_c = 9.8 N m of the 35: the fallback holds the
+    straight-ground balance (the upright), not the lean the loop had, so the rest is there for the drop."""
     r = runs("bump", NEW, mass, height, offset)
     assert r["holds"], r["fails"]
     assert r["max_abs_tau_roll"] <= 35.0 + 1e-9
+
+
+def test_the_high_offset_bump_corner_stays_inside_the_actuator_s_static_capture_angle(runs) -> None:
+    """20 kg at 0.8 m, offset +0.05 m: beyond the roll phi* at which gravity's torque on the loaded upper body,
+    M h g sin(phi*) + m g y (the offset's), reaches the 35 N m limit, no torque can bring the body back (the
+    first two versions fell there at 4.1 s). The run must stay well inside it."""
+    import math
+
+    mass, offset = 20.0, 0.05
+    r = runs("bump", NEW, mass, 0.8, offset)
+    phi_star = math.asin((35.0 - mass * 9.81 * offset) / (r["Mh"] * 9.81))
+    assert 0.09 < phi_star < 0.13  # 0.11 rad: what makes this the hardest corner
+    assert r["status"] == "ok"
+    assert r["max_abs_roll"] <= 0.5 * phi_star
 
 
 def test_the_paper_loop_as_printed_fails_with_heavy_baggage_on_the_bump(runs) -> None:
@@ -157,12 +167,13 @@ NOT_YET: dict[str, str] = {}
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("offsets", [(0.0,), (-0.05, 0.05)], ids=["offset-0", "offsets-0.05"])
 @pytest.mark.parametrize("manoeuvre", [pytest.param(m, marks=pytest.mark.xfail(strict=True, reason=NOT_YET[m]))
                                        if m in NOT_YET else m for m in MANOEUVRES])
-def test_full_envelope(manoeuvre) -> None:
-    """Every manoeuvre x 0-20 kg x 0.3-0.8 m: the points that hold and fail are in docs/baggage.md."""
+def test_full_envelope(manoeuvre, offsets) -> None:
+    """Every manoeuvre x 0-20 kg x 0.3-0.8 m (x offset +-0.05 m): the numbers are in docs/baggage.md."""
     from pr_sim.experiment.envelope import sweep
 
-    rows = sweep([manoeuvre], [NEW], jobs=2)
+    rows = sweep([manoeuvre], [NEW], jobs=2, offsets=offsets)
     bad = [(r["mass"], r["height"], r["fails"] or r["status"]) for r in rows if not r["holds"]]
     assert not bad, bad

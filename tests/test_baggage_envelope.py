@@ -4,8 +4,8 @@ Every point must hold: no fall, not on the roll stop, steady |a_y| <= 0.05 m/s^2
 0.01 rad of the true balance angle, roll std <= 0.005 rad over the steady window; after a load or
 unload |roll - balance| <= 0.05 rad and back within 0.01 rad in 1.5 s. The controller is the baggage
 configuration (``baggage`` in pr_sim.experiment.envelope: lateral-accel-adaptive, the C_WIP scheduled on
-its load estimate, C_omega's rate gain halved). The whole grid (every manoeuvre) is behind the slow
-marker; CI runs these.
+its load estimate, C_omega's rate gain halved, with its heading hold). The whole grid (every manoeuvre, offset 0
+and +-0.05 m) is behind the slow marker; CI runs these.
 """
 from __future__ import annotations
 

@@ -21,6 +21,7 @@ from pr_sim.controllers.roll_preview import PreviewParams, PreviewRollController
 from pr_sim.controllers.wip import WipController, WipParams
 from pr_sim.controllers.wip_feedforward import WipFeedforward
 from pr_sim.controllers.wip_robust import ScheduledWipController, wip_params
+from pr_sim.controllers.yaw_grip import GripMixer, GripYawController
 from pr_sim.controllers.yaw_heading import HeadingHoldController
 from pr_sim.controllers.yaw_rate import YawParams, YawRateController
 from pr_sim.errors import InputError
@@ -99,8 +100,11 @@ def fig4(ctx: BuildContext) -> Fig4Controller:
     design = ctx.params.get("wip_design", "nominal")
     wip = ScheduledWipController(nominal, roll) if design == "scheduled" else WipController(wip_params(nominal, design))
     yp = YawParams(g.k_yaw_rate * ctx.params.get("yaw_rate_gain", 1.0), g.k_yaw_int, r.wheel_radius, r.tread, r.dt)
-    yaw = HeadingHoldController(yp) if ctx.params.get("yaw_controller", "rate") == "heading" else YawRateController(yp)
+    choice = ctx.params.get("yaw_controller", "rate")
     follower = ctx.build("follower") if ctx.params.get("follower", "none") != "none" else None
+    if choice == "grip":  # yaw damping through the wheel that grips: its own Q (controllers/yaw_grip.py)
+        return Fig4Controller(wip, GripYawController(yp), roll, mixer=GripMixer(), follower=follower)  # type: ignore[arg-type]
+    yaw = HeadingHoldController(yp) if choice == "heading" else YawRateController(yp)
     return Fig4Controller(wip, yaw, roll, follower=follower)
 
 

@@ -23,6 +23,13 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "yaw-gyro+turn-ff-hold": {"slip_damping": "gyro", "turn_ff": True, "turn_ff_gate": "hold"},
     "yaw-saturated+turn-ff": {"slip_damping": "saturated", "turn_ff": True},
     "yaw-saturated+turn-ff-min": {"slip_damping": "saturated", "turn_ff": True, "turn_ff_v": "min"},
+    "grip": {"yaw_controller": "grip"},
+    "grip-1": {"yaw_controller": "grip", "grip_gain": 1.0},
+    "grip-1.5": {"yaw_controller": "grip", "grip_gain": 1.5},
+    "grip-3": {"yaw_controller": "grip", "grip_gain": 3.0},
+    "grip+turn-ff-hold": {"yaw_controller": "grip", "turn_ff": True, "turn_ff_gate": "hold"},
+    "grip+turn-ff-zero": {"yaw_controller": "grip", "turn_ff": True, "turn_ff_gate": "zero"},
+    "grip+turn-ff": {"yaw_controller": "grip", "turn_ff": True},
 }
 """Study variants: the heading hold's ``slip_damping`` and the roll loop's ``turn_ff`` options (see
 controllers/yaw_heading.py and controllers/roll_robust.py)."""
@@ -32,8 +39,9 @@ def _apply(sim: Any, variant: dict[str, Any]) -> None:
     """Set a variant's options on the built Fig. 4 controller (before its first step, whose reset reads them)."""
     c = sim.controller
     rest = dict(variant)
-    if "slip_damping" in rest:
-        c.yaw.slip_damping = rest.pop("slip_damping")
+    for key in ("slip_damping", "grip_gain"):
+        if key in rest:
+            setattr(c.yaw, key, rest.pop(key))
     if rest:
         c.roll.params = replace(c.roll.params, **rest)
 
@@ -43,9 +51,10 @@ def variant_row(course: Any, variant: str, locked: dict[str, Any], seed: int = 0
     from pr_sim.experiment.courses import CONTROLLERS, judge, summarize
     from pr_sim.experiment.runner import finish, prepare, split_blocks
 
-    overrides = {**CONTROLLERS["robust"], "seed": seed}
+    v = dict(VARIANTS[variant])
+    overrides = {**CONTROLLERS["robust"], "seed": seed, **{k: v.pop(k) for k in list(v) if k == "yaw_controller"}}
     sc, params, sim = prepare(course.scenario, overrides, from_text=False)
-    _apply(sim, VARIANTS[variant])
+    _apply(sim, v)
     run = finish(sc, split_blocks(overrides)[0], params, sim)
     row = summarize(course, run)
     row["fails"] = judge(course, row, locked)

@@ -85,8 +85,9 @@ PARAMS: dict[str, Param] = {
     "yaw_rate_gain": P(float, 1.0, "factor on C_omega's LQR rate gain (baggage configuration: 0.5; with >= 10 kg the "
                        "nominal gain lets the wheels' antiphase mode limit-cycle, docs/baggage.md)", 0.0, 2.0, open_lo=True),
     "yaw_controller": P(str, "rate", "C_omega: rate (Fig. 4's yaw-rate PI on the encoders) or heading (the same gains "
-                        "holding the gyro-integrated heading the references imply; controllers/yaw_heading.py)",
-                        choices=("rate", "heading")),
+                        "holding the gyro-integrated heading the references imply; controllers/yaw_heading.py) or grip (the "
+                        "heading hold damping the yaw through the wheel that grips; controllers/yaw_grip.py)",
+                        choices=("rate", "heading", "grip")),
     "preview_horizon": P(float, 1.0, "how far ahead the preview reaches [s]", 0.0, 10.0, open_lo=True),
     "follower": P(str, "none", "block that makes v_ref, omega_ref from the laser scan when a person leads: none, "
                   "leg-tracker, leg-tracker-plan (with wip_feedforward), leg-tracker-kerb (with ground_ranger too), "

@@ -172,7 +172,7 @@ def test_new_loop_holds_the_packaged_scenarios(run_scenario, scenario: str) -> N
     heading hold of the course suite's configuration and with Fig. 4's C_omega."""
     from pr_sim.experiment.courses import CONTROLLERS
 
-    for params in (CONTROLLERS["robust"], CONTROLLERS["robust-rate"]):  # with the heading hold and with C_omega
+    for params in (CONTROLLERS["robust"], CONTROLLERS["robust-rate"]):  # with the grip yaw block and with C_omega
         run = run_scenario(scenario, **params)
         assert run.passed, (params, run.failed_checks)
 

@@ -29,7 +29,7 @@ def _locked(name: str) -> dict:
 def _robust_run(name: str):
     import pr_sim
 
-    return pr_sim.run(COURSES[name].scenario, **CONTROLLERS["robust"])
+    return pr_sim.run(COURSES[name].scenario, **CONTROLLERS["robust-heading"])  # the heading hold alone
 
 
 def test_the_kerbs_second_lean_is_the_heading_holds_undamped_turn_back() -> None:
@@ -59,7 +59,8 @@ def test_gyro_slip_damping_with_the_turn_feedforward_meets_the_kerb_bar() -> Non
 @pytest.mark.courses
 def test_gyro_slip_damping_loses_the_150n_mid_turn_push() -> None:
     """Why it is not the default: under a 150 N push mid-turn one wheel is lifted; damping the gyro's yaw rate
-    spins the lifted wheel backwards and the robot falls, which C_omega's rule (the default) survives."""
+    spins the lifted wheel backwards and the robot falls, which C_omega's rule (the heading hold's default)
+    survives (and the yaw damped through the wheel that grips, tests/test_courses_grip.py)."""
     name = "push-turn-150N-1.11-inward"
     assert variant_row(COURSES[name], "default", _locked(name))["fails"] == []
     row = variant_row(COURSES[name], "yaw-gyro+turn-ff", _locked(name))

@@ -1,11 +1,13 @@
 """The 3 cm kerb at 1.5 m/s (issue 14): the landing strategies tried, run on any courses (docs/courses.md,
 "The 3 cm kerb at 1.5 m/s: what the landing is, and what was tried").
 
-``python -m pr_sim.experiment.course_kerb [--variants NAME,...] COURSE ...`` runs each course with the new
-configuration (``robust``: lateral-accel-robust + the heading hold) changed as each variant says, judges it
-against the bar (the locked robot's run on the same course) and prints one table row per course and variant.
-A variant changes only study options that are off by default (``RobustParams.turn_ff*``, the heading hold's
-``slip_damping``), set on the built controller before its first step; ``default`` is the configuration as it is.
+``python -m pr_sim.experiment.course_kerb [--variants NAME,...] COURSE ...`` runs each course with the previous
+configuration (``robust-heading``: lateral-accel-robust + the heading hold) changed as each variant says, judges
+it against the bar (the locked robot's run on the same course) and prints one table row per course and variant.
+A variant changes study options that are off by default (``RobustParams.turn_ff*``, the heading hold's
+``slip_damping``, the grip block's ``grip_gain``), set on the built controller before its first step, or the
+yaw block (``yaw_controller``); ``default`` is ``robust-heading`` as it is, ``grip`` the new configuration
+(``robust``: the yaw damped through the wheel that grips, controllers/yaw_grip.py).
 """
 from __future__ import annotations
 
@@ -31,8 +33,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "grip+turn-ff-zero": {"yaw_controller": "grip", "turn_ff": True, "turn_ff_gate": "zero"},
     "grip+turn-ff": {"yaw_controller": "grip", "turn_ff": True},
 }
-"""Study variants: the heading hold's ``slip_damping`` and the roll loop's ``turn_ff`` options (see
-controllers/yaw_heading.py and controllers/roll_robust.py)."""
+"""Study variants: the heading hold's ``slip_damping``, the roll loop's ``turn_ff`` options and the grip block's
+``grip_gain`` (see controllers/yaw_heading.py, controllers/roll_robust.py and controllers/yaw_grip.py)."""
 
 
 def _apply(sim: Any, variant: dict[str, Any]) -> None:
@@ -52,7 +54,7 @@ def variant_row(course: Any, variant: str, locked: dict[str, Any], seed: int = 0
     from pr_sim.experiment.runner import finish, prepare, split_blocks
 
     v = dict(VARIANTS[variant])
-    overrides = {**CONTROLLERS["robust"], "seed": seed, **{k: v.pop(k) for k in list(v) if k == "yaw_controller"}}
+    overrides = {**CONTROLLERS["robust-heading"], "seed": seed, **{k: v.pop(k) for k in list(v) if k == "yaw_controller"}}
     sc, params, sim = prepare(course.scenario, overrides, from_text=False)
     _apply(sim, v)
     run = finish(sc, split_blocks(overrides)[0], params, sim)

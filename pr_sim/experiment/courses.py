@@ -18,18 +18,21 @@ from pr_sim.errors import InputError
 from pr_sim.experiment.scenario import Scenario
 
 CONTROLLERS: dict[str, dict[str, Any]] = {
-    "robust": {"roll_controller": "lateral-accel-robust", "yaw_controller": "heading"},
+    "robust": {"roll_controller": "lateral-accel-robust", "yaw_controller": "grip"},
+    "robust-heading": {"roll_controller": "lateral-accel-robust", "yaw_controller": "heading"},
     "robust-rate": {"roll_controller": "lateral-accel-robust"},
     "printed": {"roll_controller": "lateral-accel", "lift_guard_rate": 0.0},
     "guard": {"roll_controller": "lateral-accel"},
     "roll-angle": {"roll_controller": "roll-angle"},
     "locked": {"roll_controller": "none", "roll_lock": True},
 }
-"""Controllers the suite compares: the new configuration (the new roll loop with C_omega's heading hold,
-controllers/yaw_heading.py), the new roll loop with Fig. 4's yaw-rate C_omega, the paper's loop as printed,
-the paper's loop with its course-tuned wheel-lift guard, the roll-angle loop, and the robot without posture
-actuator (all but ``robust`` with Fig. 4's C_omega: the locked robot is the paper's robot without its roll
-actuator; with the heading hold it falls on two 3 cm kerbs it survives without, docs/courses.md)."""
+"""Controllers the suite compares: the new configuration (the new roll loop with C_omega's heading hold
+damping the yaw through the wheel that grips, controllers/yaw_grip.py), the new roll loop with the heading
+hold alone (controllers/yaw_heading.py: the previous configuration, 119 of 121), the new roll loop with Fig.
+4's yaw-rate C_omega, the paper's loop as printed, the paper's loop with its course-tuned wheel-lift guard,
+the roll-angle loop, and the robot without posture actuator (all but ``robust`` and ``robust-heading`` with
+Fig. 4's C_omega: the locked robot is the paper's robot without its roll actuator; with the heading hold it
+falls on two 3 cm kerbs it survives without, docs/courses.md)."""
 
 SETTLE_RECOVERY = 2.5
 """Time driven after a course's last feature [s]."""

@@ -103,7 +103,8 @@ def fig4(ctx: BuildContext) -> Fig4Controller:
     choice = ctx.params.get("yaw_controller", "rate")
     follower = ctx.build("follower") if ctx.params.get("follower", "none") != "none" else None
     if choice == "grip":  # yaw damping through the wheel that grips: its own Q (controllers/yaw_grip.py)
-        return Fig4Controller(wip, GripYawController(yp), roll, mixer=GripMixer(), follower=follower)  # type: ignore[arg-type]
+        grip = GripYawController(yp)
+        return Fig4Controller(wip, grip, roll, mixer=GripMixer(), follower=follower)  # type: ignore[arg-type]
     yaw = HeadingHoldController(yp) if choice == "heading" else YawRateController(yp)
     return Fig4Controller(wip, yaw, roll, follower=follower)
 

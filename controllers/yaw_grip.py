@@ -9,13 +9,16 @@ has nothing to push on: under a 150 N mid-turn push it spins backwards and the r
 This block tells the two wheels apart from its own measurements and acts on each with what it can do:
 
 * *Which wheel grips.* While both roll, r (w_R - w_L) / d is the gyro's yaw rate about the vertical (C_omega's
-  slip check). When they disagree by more than ``slip_threshold``, one wheel is not rolling. The body's
+  slip check). When they disagree by more than ``slip_threshold``, one wheel is not rolling. The axle's
   forward speed is carried through the slip by the IMU alone: v_hat (m/s) starts at the wheels' mean ground
-  speed r (w_L + w_R) / 2 and integrates the forward specific force less gravity's share, a_x - g (z_world . x_body). A rolling wheel's
-  ground speed is v_hat -/+ omega_gyro d / 2 (left / right); the wheel further from its own rolling speed is
-  the one that does not grip. That is the kinematics of rolling, not a threshold on one course.
+  speed r (w_L + w_R) / 2 (encoder + pitch rate: the encoders are relative to the body), the IMU's speed
+  integrates the forward specific force less gravity's share, a_x - g (z_world . x_body), and the pitch
+  rate's share at the IMU (gyro_y x its height above the axle) is taken off. A rolling wheel's ground speed
+  is v_hat -/+ omega_gyro d / 2 (left / right); the wheel further from its own rolling speed is the one that
+  does not grip. That is the kinematics of rolling, not a threshold on one course.
 * *The gripping wheel* takes the heading hold's yaw torque with the rate term on the gyro's yaw rate,
-  -(k_rate (omega_gyro - omega_ref) + k_int psi_err): it damps the real yaw.
+  -(k_rate (omega_gyro - omega_ref) + k_int psi_err), times ``grip_gain`` = 2 (one wheel gives half the
+  yaw moment of a differential torque): it damps the real yaw.
 * *The other wheel* takes C_omega's rule, -k_rate (omega_enc - omega_gyro): it is kept in step with the
   gripping wheel and the robot's yaw, so it lands without a kick.
 
@@ -50,7 +53,8 @@ class GripYawController(HeadingHoldController):
         self._h_imu = 0.0
         super().__init__(p)  # its _clear (below) widens the probe to four signals
         self.grip_gain = grip_gain
-        """Factor on the rate gain of the gripping wheel's damping (1: C_omega's LQR gain)."""
+        """Factor on the gripping wheel's yaw torque (rate and heading terms) while a wheel slips [-]: 2 because one
+        wheel's force at d / 2 gives half the yaw moment the differential torque gives through both wheels."""
         self._clear()
 
     def reset(self, robot: RobotInfo) -> None:
@@ -102,7 +106,7 @@ class GripYawController(HeadingHoldController):
             pr[0], pr[2], pr[3] = omega, 0.0, self.v_hat
             out[0] = out[1] = -(p.k_rate * (omega - omega_ref) + p.k_int * held)
             return out
-        self._v_imu += (s.acc_x - G * wx) * p.dt  # forward specific force less gravity's share: the IMU's acceleration
+        self._v_imu += (s.acc_x - G * wx) * p.dt  # forward specific force less gravity's share: the IMU's accel.
         self.v_hat = self._v_imu - s.gyro_y * self._h_imu  # the axle's speed: the IMU's less the pitch rate's share
         half = 0.5 * omega_gyro * p.tread
         err_l = abs(r * wl - (self.v_hat - half))
@@ -121,7 +125,8 @@ class GripYawController(HeadingHoldController):
 
 
 class GripMixer:
-    """Block Q for :class:`GripYawController`: (tau_v, (tau_yaw_L, tau_yaw_R)) -> (tau_L, tau_R), eq. (1) per wheel."""
+    """Block Q for :class:`GripYawController`: (tau_v, (tau_yaw_L, tau_yaw_R)) -> (tau_L, tau_R), eq. (1) per
+    wheel."""
 
     signals: tuple[str, ...] = ()
 

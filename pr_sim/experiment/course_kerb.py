@@ -54,7 +54,8 @@ def variant_row(course: Any, variant: str, locked: dict[str, Any], seed: int = 0
     from pr_sim.experiment.runner import finish, prepare, split_blocks
 
     v = dict(VARIANTS[variant])
-    overrides = {**CONTROLLERS["robust-heading"], "seed": seed, **{k: v.pop(k) for k in list(v) if k == "yaw_controller"}}
+    yaw = {k: v.pop(k) for k in list(v) if k == "yaw_controller"}  # a block choice, not a study option
+    overrides = {**CONTROLLERS["robust-heading"], "seed": seed, **yaw}
     sc, params, sim = prepare(course.scenario, overrides, from_text=False)
     _apply(sim, v)
     run = finish(sc, split_blocks(overrides)[0], params, sim)

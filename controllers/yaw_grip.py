@@ -35,10 +35,6 @@ from pr_sim.controllers.yaw_heading import HeadingHoldController
 from pr_sim.controllers.yaw_rate import YawParams
 from pr_sim.interface import Measurements, RobotInfo
 
-G = 9.81
-"""Gravity [m/s^2]: the body's forward acceleration is a_x - g (world z . body x)."""
-
-
 class GripYawController(HeadingHoldController):
     """C_omega with a heading hold whose yaw damping, while a wheel slips, acts through the wheel that grips.
 
@@ -51,6 +47,7 @@ class GripYawController(HeadingHoldController):
 
     def __init__(self, p: YawParams, grip_gain: float = 2.0) -> None:
         self._h_imu = 0.0
+        self._g = 0.0  # gravity [m/s^2] and the IMU's height [m]: from the data sheet at reset
         super().__init__(p)  # its _clear (below) widens the probe to four signals
         self.grip_gain = grip_gain
         """Factor on the gripping wheel's yaw torque (rate and heading terms) while a wheel slips [-]: 2 because one
@@ -59,6 +56,7 @@ class GripYawController(HeadingHoldController):
 
     def reset(self, robot: RobotInfo) -> None:
         self._h_imu = robot.imu_height  # the roll axis is on the axle line: the IMU's height above the axle [m]
+        self._g = robot.g
         self._clear()
 
     def _clear(self) -> None:
@@ -106,7 +104,7 @@ class GripYawController(HeadingHoldController):
             pr[0], pr[2], pr[3] = omega, 0.0, self.v_hat
             out[0] = out[1] = -(p.k_rate * (omega - omega_ref) + p.k_int * held)
             return out
-        self._v_imu += (s.acc_x - G * wx) * p.dt  # forward specific force less gravity's share: the IMU's accel.
+        self._v_imu += (s.acc_x - self._g * wx) * p.dt  # forward specific force less gravity's share: the IMU's accel.
         self.v_hat = self._v_imu - s.gyro_y * self._h_imu  # the axle's speed: the IMU's less the pitch rate's share
         half = 0.5 * omega_gyro * p.tread
         err_l = abs(r * wl - (self.v_hat - half))

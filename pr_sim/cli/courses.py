@@ -16,8 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ci", action="store_true", help="only the courses CI checks (tests/test_courses.py)")
     p.add_argument("--only", default=None, metavar="TEXT", help="only courses whose name contains TEXT")
     p.add_argument("--controllers", default="robust,printed,roll-angle,locked",
-                   help="comma-separated: robust (the new loop with the heading hold), robust-rate (the new loop "
-                        "with Fig. 4's yaw-rate C_omega), printed, guard, roll-angle, locked (default: robust, printed, "
+                   help="comma-separated: robust (the new loop, its yaw damped through the wheel that grips), "
+                        "robust-heading (the new loop with the heading hold alone), robust-rate (the new loop with "
+                        "Fig. 4's yaw-rate C_omega), printed, guard, roll-angle, locked (default: robust, printed, "
                         "roll-angle, locked)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--jobs", type=int, default=1, help="courses run in this many processes (default 1)")

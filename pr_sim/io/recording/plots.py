@@ -11,6 +11,7 @@ colour (:data:`~pr_sim.io.panels.VARIANT_COLORS`), references only once.
 from __future__ import annotations
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from pr_sim.io.panels import (OTHER_PLOTS, PAPER_PLOTS, VARIANT_COLORS, Band, Layout, PlotSpec, SeriesSpec,
@@ -18,7 +19,7 @@ from pr_sim.io.panels import (OTHER_PLOTS, PAPER_PLOTS, VARIANT_COLORS, Band, La
 from pr_sim.io.recording.record import RunRecord
 
 __all__ = ["OTHER_PLOTS", "PAPER_PLOTS", "PlotSpec", "SeriesSpec", "send_plots", "shade", "variant_color",
-           "default_layout", "smooth"]
+           "default_layout", "smooth", "sample_dt", "scalars_column"]
 
 
 def default_layout(run: RunRecord) -> Layout:
@@ -40,11 +41,20 @@ def _pale(color: tuple[int, int, int], amount: float = 0.55) -> tuple[int, int, 
     return tuple(int(round(c + (255 - c) * amount)) for c in color)  # type: ignore[return-value]
 
 
-def smooth(x: np.ndarray, t: np.ndarray, window_s: float) -> np.ndarray:
-    """Centred moving mean of ``x`` over ``window_s`` seconds (NaN-free input; ends use the shorter window)."""
+def sample_dt(t: np.ndarray) -> float:
+    """The sample interval :func:`smooth` assumes: the median step of ``t`` [s] (1 ms for a single sample)."""
+    return float(np.median(np.diff(t))) if len(t) > 1 else 1e-3
+
+
+def smooth(x: np.ndarray, t: np.ndarray, window_s: float, dt: float | None = None) -> np.ndarray:
+    """Centred moving mean of ``x`` over ``window_s`` seconds (NaN-free input; ends use the shorter window).
+
+    ``dt`` is ``sample_dt(t)`` if given (computed once for a run's many columns), else computed here.
+    """
     if window_s <= 0 or len(x) < 3:
         return x
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 1e-3
+    if dt is None:
+        dt = sample_dt(t)
     n = max(1, int(round(window_s / dt)))
     if n < 2:
         return x
@@ -84,8 +94,50 @@ def _present(spec: PlotSpec, run: RunRecord, k: int, n_runs: int) -> list[Series
     return out
 
 
+class _Arrow:
+    """A ready Arrow array as a component batch (``rr.ComponentColumn`` takes it as it is, no conversion)."""
+
+    __slots__ = ("_array", "_descriptor")
+
+    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array) -> None:
+        self._descriptor, self._array = descriptor, array
+
+    def component_descriptor(self) -> rr.ComponentDescriptor:
+        return self._descriptor
+
+    def as_arrow_array(self) -> pa.Array:
+        return self._array
+
+
+_SCALARS = rr.Scalars.descriptor_scalars()
+
+
+def scalars_column(values: np.ndarray) -> rr.ComponentColumn:
+    """``rr.Scalars.columns(scalars=values)`` for (T,) or C-contiguous (T, n) float64 ``values``, built without copies.
+
+    The same Arrow data (one list of n scalars per time stamp): the values flattened row by
+    row (a view), int32 offsets ``0, n, 2n, ...``.
+    """
+    n = 1 if values.ndim == 1 else values.shape[1]
+    flat = pa.array(values.reshape(-1), type=pa.float64())
+    return rr.ComponentColumn(_SCALARS, _Arrow(_SCALARS, flat),
+                              offsets=np.arange(0, len(values) * n + 1, n, dtype=np.int32))
+
+
+def _values(run: RunRecord, present: list[SeriesSpec], dt: float) -> np.ndarray:
+    """The plotted lines as (T,) or (T, n) float64: each smoothed column written once, into its place."""
+    t = np.asarray(run.t, dtype=np.float64)
+    if len(present) == 1:
+        s = present[0]
+        return np.ascontiguousarray(smooth(np.asarray(run.trace[s.column], dtype=np.float64), t, s.smooth_s, dt))
+    values = np.empty((len(t), len(present)))
+    for j, s in enumerate(present):
+        values[:, j] = smooth(np.asarray(run.trace[s.column], dtype=np.float64), t, s.smooth_s, dt)
+    return values
+
+
 def _send_plot(rec: rr.RecordingStream, spec: PlotSpec, run: RunRecord, k: int, n_runs: int,
-               times: rr.TimeColumn) -> None:
+               times: rr.TimeColumn, dt: float) -> None:
     """One Scalars column group (all present lines of one plot) + static SeriesLines styling."""
     present = _present(spec, run, k, n_runs)
     if not present:
@@ -96,10 +148,7 @@ def _send_plot(rec: rr.RecordingStream, spec: PlotSpec, run: RunRecord, k: int, 
     rec.log(entity, rr.SeriesLines(colors=[c for c, _ in styles], widths=[w for _, w in styles],
                                    names=[s.label + (suffix if s.role != "ref" else "") for s in present]),
             static=True)
-    t = np.asarray(run.t, dtype=np.float64)
-    cols = [smooth(np.asarray(run.trace[s.column], dtype=np.float64), t, s.smooth_s) for s in present]
-    values = cols[0] if len(cols) == 1 else np.column_stack(cols)
-    rec.send_columns(entity, indexes=[times], columns=rr.Scalars.columns(scalars=values))
+    rec.send_columns(entity, indexes=[times], columns=[scalars_column(_values(run, present, dt))])
 
 
 def _band_values(band: Band, t: np.ndarray) -> np.ndarray:
@@ -118,14 +167,15 @@ def _send_bands(rec: rr.RecordingStream, spec: PlotSpec, run: RunRecord, times: 
         n = len(band.levels)
         rec.log(entity, rr.SeriesLines(colors=[band.color] * n, widths=[3.0] * n,
                                        names=[band.label] + ["(lower bound)"] * (n - 1)), static=True)
-        rec.send_columns(entity, indexes=[times], columns=rr.Scalars.columns(scalars=_band_values(band, t)))
+        rec.send_columns(entity, indexes=[times], columns=[scalars_column(_band_values(band, t))])
 
 
 def send_plots(rec: rr.RecordingStream, run: RunRecord, k: int, times: rr.TimeColumn,
                layout: Layout | None = None, n_runs: int = 1) -> None:
     """Every plot's lines of run ``k`` of ``n_runs`` (main panels, then the tabs), stamped with ``times``."""
     layout = layout or default_layout(run)
+    dt = sample_dt(np.asarray(run.t, dtype=np.float64))
     for spec in layout.plots:
         if k == 0:
             _send_bands(rec, spec, run, times)
-        _send_plot(rec, spec, run, k, n_runs, times)
+        _send_plot(rec, spec, run, k, n_runs, times, dt)

@@ -11,15 +11,15 @@ colour (:data:`~pr_sim.io.panels.VARIANT_COLORS`), references only once.
 from __future__ import annotations
 
 import numpy as np
-import pyarrow as pa
 import rerun as rr
 
 from pr_sim.io.panels import (OTHER_PLOTS, PAPER_PLOTS, VARIANT_COLORS, Band, Layout, PlotSpec, SeriesSpec,
                               layout_for)
+from pr_sim.io.recording.columns import scalars_column
 from pr_sim.io.recording.record import RunRecord
 
 __all__ = ["OTHER_PLOTS", "PAPER_PLOTS", "PlotSpec", "SeriesSpec", "send_plots", "shade", "variant_color",
-           "default_layout", "smooth", "sample_dt", "scalars_column"]
+           "default_layout", "smooth", "sample_dt"]
 
 
 def default_layout(run: RunRecord) -> Layout:
@@ -92,36 +92,6 @@ def _present(spec: PlotSpec, run: RunRecord, k: int, n_runs: int) -> list[Series
     if n_runs > 1:  # a compare: references once, raw noisy signals left out (their filtered lines stay)
         out = [s for s in out if (s.role != "ref" or k == 0) and s.role != "noisy"]
     return out
-
-
-class _Arrow:
-    """A ready Arrow array as a component batch (``rr.ComponentColumn`` takes it as it is, no conversion)."""
-
-    __slots__ = ("_array", "_descriptor")
-
-    def __init__(self, descriptor: rr.ComponentDescriptor, array: pa.Array) -> None:
-        self._descriptor, self._array = descriptor, array
-
-    def component_descriptor(self) -> rr.ComponentDescriptor:
-        return self._descriptor
-
-    def as_arrow_array(self) -> pa.Array:
-        return self._array
-
-
-_SCALARS = rr.Scalars.descriptor_scalars()
-
-
-def scalars_column(values: np.ndarray) -> rr.ComponentColumn:
-    """``rr.Scalars.columns(scalars=values)`` for (T,) or C-contiguous (T, n) float64 ``values``, built without copies.
-
-    The same Arrow data (one list of n scalars per time stamp): the values flattened row by
-    row (a view), int32 offsets ``0, n, 2n, ...``.
-    """
-    n = 1 if values.ndim == 1 else values.shape[1]
-    flat = pa.array(values.reshape(-1), type=pa.float64())
-    return rr.ComponentColumn(_SCALARS, _Arrow(_SCALARS, flat),
-                              offsets=np.arange(0, len(values) * n + 1, n, dtype=np.int32))
 
 
 def _values(run: RunRecord, present: list[SeriesSpec], dt: float) -> np.ndarray:

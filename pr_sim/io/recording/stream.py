@@ -21,6 +21,7 @@ import rerun.blueprint as rrb
 
 from pr_sim.io.panels import VARIANT_COLORS
 from pr_sim.io.recording.blueprint import build_blueprint
+from pr_sim.io.recording.columns import ARROW_ORIGINS, ARROW_VECTORS, transform_columns, vectors_column
 from pr_sim.io.recording.follow import send_follow
 from pr_sim.io.recording.geometry import body_parts, log_model, xyzw
 from pr_sim.io.recording.plots import send_plots, shade
@@ -51,11 +52,12 @@ def _send_poses(rec: rr.RecordingStream, root: str, run: RunRecord, pose_ns: np.
     """One Transform3D column per moving body (world pose over sim_time)."""
     bodies = body_parts(run.model)
     times = time_column(pose_ns)
-    pos = np.asarray(run.body_pos, dtype=np.float32)
-    quat = xyzw(run.body_quat)
+    # body-major float32 copies: each body's (Tp, 3) and (Tp, 4) block is contiguous, sent as it is
+    pos = np.ascontiguousarray(np.asarray(run.body_pos, dtype=np.float32).transpose(1, 0, 2))
+    quat = np.ascontiguousarray(xyzw(run.body_quat).transpose(1, 0, 2))
     for b in range(1, run.model.nbody):
         rec.send_columns(f"{root}/bodies/{bodies[b]}", indexes=[times],
-                         columns=rr.Transform3D.columns(translation=pos[:, b], quaternion=quat[:, b]))
+                         columns=transform_columns(pos[b], quat[b]))
 
 
 def _send_path(rec: rr.RecordingStream, root: str, pts: np.ndarray | None, stride: int, k: int) -> None:
@@ -105,9 +107,8 @@ def _send_arrows(rec: rr.RecordingStream, root: str, run: RunRecord, pose_ns: np
         rec.log(entity, rr.Arrows3D.from_fields(colors=[shade(_ARROW_COLORS[key], k)], radii=[0.012],
                                                 labels=[f"{labels[key]} [{run.name}]"], show_labels=False),
                 static=True)
-        rec.send_columns(entity, indexes=[times],
-                         columns=rr.Arrows3D.columns(origins=origins.astype(np.float32),
-                                                     vectors=vectors.astype(np.float32)))
+        rec.send_columns(entity, indexes=[times],  # the order of rr.Arrows3D.columns: vectors, origins
+                         columns=[vectors_column(ARROW_VECTORS, vectors), vectors_column(ARROW_ORIGINS, origins)])
 
 
 def _send_follow(rec: rr.RecordingStream, run: RunRecord, pose_ns: np.ndarray) -> None:
@@ -120,7 +121,7 @@ def _send_follow(rec: rr.RecordingStream, run: RunRecord, pose_ns: np.ndarray) -
         xyz = np.asarray(run.body_pos[: len(pose_ns), min(1, run.model.nbody - 1)], dtype=np.float64).copy()
     xyz[:, 2] = 0.0
     rec.send_columns(FOLLOW_ENTITY, indexes=[time_column(pose_ns)],
-                     columns=rr.Transform3D.columns(translation=xyz.astype(np.float32)))
+                     columns=transform_columns(xyz.astype(np.float32)))
 
 
 def _send_run(rec: rr.RecordingStream, run: RunRecord, k: int, offset: np.ndarray,

@@ -66,7 +66,7 @@ def _child(rfd: int, wfd: int) -> None:
             status = 0
             return
         path, fields = pickle.loads(data)
-        write_recording(Path(path), [RunRecord(**fields)])
+        write_recording(Path(path), [RunRecord(**fields)], free_native=False)  # os._exit frees everything
         _write_all(wfd, _OK)
         status = 0
     except BaseException as exc:  # noqa: BLE001  (answered to the parent, which writes in-process)

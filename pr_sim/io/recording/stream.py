@@ -241,12 +241,13 @@ def _stream(sinks: Sequence[LogSinkLike], runs: Sequence[RunRecord], offsets: Se
 
 
 def _write_file(path: Path, runs: Sequence[RunRecord], offsets: Sequence[np.ndarray], blueprint: rrb.Blueprint,
-                app_id: str, recording_id: str) -> None:
+                app_id: str, recording_id: str, free_native: bool = True) -> None:
     """Write the .rrd at ``path`` itself (not atomically: see :func:`write_recording`'s ``save``)."""
     try:
         _stream([rr.FileSink(str(path))], runs, offsets, blueprint, app_id, recording_id)
     finally:
-        _free_orphaned_recordings()
+        if free_native:
+            _free_orphaned_recordings()
 
 
 def _write_in_place(path: Path, write: Callable[[Path], None]) -> None:
@@ -265,6 +266,7 @@ def write_recording(
     recording_id: str | None = None,
     port: int = DEFAULT_PORT,
     save: Save | None = None,
+    free_native: bool = True,
 ) -> None:
     """Write ``runs`` side by side into one Rerun recording.
 
@@ -300,6 +302,10 @@ def write_recording(
     save:
         How the file gets to ``path``: ``save(path, write)`` (see :data:`Save`),
         done before any streaming. Default: ``write(path)``.
+    free_native:
+        Free Rerun's native side of the finished stream (:func:`_free_orphaned_recordings`).
+        False only in a process that ends with ``os._exit`` right after (the recording
+        child of ``pr-sim run``): the clean-up would only delay its answer.
     """
     check_runs(runs)
     if path is None and not spawn and connect is None:
@@ -308,7 +314,8 @@ def write_recording(
     blueprint = build_blueprint(runs)
     rid = recording_id if recording_id is not None else str(uuid.uuid4())
     if path is not None:
-        (save or _write_in_place)(Path(path), lambda p: _write_file(p, runs, offsets, blueprint, app_id, rid))
+        (save or _write_in_place)(Path(path), lambda p: _write_file(p, runs, offsets, blueprint, app_id, rid,
+                                                                               free_native))
     if spawn or connect is not None:
         try:
             _stream(_viewer_sinks(spawn, connect, port), runs, offsets, blueprint, app_id, rid)

@@ -13,7 +13,7 @@ import uuid
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import rerun as rr
@@ -221,6 +221,35 @@ def _set_sinks(rec: rr.RecordingStream, sinks: Sequence[LogSinkLike], blueprint:
         bp_stream.disconnect()
 
 
+class Calls:
+    """Stands for a ``RecordingStream`` while a recording's data is built: keeps its ``log`` and
+    ``send_columns`` calls, in order, and makes them on a real stream in one go (:meth:`replay`).
+
+    Rerun's own threads encode and write what a stream is sent while Python goes on; numpy
+    work between the sends (smoothing, stacking, casting) then competes with them, which made
+    a 16 s run's recording about a third slower (under load, median) than sending everything
+    built beforehand. The stream gets the same calls in the same order.
+    """
+
+    __slots__ = ("calls",)
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[bool, str, Any, Any]] = []
+
+    def log(self, entity: str, *archetypes: Any, static: bool = False) -> None:
+        self.calls.append((False, entity, archetypes, static))
+
+    def send_columns(self, entity: str, indexes: Any, columns: Any) -> None:
+        self.calls.append((True, entity, indexes, columns))
+
+    def replay(self, rec: rr.RecordingStream) -> None:
+        for columnar, entity, a, b in self.calls:
+            if columnar:
+                rec.send_columns(entity, indexes=a, columns=b)
+            else:
+                rec.log(entity, *a, static=b)
+
+
 def _stream(sinks: Sequence[LogSinkLike], runs: Sequence[RunRecord], offsets: Sequence[np.ndarray],
             blueprint: rrb.Blueprint, app_id: str, recording_id: str) -> None:
     """Send everything through a fresh RecordingStream to ``sinks``, flush it and close them.
@@ -228,13 +257,15 @@ def _stream(sinks: Sequence[LogSinkLike], runs: Sequence[RunRecord], offsets: Se
     The stream is local to this function, so it is unreferenced once it returns.
     Raises RuntimeError if a sink cannot be flushed (e.g. no viewer listening).
     """
+    calls = Calls()  # every archetype and column built first, then sent in one go (see Calls)
+    calls.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    for k, run in enumerate(runs):
+        _send_run(calls, run, k, offsets[k], runs)
     rec = rr.RecordingStream(app_id, recording_id=recording_id, send_properties=False)
     try:
         _set_sinks(rec, sinks, blueprint)
         rec.send_recording_name(" vs ".join(r.name for r in runs))
-        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        for k, run in enumerate(runs):
-            _send_run(rec, run, k, offsets[k], runs)
+        calls.replay(rec)
         rec.flush()
     finally:
         rec.disconnect()  # closes the file (footer written) and gRPC connections

@@ -57,3 +57,26 @@ def test_a_changed_value_is_seen() -> None:
     w[2, 1] = np.nextafter(w[2, 1], np.float32(2.0))
     assert _bits(vectors_column(ARROW_VECTORS, v).as_arrow_array()) != \
         _bits(vectors_column(ARROW_VECTORS, w).as_arrow_array())
+
+
+def test_a_run_s_recording_has_the_data_rerun_s_own_columns_give(tmp_path, monkeypatch) -> None:
+    """A whole run recorded with the direct builders and with Rerun's ``Archetype.columns``: the same
+    logged data, entity by entity and column by column; one changed sample is caught."""
+    import pr_sim
+    import pr_sim.io.recording.plots as plots
+    import pr_sim.io.recording.stream as stream
+    from pr_sim.bench.rrd_compare import differences
+    from pr_sim.experiment.record import record_runs
+
+    run = pr_sim.run("flat-turn", duration=1.5)
+    record_runs([run], tmp_path / "direct.rrd")
+    monkeypatch.setattr(plots, "scalars_column", lambda v: rr.Scalars.columns(scalars=v)._columns[0])
+    monkeypatch.setattr(stream, "transform_columns", lambda tr, q=None: rr.Transform3D.columns(
+        translation=tr, quaternion=q) if q is not None else rr.Transform3D.columns(translation=tr))
+    monkeypatch.setattr(stream, "vectors_column", lambda d, v: rr.Arrows3D.columns(
+        **{("vectors" if d == ARROW_VECTORS else "origins"): v.astype(np.float32)})._columns[0])
+    record_runs([run], tmp_path / "rerun.rrd")
+    assert differences(tmp_path / "direct.rrd", tmp_path / "rerun.rrd") == []
+    run.trace["roll"][700] = np.nextafter(run.trace["roll"][700], 1.0)
+    record_runs([run], tmp_path / "changed.rrd")
+    assert differences(tmp_path / "rerun.rrd", tmp_path / "changed.rrd") != []

@@ -1,11 +1,12 @@
-"""Where a fresh ``pr-sim`` process spends its time: ``python -m pr_sim.bench.phases run flat-turn --out DIR --overwrite``.
+"""Where a fresh ``pr-sim`` process spends its time.
 
-Runs the command line in this process with timestamps (ms since this module
-started, and since the previous mark) around the runner's import,
-``precheck``, ``prepare``, the loop, ``derive``, ``outputs.write`` and its
-staged files, and the recording child's hand-over and wait; prints them on
-stderr, then leaves as ``pr-sim`` does (:func:`pr_sim.cli.exit.fast_exit`).
-The interpreter's own start (about 20 ms) is before the first mark.
+``python -m pr_sim.bench.phases run flat-turn --out DIR --overwrite`` runs the
+command line in this process with timestamps (ms since this module started,
+and since the previous mark) around the runner's import, ``precheck``,
+``prepare``, the loop, ``derive``, ``outputs.write`` and its staged files, and
+the recording child's hand-over and wait; prints them on stderr, then leaves
+as ``pr-sim`` does (:func:`pr_sim.cli.exit.fast_exit`). The interpreter's own
+start (about 20 ms) is before the first mark.
 """
 from __future__ import annotations
 
@@ -58,7 +59,10 @@ def _wrap(module: str, attr: str, label: str) -> None:
 
 def main(argv: list[str]) -> int:
     mark("python up")
+    import pr_sim.cli.exit as cli_exit
     import pr_sim.cli.main as cli
+
+    cli_exit.STANDALONE = True  # as the console script sets it (the recording child is used)
 
     mark("pr_sim.cli.main imported")
     importlib.import_module("pr_sim.experiment.runner")

@@ -25,7 +25,8 @@ from pr_sim.io.recording.columns import ARROW_ORIGINS, ARROW_VECTORS, transform_
 from pr_sim.io.recording.follow import send_follow
 from pr_sim.io.recording.geometry import body_parts, log_model, xyzw
 from pr_sim.io.recording.plots import send_plots, shade
-from pr_sim.io.recording.record import FOLLOW_ENTITY, RunRecord, base_points, check_runs, time_column, time_ns, world_root
+from pr_sim.io.recording.record import (FOLLOW_ENTITY, RunRecord, base_points, check_runs, time_column, time_ns,
+                                        world_root)
 from pr_sim.io.recording.viewer import DEFAULT_PORT
 
 if TYPE_CHECKING:

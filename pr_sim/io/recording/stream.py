@@ -13,7 +13,7 @@ import uuid
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import rerun as rr
@@ -21,10 +21,12 @@ import rerun.blueprint as rrb
 
 from pr_sim.io.panels import VARIANT_COLORS
 from pr_sim.io.recording.blueprint import build_blueprint
+from pr_sim.io.recording.columns import ARROW_ORIGINS, ARROW_VECTORS, transform_columns, vectors_column
 from pr_sim.io.recording.follow import send_follow
 from pr_sim.io.recording.geometry import body_parts, log_model, xyzw
 from pr_sim.io.recording.plots import send_plots, shade
-from pr_sim.io.recording.record import FOLLOW_ENTITY, RunRecord, base_points, check_runs, time_column, time_ns, world_root
+from pr_sim.io.recording.record import (FOLLOW_ENTITY, RunRecord, base_points, check_runs, time_column, time_ns,
+                                        world_root)
 from pr_sim.io.recording.viewer import DEFAULT_PORT
 
 if TYPE_CHECKING:
@@ -51,11 +53,12 @@ def _send_poses(rec: rr.RecordingStream, root: str, run: RunRecord, pose_ns: np.
     """One Transform3D column per moving body (world pose over sim_time)."""
     bodies = body_parts(run.model)
     times = time_column(pose_ns)
-    pos = np.asarray(run.body_pos, dtype=np.float32)
-    quat = xyzw(run.body_quat)
+    # body-major float32 copies: each body's (Tp, 3) and (Tp, 4) block is contiguous, sent as it is
+    pos = np.ascontiguousarray(np.asarray(run.body_pos, dtype=np.float32).transpose(1, 0, 2))
+    quat = np.ascontiguousarray(xyzw(run.body_quat).transpose(1, 0, 2))
     for b in range(1, run.model.nbody):
         rec.send_columns(f"{root}/bodies/{bodies[b]}", indexes=[times],
-                         columns=rr.Transform3D.columns(translation=pos[:, b], quaternion=quat[:, b]))
+                         columns=transform_columns(pos[b], quat[b]))
 
 
 def _send_path(rec: rr.RecordingStream, root: str, pts: np.ndarray | None, stride: int, k: int) -> None:
@@ -105,9 +108,8 @@ def _send_arrows(rec: rr.RecordingStream, root: str, run: RunRecord, pose_ns: np
         rec.log(entity, rr.Arrows3D.from_fields(colors=[shade(_ARROW_COLORS[key], k)], radii=[0.012],
                                                 labels=[f"{labels[key]} [{run.name}]"], show_labels=False),
                 static=True)
-        rec.send_columns(entity, indexes=[times],
-                         columns=rr.Arrows3D.columns(origins=origins.astype(np.float32),
-                                                     vectors=vectors.astype(np.float32)))
+        rec.send_columns(entity, indexes=[times],  # the order of rr.Arrows3D.columns: vectors, origins
+                         columns=[vectors_column(ARROW_VECTORS, vectors), vectors_column(ARROW_ORIGINS, origins)])
 
 
 def _send_follow(rec: rr.RecordingStream, run: RunRecord, pose_ns: np.ndarray) -> None:
@@ -120,7 +122,7 @@ def _send_follow(rec: rr.RecordingStream, run: RunRecord, pose_ns: np.ndarray) -
         xyz = np.asarray(run.body_pos[: len(pose_ns), min(1, run.model.nbody - 1)], dtype=np.float64).copy()
     xyz[:, 2] = 0.0
     rec.send_columns(FOLLOW_ENTITY, indexes=[time_column(pose_ns)],
-                     columns=rr.Transform3D.columns(translation=xyz.astype(np.float32)))
+                     columns=transform_columns(xyz.astype(np.float32)))
 
 
 def _send_run(rec: rr.RecordingStream, run: RunRecord, k: int, offset: np.ndarray,
@@ -220,6 +222,35 @@ def _set_sinks(rec: rr.RecordingStream, sinks: Sequence[LogSinkLike], blueprint:
         bp_stream.disconnect()
 
 
+class Calls:
+    """Stands for a ``RecordingStream`` while a recording's data is built: keeps its ``log`` and
+    ``send_columns`` calls, in order, and makes them on a real stream in one go (:meth:`replay`).
+
+    Rerun's own threads encode and write what a stream is sent while Python goes on; numpy
+    work between the sends (smoothing, stacking, casting) then competes with them, which made
+    a 16 s run's recording about a third slower (under load, median) than sending everything
+    built beforehand. The stream gets the same calls in the same order.
+    """
+
+    __slots__ = ("calls",)
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[bool, str, Any, Any]] = []
+
+    def log(self, entity: str, *archetypes: Any, static: bool = False) -> None:
+        self.calls.append((False, entity, archetypes, static))
+
+    def send_columns(self, entity: str, indexes: Any, columns: Any) -> None:
+        self.calls.append((True, entity, indexes, columns))
+
+    def replay(self, rec: rr.RecordingStream) -> None:
+        for columnar, entity, a, b in self.calls:
+            if columnar:
+                rec.send_columns(entity, indexes=a, columns=b)
+            else:
+                rec.log(entity, *a, static=b)
+
+
 def _stream(sinks: Sequence[LogSinkLike], runs: Sequence[RunRecord], offsets: Sequence[np.ndarray],
             blueprint: rrb.Blueprint, app_id: str, recording_id: str) -> None:
     """Send everything through a fresh RecordingStream to ``sinks``, flush it and close them.
@@ -227,25 +258,28 @@ def _stream(sinks: Sequence[LogSinkLike], runs: Sequence[RunRecord], offsets: Se
     The stream is local to this function, so it is unreferenced once it returns.
     Raises RuntimeError if a sink cannot be flushed (e.g. no viewer listening).
     """
+    calls = Calls()  # every archetype and column built first, then sent in one go (see Calls)
+    calls.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    for k, run in enumerate(runs):
+        _send_run(calls, run, k, offsets[k], runs)
     rec = rr.RecordingStream(app_id, recording_id=recording_id, send_properties=False)
     try:
         _set_sinks(rec, sinks, blueprint)
         rec.send_recording_name(" vs ".join(r.name for r in runs))
-        rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        for k, run in enumerate(runs):
-            _send_run(rec, run, k, offsets[k], runs)
+        calls.replay(rec)
         rec.flush()
     finally:
         rec.disconnect()  # closes the file (footer written) and gRPC connections
 
 
 def _write_file(path: Path, runs: Sequence[RunRecord], offsets: Sequence[np.ndarray], blueprint: rrb.Blueprint,
-                app_id: str, recording_id: str) -> None:
+                app_id: str, recording_id: str, free_native: bool = True) -> None:
     """Write the .rrd at ``path`` itself (not atomically: see :func:`write_recording`'s ``save``)."""
     try:
         _stream([rr.FileSink(str(path))], runs, offsets, blueprint, app_id, recording_id)
     finally:
-        _free_orphaned_recordings()
+        if free_native:
+            _free_orphaned_recordings()
 
 
 def _write_in_place(path: Path, write: Callable[[Path], None]) -> None:
@@ -264,6 +298,7 @@ def write_recording(
     recording_id: str | None = None,
     port: int = DEFAULT_PORT,
     save: Save | None = None,
+    free_native: bool = True,
 ) -> None:
     """Write ``runs`` side by side into one Rerun recording.
 
@@ -299,6 +334,10 @@ def write_recording(
     save:
         How the file gets to ``path``: ``save(path, write)`` (see :data:`Save`),
         done before any streaming. Default: ``write(path)``.
+    free_native:
+        Free Rerun's native side of the finished stream (:func:`_free_orphaned_recordings`).
+        False only in a process that ends with ``os._exit`` right after (the recording
+        child of ``pr-sim run``): the clean-up would only delay its answer.
     """
     check_runs(runs)
     if path is None and not spawn and connect is None:
@@ -307,7 +346,8 @@ def write_recording(
     blueprint = build_blueprint(runs)
     rid = recording_id if recording_id is not None else str(uuid.uuid4())
     if path is not None:
-        (save or _write_in_place)(Path(path), lambda p: _write_file(p, runs, offsets, blueprint, app_id, rid))
+        (save or _write_in_place)(Path(path), lambda p: _write_file(p, runs, offsets, blueprint, app_id, rid,
+                                                                               free_native))
     if spawn or connect is not None:
         try:
             _stream(_viewer_sinks(spawn, connect, port), runs, offsets, blueprint, app_id, rid)

@@ -4,7 +4,7 @@ On the paper's turn 1 (flat-turn), the bump, a baggage run with [[payload]] even
 push and a kerb course, and the roll-angle and locked robots; the preview C_roll with C_WIP's feed-forward on
 the turn; following a person (follow-zigzag: the leg tracker's scan and path following in Python at the steps
 the kernel stops in, its preview replanned 100 times a second); a sensor delay, the scheduled C_WIP and the
-robust C_roll fall back to the Python path and say so; the same seed twice gives the same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
+robust C_roll fall back to the Python path and say so; C_omega's heading hold on a kerb course and turn 1; the same seed twice gives the same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
 """
 from __future__ import annotations
 
@@ -147,6 +147,34 @@ def test_the_robust_roll_loop_is_bit_identical_on_the_turn_and_the_courses(tmp_p
         assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
         roll = fa.sim.controller.roll
         assert roll.hold_steps + roll.recover_steps > 0 or abs(roll.push.d_hat) > 0.0, name  # its modes ran
+
+
+def _slip_steps(run: Any) -> int:
+    """Control steps at which C_omega re-synchronised the wheels with the gyro (its omega_est is the gyro's, not the
+    encoders' r (w_R - w_L) / d)."""
+    from pr_sim.sim.sensors import MEAS_FIELDS
+
+    r = run.result
+    meas = r.meas[:, :len(MEAS_FIELDS)]
+    enc = run.sim.controller.yaw._k * (meas[:, MEAS_FIELDS.index("wheel_speed_right")]
+                                       - meas[:, MEAS_FIELDS.index("wheel_speed_left")])
+    return int(np.sum(r.probe[:, list(r.probe_names).index("omega_est")] != enc))
+
+
+def test_the_heading_hold_is_bit_identical_on_a_kerb_and_turn_1(tmp_path: Path) -> None:
+    """C_omega's heading hold (yaw_controller = "heading"): the course suite's configuration over a 3 cm kerb at
+    1.11 m/s (the kerb's yaw kick: its slip check re-synchronises the wheels while the heading term turns the robot
+    back), and turn 1 with the paper's C_roll."""
+    course, ctl = _course("kerb-3cm-1.11-left")
+    assert ctl["robust"]["yaw_controller"] == "heading"
+    py, fa = _same(course.scenario, dict(ctl["robust"]), tmp_path / "kerb")
+    assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert "HeadingHoldController" in fa.metrics["engine_note"]
+    assert _slip_steps(fa) > 10  # the kerb's kick: the slip branch ran
+    py, fa = _same("flat-turn", {"yaw_controller": "heading"}, tmp_path / "turn")
+    assert fa.metrics["engine"] == "compiled" and "HeadingHoldController" in fa.metrics["engine_note"]
+    h = fa.result.probe[:, list(fa.result.probe_names).index("heading_error")]
+    assert fa.status == Status.OK and np.abs(h).max() > 0.0
 
 
 def test_the_baggage_configuration_is_bit_identical(tmp_path: Path) -> None:

@@ -102,8 +102,37 @@ def _replan(pv: Any, rng: np.random.Generator, t: float) -> None:
     pv.version += 1
 
 
+def _yaw_inputs(seed: int, k_enc: float) -> list[tuple[Measurements, Any]]:
+    """Rows where the encoders' yaw rate (k_enc (w_R - w_L)) agrees with the gyro's about the vertical but in bursts
+    of 10-150 ms (a wheel slipping), and omega_ref wanders about the robot's yaw rate (the heading error swings
+    +-0.07 rad); the attitude held between its 100 Hz updates, one infinite gyro reading near the end."""
+    rng = np.random.default_rng(seed)
+    rows, held, burst, kick = [], (0.0, 0.0), 0, 0.0
+    for k in range(STEPS):
+        t = k * 1e-3
+        if k % 10 == 0:
+            held = (float(rng.normal(0, 0.1)), float(rng.normal(0, 0.05)))
+        roll, pitch = held
+        w = 0.8 * math.sin(1.3 * t) + 0.3 * math.sin(7.0 * t)  # the robot's yaw rate [rad/s]
+        if burst == 0 and rng.random() < 0.004:
+            burst, kick = int(rng.integers(10, 150)), float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 3.0))
+        slip = kick if burst > 0 else 0.0
+        burst = max(0, burst - 1)
+        v = rng.normal(0.0, [1, 2, 1, 0.01, 0.01, 0.01, 0, 0, 3, 3, 0, 0, 0.1, 0.5])
+        v[3:6] += (-math.sin(pitch) * w, math.sin(roll) * math.cos(pitch) * w, math.cos(roll) * math.cos(pitch) * w)
+        v[6], v[7] = held
+        base = float(rng.normal(0.0, 5.0))
+        v[10], v[11] = base - 0.5 * (w + slip) / k_enc, base + 0.5 * (w + slip) / k_enc
+        if k == STEPS - 300:  # one infinite gyro reading: psi_hat is infinite from here, its term on the limit (a
+            v[3] = math.inf   # second NaN meeting the first differs only in the NaN's sign; a run ends at the first)
+        meas = Measurements(t, *map(float, v))
+        omega_ref = w + 0.3 * math.cos(2 * math.pi * t / 1.5) + float(rng.normal(0, 0.05))
+        rows.append((meas, (float(rng.normal(1, 0.5)), omega_ref, 0.0, (0.0, 0.0))))
+    return rows
+
+
 def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, replan: int = 0,
-            joint: float | None = None) -> int:
+            joint: float | None = None, rows: list[tuple[Measurements, Any]] | None = None) -> int:
     """Step ``block`` and ``twin`` side by side; return the first step whose output or probe differs (-1: none).
 
     A preview-reading block is given ``pv`` (as Fig. 4 does); with ``replan``, the preview changes every
@@ -118,7 +147,7 @@ def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, rep
     rng = np.random.default_rng(seed + 100)
     if twin.preview is not None:
         twin.preview(block, pv, cs, arr)
-    for k, (meas, u) in enumerate(_inputs(seed, joint)):
+    for k, (meas, u) in enumerate(_inputs(seed, joint) if rows is None else rows):
         if replan and k and k % replan == 0:
             _replan(pv, rng, meas.t)
             twin.preview(block, pv, cs, arr)
@@ -236,6 +265,7 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     from pr_sim.controllers.roll_robust import RobustLateralAccelController
     from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
     from pr_sim.controllers.wip_robust import ScheduledWipController
+    from pr_sim.controllers.yaw_heading import HeadingHoldController
 
     lat, ang, none = _blocks("lateral-accel"), _blocks("roll-angle"), _blocks("none")
     no_guard = _blocks("lateral-accel", lift_guard_rate=0.0)["roll"]
@@ -251,10 +281,15 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     # (slot, block[, preview, replan every]): the feed-forward with a follower's changing preview, with the whole
     # timeline as the open-loop scenarios give it, and without any
     timeline = _preview(5, n=STEPS + 200, dt=1e-3)
+    heading, heading_no_slip, heading_off = (_heading() for _ in range(3))
+    heading_no_slip.p = replace(heading_no_slip.p, slip_threshold=None)
+    heading_off.p = replace(heading_off.p, int_limit=0.02)  # its heading term on the limit (the clamp)
+    heading_off.while_slipping = False  # and held off while a wheel slips
     return {ReferenceGenerator: [("R", lat["R"])],
             WipController: [("wip", lat["wip"]), ("wip", ff[0], _preview(1), 10), ("wip", ff[1], timeline, 0),
                             ("wip", ff[2], None, 0)],
             YawRateController: [("yaw", ang["yaw"]), ("yaw", no_slip)], Mixer: [("mixer", lat["mixer"])],
+            HeadingHoldController: [("yaw", heading), ("yaw", heading_no_slip), ("yaw", heading_off)],
             LateralAccelRollController: [("roll", lat["roll"]), ("roll", no_guard)],
             RollAngleController: [("roll", ang["roll"])], NoRollTorque: [("roll", none["roll"])],
             PreviewRollController: [("roll", pre[0], _preview(2), 10), ("roll", pre_no_guard, _preview(3), 7),
@@ -268,6 +303,14 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
             RobustLateralAccelController: [("roll", _blocks("lateral-accel-robust")["roll"], None, 0, 0.2),
                                            ("roll", robust_hz, None, 0, 0.2), ("roll", robust_np, None, 0, 0.2),
                                            ("roll", _blocks("lateral-accel-robust")["roll"])]}
+
+
+def _heading() -> Any:
+    """C_omega's heading hold as the course suite's configuration builds it."""
+    from pr_sim.experiment.courses import CONTROLLERS
+
+    cfg = dict(CONTROLLERS["robust"])
+    return _blocks(cfg.pop("roll_controller"), **cfg)["yaw"]
 
 
 def _followers(name: str) -> tuple[Any, Any]:
@@ -331,6 +374,32 @@ def test_the_guard_and_the_slip_check_were_exercised() -> None:
         yaw.update(meas, u[1])
         slips += yaw.slipping
     assert slips > 50
+
+
+def test_the_heading_holds_branches_were_exercised() -> None:
+    """The heading hold's comparison reaches its slip check (re-synchronising, with and without its heading term),
+    the heading term on its limit on both sides and off it, and the 100 Hz attitude recompute."""
+    from pr_sim.sim.compiled.twins import TWINS
+
+    for p_lim, keep in ((None, True), (0.02, True), (0.02, False)):
+        b = _heading()
+        if p_lim is not None:
+            b.p = replace(b.p, int_limit=p_lim)
+        b.while_slipping = keep
+        slips = trusted = high = low = free = 0
+        was = False
+        for meas, u in _yaw_inputs(0, b._k):
+            b.update(meas, u[1])
+            slips += b.slipping
+            trusted += was and not b.slipping
+            was = b.slipping
+            high += b.heading_error > b.p.int_limit
+            low += b.heading_error < -b.p.int_limit
+            free += abs(b.heading_error) < b.p.int_limit and not b.slipping
+        assert slips > 200 and trusted > 5 and free > 100, (p_lim, slips, trusted, free)
+        if p_lim is not None:
+            assert high > 100 and low > 100, (high, low)
+        assert compare("yaw", b, TWINS[type(b)], 1, rows=_yaw_inputs(1, b._k)) == -1  # from this state, on more rows
 
 
 def test_the_robust_loops_modes_were_exercised() -> None:

@@ -48,7 +48,10 @@ PO_J, PO_MH, PO_DT, PO_B, PO_A1, PO_A2 = range(83, 89)
 FB_KP, FB_KI, FB_KD, FB_LIM, FB_DT, FB_ILIM = range(104, 110)
 # the scheduled C_WIP (wip_robust.py): nominal and envelope gains, the blend's J range; W_NPR: C_WIP's signals
 SW_ON, SW_NKP, SW_NKW, SW_NKPR, SW_NKI, SW_EKP, SW_EKW, SW_EKPR, SW_EKI, SW_JL, SW_JH, SW_STEP, W_NPR = range(110, 123)
-NCP = 123
+# C_omega's signals (1: yaw_rate.py; 2: the heading hold, yaw_heading.py); the heading hold (YH_ON = 0: C_omega's
+# own PI), its heading term while a wheel slips
+Y_NPR, YH_ON, YH_WS = 123, 124, 125
+NCP = 126
 # --- state vector cs ---
 W_PITCH, W_V, W_INT, W_INIT, W_ROLL, W_COS, W_SIN = 0, 1, 2, 3, 4, 5, 6
 Y_OMEGA, Y_INT, Y_SLIPPING, Y_TRUST, Y_ATT_OK, Y_ATT_R, Y_ATT_P, Y_W0, Y_W1, Y_W2 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
@@ -73,7 +76,9 @@ FB_INT, FB_LAST = 128, 129
 K_TL, K_TR, K_TQ, K_TH = 130, 131, 132, 133
 """The step's wheel torques, roll torque and theta_ref while Python runs C_roll (the kernel's PAUSE_ROLL)."""
 SW_ALPHA = 134
-NCS = 135
+YH_PSI = 135
+"""The heading hold's psi_hat - psi_ref [rad]."""
+NCS = 136
 
 ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW, ROLL_ROBUST, ROLL_ADAPTIVE = 0, 1, 2, 3, 4, 5, 6
 """C_roll twins (``cp[ROLL_KIND]``); ROLL_USER: a user's kernel (see docs/performance.md)."""

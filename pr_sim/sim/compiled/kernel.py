@@ -29,6 +29,7 @@ from pr_sim.sim.compiled import blocks as B
 from pr_sim.sim.compiled import blocks_follow as BF
 from pr_sim.sim.compiled import blocks_adaptive as BA
 from pr_sim.sim.compiled import blocks_robust as BR
+from pr_sim.sim.compiled import blocks_yaw as BY
 from pr_sim.sim.compiled.capi import mj_forwardSkip, mj_objectAcceleration, mj_step, mj_step1, mj_step2
 
 DONE, NONFINITE_SENSOR, NONFINITE_COMMAND, WARNING, TILT, CONTACT, PAUSE, PAUSE_ROLL = 0, 1, 2, 3, 4, 5, 6, 7
@@ -188,12 +189,17 @@ def _record(j, k, stride, qpos, qvel, sd, values, tl, tr, tq, pr, cg_pos, acc6, 
 
 @njit(cache=True, nogil=True)
 def _wheels(cp, cs, mv, v_ref, omega_ref, pr, WF, WX, po, nw):
-    """Fig. 4's R, C_WIP, C_omega, Q: (tau_L, tau_R, theta_ref); probe in the diagram's signal order from ``po``."""
+    """Fig. 4's R, C_WIP, C_omega (its PI or the heading hold), Q: (tau_L, tau_R, theta_ref); probe in the diagram's
+    signal order from ``po``."""
     theta_ref = B.reference(cp, v_ref, omega_ref)
     pr[po] = theta_ref
     pw = po + 1
     tau_v = B.wip(cp, cs, mv, v_ref, pr[pw:pw + nw], WF, WX)
-    tau_w = B.yaw(cp, cs, mv, omega_ref, pr[pw + nw:pw + nw + 1])
+    py = pw + nw
+    if cp[B.YH_ON] != 0.0:
+        tau_w = BY.yaw_heading(cp, cs, mv, omega_ref, pr[py:py + 2])
+    else:
+        tau_w = B.yaw(cp, cs, mv, omega_ref, pr[py:py + 1])
     tl, tr = B.mixer(cp, tau_v, tau_w)
     return tl, tr, theta_ref
 
@@ -230,7 +236,7 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
     po = int(cp[B.FO_NPR]) if fol else 0
     upd = int(cp[B.FO_UPD]) if fol else 1
     nw = int(cp[B.W_NPR])
-    prl = po + 2 + nw  # C_roll's probe
+    prl = po + 1 + nw + int(cp[B.Y_NPR])  # C_roll's probe (twins.roll_probe_start)
     first = True
     while k < k1:
         t = k * dt

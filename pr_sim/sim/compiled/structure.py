@@ -35,13 +35,15 @@ from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.speed_plan import SpeedPlan
 from pr_sim.controllers.wip_feedforward import PitchPlan
 from pr_sim.controllers.wip_robust import ScheduledWipController, blend
+from pr_sim.controllers.yaw_heading import HeadingHoldController
 from pr_sim.controllers.yaw_rate import YawRateController
 from pr_sim.sim.compiled.fingerprint import fingerprint
 
 TWINNED: dict[type, str] = {ReferenceGenerator: "R", WipController: "wip", YawRateController: "yaw", Mixer: "mixer",
                             LateralAccelRollController: "roll", RollAngleController: "roll", NoRollTorque: "roll",
                             PreviewRollController: "roll", FollowerBlock: "follower", RobustLateralAccelController: "roll",
-                            AdaptiveLateralAccelController: "roll", ScheduledWipController: "wip"}
+                            AdaptiveLateralAccelController: "roll", ScheduledWipController: "wip",
+                            HeadingHoldController: "yaw"}
 """The block classes with a compiled twin, and their slot in Fig. 4."""
 
 SLOTS = ("R", "wip", "yaw", "mixer", "roll", "follower")
@@ -67,6 +69,7 @@ FINGERPRINTS: dict[type, str] = {
     RobustLateralAccelController: "2e49a3b71bdcf4ad",
     AdaptiveLateralAccelController: "49148019be3a1e3f",
     ScheduledWipController: "a8f25bc50f0a18fd",
+    HeadingHoldController: "8d3d66c76c302f18",
 }
 """The fingerprint of each block's code (its MRO's methods, :data:`HELPERS`' too) when its twin was last checked
 bit for bit; Fig4Controller's: the diagram's order of calls, which the kernel copies."""

@@ -128,8 +128,9 @@ def _preview_wip(b: WipController, pv: Any, cs: np.ndarray, arr: dict[str, np.nd
 def _pack_yaw(b: YawRateController, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
     p = b.p
     slip = p.slip_threshold is not None
-    cp[[B.Y_K, B.Y_SLIP, B.Y_THR, B.Y_HOLD, B.Y_KR, B.Y_KI, B.Y_DT, B.Y_ILIM]] = (
-        b._k, float(slip), p.slip_threshold if slip else 0.0, p.slip_hold, p.k_rate, p.k_int, p.dt, p.int_limit)
+    cp[[B.Y_K, B.Y_SLIP, B.Y_THR, B.Y_HOLD, B.Y_KR, B.Y_KI, B.Y_DT, B.Y_ILIM, B.Y_NPR, B.YH_ON]] = (
+        b._k, float(slip), p.slip_threshold if slip else 0.0, p.slip_hold, p.k_rate, p.k_int, p.dt, p.int_limit,
+        len(YawRateController.signals), 0.0)
     ok = not (math.isnan(b._att[0]) or math.isnan(b._att[1]))
     cs[[B.Y_OMEGA, B.Y_INT, B.Y_SLIPPING, B.Y_TRUST, B.Y_ATT_OK, B.Y_ATT_R, B.Y_ATT_P, B.Y_W0, B.Y_W1, B.Y_W2]] = (
         b.omega, b._int, float(b.slipping), b._trust_at, float(ok), b._att[0], b._att[1], *b._w)
@@ -258,6 +259,10 @@ def _register_more() -> None:
     register_twin(AdaptiveLateralAccelController, Twin(TA.pack, TA.unpack, "roll", TA.step))
     register_twin(ScheduledWipController, Twin(TA.pack_scheduled, TA.unpack_scheduled, "wip", TA.step_scheduled,
                                                _preview_wip))
+    from pr_sim.controllers.yaw_heading import HeadingHoldController
+    from pr_sim.sim.compiled import twins_yaw as TY
+
+    register_twin(HeadingHoldController, Twin(TY.pack, TY.unpack, "yaw", TY.step))
 
 
 def _pack_follower(b: FollowerBlock, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
@@ -310,6 +315,12 @@ def user_roll(block: Any) -> Any | None:
     return None
 
 
+def roll_probe_start(cp: np.ndarray, po: int) -> int:
+    """Where C_roll's signals start in the diagram's probe: after the follower's (``po``), R's, C_WIP's and C_omega's
+    (as the kernel's ``prl``)."""
+    return po + 1 + int(cp[B.W_NPR]) + int(cp[B.Y_NPR])
+
+
 @dataclass
 class Packed:
     """Fig. 4's blocks as the kernel's vectors."""
@@ -331,7 +342,7 @@ class Packed:
     @property
     def roll_probe(self) -> np.ndarray:
         """C_roll's part of the diagram's probe (a view)."""
-        prl = self.po + 2 + int(self.cp[B.W_NPR])
+        prl = roll_probe_start(self.cp, self.po)
         return self.pr[prl:prl + max(0, len(self.pr) - prl)]
 
     def plans(self) -> tuple[np.ndarray, ...]:
@@ -422,6 +433,6 @@ def unpack(c: Fig4Controller, blocks: list[Any], pk: Packed) -> None:
     c.reference.probe[0] = c.probe[po]
     roll = blocks[4]
     n = len(getattr(roll, "probe", None) or ())
-    prl = po + 2 + int(pk.cp[B.W_NPR])
+    prl = roll_probe_start(pk.cp, po)
     if n and isinstance(roll.probe, list):
         roll.probe[:] = c.probe[prl:prl + n]

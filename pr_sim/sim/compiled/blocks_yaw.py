@@ -1,0 +1,52 @@
+"""C_omega with the heading hold (``yaw_controller = "heading"``) as a numba function, operation for operation.
+
+:class:`~pr_sim.controllers.yaw_heading.HeadingHoldController`'s ``update``: the encoders' yaw rate, the gyro's
+about the world vertical (the body gyro rotated with the attitude output, recomputed only when it changes), the
+heading error integrated from it, C_omega's slip check and re-synchronisation, the same LQR gains. Its numbers are
+C_omega's ``Y_*`` indices of :mod:`pr_sim.sim.compiled.blocks` and ``YH_*`` (``cs[YH_PSI]``: psi_hat - psi_ref).
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from pr_sim.sim.compiled.blocks import (M_GX, M_GY, M_GZ, M_PITCH, M_ROLL, M_T, M_WSL, M_WSR, Y_ATT_OK, Y_ATT_P,
+                                        Y_ATT_R, Y_DT, Y_HOLD, Y_ILIM, Y_K, Y_KI, Y_KR, Y_OMEGA, Y_SLIP, Y_SLIPPING,
+                                        Y_THR, Y_TRUST, Y_W0, Y_W1, Y_W2, YH_PSI, YH_WS)
+
+
+@njit(cache=True, nogil=True)
+def yaw_heading(cp, cs, mv, omega_ref, pr):
+    """HeadingHoldController.update: tau_omega [N m]; probe: omega_est into pr[0], heading_error into pr[1]."""
+    omega = cp[Y_K] * (mv[M_WSR] - mv[M_WSL])
+    ar, ap = mv[M_ROLL], mv[M_PITCH]
+    if cs[Y_ATT_OK] == 0.0 or ar != cs[Y_ATT_R] or ap != cs[Y_ATT_P]:  # 100 Hz attitude: recompute only then
+        cs[Y_ATT_OK] = 1.0
+        cs[Y_ATT_R] = ar
+        cs[Y_ATT_P] = ap
+        cr, sr = math.cos(ar), math.sin(ar)
+        cq, sq = math.cos(ap), math.sin(ap)
+        cs[Y_W0] = -sq
+        cs[Y_W1] = sr * cq
+        cs[Y_W2] = cr * cq
+    omega_gyro = cs[Y_W0] * mv[M_GX] + cs[Y_W1] * mv[M_GY] + cs[Y_W2] * mv[M_GZ]
+    psi = cs[YH_PSI] + (omega_gyro - omega_ref) * cp[Y_DT]
+    cs[YH_PSI] = psi
+    lim = cp[Y_ILIM]
+    held = lim if psi > lim else (-lim if psi < -lim else psi)
+    if cp[Y_SLIP] != 0.0:
+        t = mv[M_T]
+        if abs(omega - omega_gyro) > cp[Y_THR]:
+            cs[Y_SLIPPING] = 1.0
+            cs[Y_TRUST] = t + cp[Y_HOLD]
+        elif cs[Y_SLIPPING] != 0.0 and t >= cs[Y_TRUST]:
+            cs[Y_SLIPPING] = 0.0
+    pr[1] = psi
+    if cs[Y_SLIPPING] != 0.0:
+        cs[Y_OMEGA] = omega_gyro
+        pr[0] = omega_gyro
+        return -(cp[Y_KR] * (omega - omega_gyro) + (cp[Y_KI] * held if cp[YH_WS] != 0.0 else 0.0))
+    cs[Y_OMEGA] = omega
+    pr[0] = omega
+    return -(cp[Y_KR] * (omega - omega_ref) + cp[Y_KI] * held)

@@ -137,6 +137,23 @@ def test_the_first_leg_tracker_is_bit_identical(tmp_path: Path) -> None:
     assert fa.metrics["engine"] == "compiled" and "FollowerBlock" in fa.metrics["engine_note"]
 
 
+def test_the_kerb_follower_is_bit_identical(tmp_path: Path) -> None:
+    """leg-tracker-kerb on follow-street with a 2 cm kerb (up at 6.0 m, down at 7.5 m): its kerb watch reads the
+    downward range finder's casts in Python at the steps the kernel stops in, and caps the speed at both edges."""
+    root = Path(__file__).resolve().parent.parent
+    kerb = "".join(f'[[terrain]]\nkind = "step"\nside = "both"\nstart = {x}\nheight = {h}\nwidth = 0.10\n\n'
+                   for x, h in ((6.0, 0.02), (7.5, -0.02)))
+    f = tmp_path / "follow-street-kerb.toml"
+    f.write_text((root / "scenarios" / "follow-street.toml").read_text().replace("[bounds]", kerb + "[bounds]", 1))
+    py, fa = _same(str(f), {"follower": "leg-tracker-kerb", "ground_ranger": True}, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and "FollowerBlock" in fa.metrics["engine_note"]
+    kw = fa.sim.controller.follower._kerb
+    assert kw._seq > 1000 and kw.raised == 0 and fa.status == Status.OK  # its casts were read; up and down again
+    bx, v = np.asarray(fa.trace["base_x"]), np.asarray(fa.trace["v"])
+    i = int(np.searchsorted(bx, 6.0 - 0.08))
+    assert 0.0 < v[i] <= 0.6  # the kerb watch capped the speed at the step up (test_follow_kerb.py's bound)
+
+
 def test_the_robust_roll_loop_is_bit_identical_on_the_turn_and_the_courses(tmp_path: Path) -> None:
     """lateral-accel-robust (the course suite's new loop) on turn 1, a mid-turn push and a kerb."""
     py, fa = _same("flat-turn", {"roll_controller": "lateral-accel-robust", "duration": 10.0}, tmp_path / "turn")

@@ -160,8 +160,45 @@ def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, rep
     return -1
 
 
+def _trim_inputs(seed: int, n: int = 14000) -> list[tuple[Measurements, Any]]:
+    """Small readings (the adaptive loop off its torque limit) in a drive of 14 s: straight, a steady left turn
+    (omega 1 rad/s from 2.8 to 6.0 s), a steady right turn (6.5-10.0 s), straight again; the roll leaning into the
+    turns, g on the accelerometer's z', a housing-rate spike late in the right turn (the wheel-lift guard: the
+    roll-angle fallback starts while turning) and one in the last straight. The balance trim learns the offset's
+    torque and adapts both levers."""
+    rng = np.random.default_rng(seed)
+    rows, held = [], (0.0, 0.0)
+
+    def omega(t: float) -> float:
+        if t < 2.5 or t > 10.5:
+            return 0.0
+        if t < 2.8:
+            return (t - 2.5) / 0.3
+        if t < 6.0:
+            return 1.0
+        if t < 6.5:
+            return 1.0 - 2.0 * (t - 6.0) / 0.5
+        return -1.0 if t < 10.0 else -1.0 + 2.0 * (t - 10.0)
+
+    spikes = {9700, 13000}
+    for k in range(n):
+        t = k * 1e-3
+        w = omega(t)
+        v = rng.normal(0.0, [0.01, 0.02, 0.01, 0.002, 0.002, 0.005, 0, 0, 0.03, 0.03, 0.0005, 0.0005, 0.001, 0.005])
+        v[2] += 9.81
+        v[5] += w
+        v[10:12] += 5.0
+        if k % 10 == 0:
+            held = (float(-0.1 * w + rng.normal(0, 0.002)), float(rng.normal(0, 0.002)))
+        v[6], v[7] = held
+        if k in spikes:
+            v[13] += 5.0
+        rows.append((Measurements(t, *map(float, v)), (1.0, w, -0.1 * w, (0.0, 0.0))))
+    return rows
+
+
 def compare_two(slot: str, a: Any, b: Any, twin: Any, seed: int = 0, joint: float | None = None,
-                mild: bool = False) -> int:
+                mild: bool = False, rows: list[tuple[Measurements, Any]] | None = None) -> int:
     """For a twin that runs its block's own Python code at some steps: block ``a`` stepped in Python, a second one,
     ``b``, through its twin (u: (b, meas, theta_ref)); the first step whose output or probe differs, or -1."""
     from pr_sim.sim.compiled import blocks as B
@@ -169,7 +206,9 @@ def compare_two(slot: str, a: Any, b: Any, twin: Any, seed: int = 0, joint: floa
     cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {"M": np.zeros((1, 1)), "buf": np.zeros((2, 1))}
     twin.pack(b, cp, cs, arr)
     pr = np.array(b.probe, dtype=float)
-    for k, (meas, u) in enumerate(_inputs(seed, joint, mild)):
+    if rows is not None:
+        mild = False
+    for k, (meas, u) in enumerate(_inputs(seed, joint, mild) if rows is None else rows):
         want = a.update(meas, u[2] * (0.1 if mild else 1.0))
         got = twin.step(cp, cs, arr, _mv(meas), (b, meas, u[2] * (0.1 if mild else 1.0)), pr)
         if _bits(want) != _bits(got) or _bits(a.probe) != _bits(pr):
@@ -298,11 +337,29 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
             AdaptiveLateralAccelController: [("roll-two", "lateral-accel-adaptive", {}),
                                              ("roll-two", "lateral-accel-adaptive", {"lift_guard_rate": 0.0}),
                                              ("roll-two", "lateral-accel-adaptive", {"joint": 0.2}),
-                                             ("roll-two", "lateral-accel-adaptive", {"mild": True})],
+                                             ("roll-two", "lateral-accel-adaptive", {"mild": True}),
+                                             ("roll-two", "lateral-accel-adaptive", {"trim": True}),
+                                             ("roll-two", "lateral-accel-adaptive",
+                                              {"trim": True, "adaptive": {"fallback_ref": "balance", "dither_cap": 0.9,
+                                                                          "damping_rate": "washout"}}),
+                                             ("roll-two", "lateral-accel-adaptive",
+                                              {"trim": True, "adaptive": {"fallback_ref": "held"}}),
+                                             ("roll-two", "lateral-accel-adaptive", {"adaptive": {"trim": None}}),
+                                             ("roll-two", "lateral-accel-adaptive",
+                                              {"trim": True, "adaptive": {"trim": None, "fallback_ref": "balance"}})],
             ScheduledWipController: [("wip-scheduled", {}), ("wip-scheduled", {"wip_feedforward": True})],
             RobustLateralAccelController: [("roll", _blocks("lateral-accel-robust")["roll"], None, 0, 0.2),
                                            ("roll", robust_hz, None, 0, 0.2), ("roll", robust_np, None, 0, 0.2),
                                            ("roll", _blocks("lateral-accel-robust")["roll"])]}
+
+
+def _adaptive(name: str, adaptive: dict[str, Any], **ov: Any) -> Any:
+    """The adaptive C_roll, its AdaptiveParams changed by ``adaptive`` (then reset, as a run would)."""
+    b = _blocks(name, **ov)["roll"]
+    if adaptive:
+        b.adaptive = replace(b.adaptive, **adaptive)
+        b.reset(b._robot_info)
+    return b
 
 
 def _heading() -> Any:
@@ -343,9 +400,11 @@ def test_twin_matches_its_block_bit_for_bit(cls: type) -> None:
         if slot == "roll-two":
             ov = dict(pv[0])
             joint, mild = ov.pop("joint", None), ov.pop("mild", False)
-            a, b = (_blocks(block, **ov)["roll"] for _ in range(2))
+            rows = _trim_inputs(0) if ov.pop("trim", False) else None
+            ad = ov.pop("adaptive", {})
+            a, b = (_adaptive(block, ad, **ov) for _ in range(2))
             assert type(a) is cls
-            assert compare_two("roll", a, b, TWINS[cls], 0, joint, mild) == -1, f"{block} {pv} differs from its twin"
+            assert compare_two("roll", a, b, TWINS[cls], 0, joint, mild, rows) == -1, f"{block} {pv} differs from its twin"
             continue
         if slot == "wip-scheduled":
             w = _blocks("lateral-accel-adaptive", wip_design="scheduled", **block)["wip"]
@@ -447,6 +506,31 @@ def test_the_adaptive_loops_branches_were_exercised(monkeypatch: pytest.MonkeyPa
     seen: list[float] = []
     assert compare_scheduled(w, TWINS[type(w)], 0, seen) == -1
     assert len(set(seen)) > 20 and 0.0 in seen and 1.0 in seen
+
+
+def test_the_balance_trims_branches_were_exercised() -> None:
+    """The adaptive C_roll's balance trim learns the offset's torque driving straight and adapts both levers in the
+    steady turns, frozen while the fallback holds; the fallback starts in a turn and holds the sensors' balance
+    angle there ("auto"), the held roll driving straight; the dither's cap and the Euler-rate damping act."""
+    from pr_sim.sim.compiled.twins import TWINS
+
+    a, b = (_adaptive("lateral-accel-adaptive", {}) for _ in range(2))
+    refs: list[tuple[bool, float]] = []
+    real = a._fallback_ref
+
+    def spy() -> float:
+        r = real()
+        refs.append((r == a._bal_lp, a._trim.omega2_slow))
+        return r
+
+    a._fallback_ref = spy
+    assert compare_two("roll", a, b, TWINS[type(a)], rows=_trim_inputs(0)) == -1
+    trim = a._trim
+    assert trim.tau_offset != 0.0 and trim.lever[0] != 0.0 and trim.lever[1] != 0.0, (trim.tau_offset, trim.lever)
+    assert a.fallbacks >= 1 and a.fallback_steps > 500
+    assert any(bal and w2 > 0.09 for bal, w2 in refs) and any(not bal and w2 < 0.09 for bal, w2 in refs)
+    c = _adaptive("lateral-accel-adaptive", {"dither_cap": 0.9})
+    assert c.scale > 0.9 or c.adaptive.s_min > 0.9  # the cap is below the gain scale: it acts
 
 
 def test_the_compiled_speed_plan_preview_matches_its_method() -> None:

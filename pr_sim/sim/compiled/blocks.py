@@ -51,7 +51,13 @@ SW_ON, SW_NKP, SW_NKW, SW_NKPR, SW_NKI, SW_EKP, SW_EKW, SW_EKPR, SW_EKI, SW_JL, 
 # C_omega's signals (1: yaw_rate.py; 2: the heading hold, yaw_heading.py); the heading hold (YH_ON = 0: C_omega's
 # own PI), its heading term while a wheel slips
 Y_NPR, YH_ON, YH_WS = 123, 124, 125
-NCP = 126
+# lateral-accel-adaptive's dither cap, damping rate (1: the Euler rate, 0: the washed-out gyro), fallback reference
+# (0 held, 1 balance, 2 auto) and its turn rate squared, g; its balance trim (roll_trim.py; TR_ON = 0: none), the
+# trim's two running means of TR_N1 and TR_N2 samples in SNAP from TR_R0 on
+AD_DCAP, AD_EULER, AD_FBREF, AD_FTR2, AD_G = range(126, 131)
+(TR_ON, TR_N1, TR_N2, TR_R0, TR_DT, TR_G, TR_STR2, TR_TURN2, TR_AR, TR_AOFF, TR_AST, TR_HOLD, TR_STOL, TR_SETTLE,
+ TR_TC, TR_MAXL, TR_MINMH) = range(131, 148)
+NCP = 148
 # --- state vector cs ---
 W_PITCH, W_V, W_INT, W_INIT, W_ROLL, W_COS, W_SIN = 0, 1, 2, 3, 4, 5, 6
 Y_OMEGA, Y_INT, Y_SLIPPING, Y_TRUST, Y_ATT_OK, Y_ATT_R, Y_ATT_P, Y_W0, Y_W1, Y_W2 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
@@ -78,7 +84,11 @@ K_TL, K_TR, K_TQ, K_TH = 130, 131, 132, 133
 SW_ALPHA = 134
 YH_PSI = 135
 """The heading hold's psi_hat - psi_ref [rad]."""
-NCS = 136
+AD_BALLP, AD_KPNOW = 136, 137
+"""The adaptive C_roll's low-passed balance angle [rad] and its Kp in use (a retune changes it)."""
+(TR_ASTAT, TR_O2S, TR_GZ, TR_TAUS, TR_TAUOFF, TR_OFFLIVE, TR_OFFMARK, TR_STRT, TR_LEV0, TR_LEV1, TR_DELTA, TR_O2,
+ TR_S0, TR_S1, TR_S2, TR_S3, TR_I1, TR_I2, TR_CNT, TR_FULL) = range(138, 158)
+NCS = 158
 
 ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW, ROLL_ROBUST, ROLL_ADAPTIVE = 0, 1, 2, 3, 4, 5, 6
 """C_roll twins (``cp[ROLL_KIND]``); ROLL_USER: a user's kernel (see docs/performance.md)."""

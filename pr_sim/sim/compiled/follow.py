@@ -3,7 +3,8 @@
 :class:`~pr_sim.controllers.follower.FollowerBlock` runs odometry, a step of
 its speed plan and the references' low-pass every control period
 (:mod:`pr_sim.sim.compiled.blocks_follow`, in the kernel), and its Python
-methods ``_on_scan`` (a new scan: 20-40 Hz) and ``_follow`` (every
+methods ``_on_scan`` (a new scan: 20-40 Hz), its kerb watch's ``on_cast`` (a new cast of the downward range
+finder, ``leg-tracker-kerb``) and ``_follow`` (every
 ``update_steps``: 100 Hz) where the Python path calls them: the kernel stops
 in that step after the odometry (code ``PAUSE``), :func:`at_pause` writes
 the kernel's numbers into the block, calls its own methods exactly as
@@ -93,6 +94,9 @@ class CompiledPredict:
 def at_pause(f: FollowerBlock, s: Measurements, cs: np.ndarray, FQ: np.ndarray) -> np.ndarray:
     """The Python part of ``FollowerBlock.update`` at a step the kernel stopped in; returns the new queue array."""
     unpack_state(f, cs, FQ)
+    g = s.ground
+    if f._kerb is not None and g is not None and g.seq:  # a new cast (the watch skips one it has seen)
+        f._kerb.on_cast(g, s.att_pitch, f._pose_at(g.stamp))
     sc = s.scan
     if sc is not None and sc.seq != f._seq:
         f._seq = sc.seq
@@ -111,6 +115,10 @@ def at_pause(f: FollowerBlock, s: Measurements, cs: np.ndarray, FQ: np.ndarray) 
 
 
 def scan_due(f: FollowerBlock, s: Measurements) -> bool:
-    """A new scan for the follower at this step (the kernel must stop in it)."""
+    """A new scan for the follower at this step, or a new cast of the downward range finder for its kerb watch
+    (the kernel must stop in it). Both arrive at a world tick, so at the first step of a kernel call."""
     sc = s.scan
-    return sc is not None and sc.seq != f._seq
+    if sc is not None and sc.seq != f._seq:
+        return True
+    g, kw = s.ground, f._kerb
+    return bool(kw is not None and g is not None and g.seq and g.seq != kw._seq)

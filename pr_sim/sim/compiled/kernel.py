@@ -216,7 +216,7 @@ def _roll(kind, cp, cs, M, buf, PF, PB, SNAP, mv, theta_ref, pr, prl):
     if kind == B.ROLL_ROBUST:
         return BR.robust_roll(cp, cs, mv, theta_ref, pr[prl:prl + 7]), False
     if kind == B.ROLL_ADAPTIVE:
-        return BA.adaptive_roll(cp, cs, M, buf, SNAP, mv, theta_ref, pr[prl:prl + 7])
+        return BA.adaptive_roll(cp, cs, M, buf, SNAP, mv, theta_ref, pr[prl:prl + 9])
     return 0.0, False
 
 

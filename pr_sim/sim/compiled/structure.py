@@ -30,6 +30,7 @@ from pr_sim.controllers.load_estimator import LoadEstimator
 from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
 from pr_sim.controllers.roll_balance import BalanceObserver, TorqueObserver
 from pr_sim.controllers.roll_robust import RobustLateralAccelController
+from pr_sim.controllers.roll_trim import BalanceTrim, _Means
 from pr_sim.controllers.wheel_load import WheelLoadEstimator
 from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.speed_plan import SpeedPlan
@@ -51,7 +52,8 @@ SLOTS = ("R", "wip", "yaw", "mixer", "roll", "follower")
 HELPERS: dict[type, tuple[Any, ...]] = {WipController: (PitchPlan,), FollowerBlock: (SpeedPlan,),
                                          RobustLateralAccelController: (WheelLoadEstimator, BalanceObserver,
                                                                         TorqueObserver, RollAngleController),
-                                         AdaptiveLateralAccelController: (LoadEstimator, RollAngleController),
+                                         AdaptiveLateralAccelController: (LoadEstimator, RollAngleController,
+                                                                          BalanceTrim, _Means),
                                          ScheduledWipController: (PitchPlan, blend)}
 """Classes whose methods a block's twin also copies (in its fingerprint)."""
 
@@ -65,9 +67,9 @@ FINGERPRINTS: dict[type, str] = {
     RollAngleController: "5a6e564c9a1cc72e",
     NoRollTorque: "19025afc3fb264c3",
     PreviewRollController: "4a32aa94a32df20a",
-    FollowerBlock: "521316cdfc2e3b01",
+    FollowerBlock: "6f532d254933f2e9",
     RobustLateralAccelController: "2e49a3b71bdcf4ad",
-    AdaptiveLateralAccelController: "49148019be3a1e3f",
+    AdaptiveLateralAccelController: "92faf63b359e330b",
     ScheduledWipController: "a8f25bc50f0a18fd",
     HeadingHoldController: "8d3d66c76c302f18",
 }

@@ -411,8 +411,6 @@ def pack(c: Fig4Controller, blocks: list[Any], loop_ref: Any = None) -> Packed:
     us = user.fast_state if user is not None else np.zeros(1)
     arr["M"], arr["buf"] = np.ascontiguousarray(arr["M"]), np.ascontiguousarray(arr["buf"])
     po = len(signals_of(c.follower)) if c.follower is not None else 0
-    if "SNAP" in arr:
-        arr["SNAP"] = np.zeros(B.NCS + arr["buf"].size + 16)
     pk = Packed(cp, cs, arr["M"], arr["buf"], us, pr, user, arr, po)
     if loop_ref is not None:
         sync_previews(c, blocks, pk, diagram_preview(c, loop_ref))

@@ -38,6 +38,8 @@ def test_bench_rows_startup_profile(tmp_path, capsys):
     assert res["rows"][0]["replay_max_qpos_deviation"] == 0.0  # the replay retraces the closed loop exactly
     assert res["rows"][2]["engine"] == "compiled" and res["rows"][3]["engine"] == "compiled"
     assert [r["threads"] for r in res["rows"][4:]] == [1, 2]
+    assert all("one compiled call per segment" in r["method"] for r in res["rows"][4:])  # the batch names its method
+    assert "one compiled call per segment" in text
     assert _positive(res["loop_physics"]["us_per_step"]["median"]) and "physics calls alone" in text
     assert res["kernel"]["compiled"] or res["kernel"]["from_cache"]  # the bench says how the kernel came
     assert "the kernel: " in text
@@ -149,3 +151,17 @@ def test_bench_engines_reports_one_result_and_the_ratios(capsys):
     assert all(r["wall_s"] > r["run_wall_s"] > 0 for r in res["rows"].values())
     text = format_engines(res)
     assert "speed-up from 1 to 2 workers" in text and "Dask LocalCluster / local pool" in text
+
+
+def test_bench_engines_batch_row_gives_the_pools_summary():
+    """`pr-sim bench --engines N` with numba: the study in batch mode too, the same summary, its ratio printed."""
+    import pytest as _pytest
+
+    _pytest.importorskip("numba")
+    from pr_sim.bench.engines import BATCH_ROW, bench_engines, format_engines
+
+    res = bench_engines("stand-still", 4, log=lambda s: None, dask=False, batch=True)
+    assert res["same_summary"] is True
+    assert set(res["rows"]) == {"local, 1 worker", "local, 2 workers", BATCH_ROW}
+    assert res["rows"][BATCH_ROW]["wall_s"] > res["rows"][BATCH_ROW]["run_wall_s"] > 0
+    assert res["batch_over_local"] > 0 and "batch mode / local pool" in format_engines(res)

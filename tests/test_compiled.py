@@ -419,6 +419,22 @@ def test_the_kernel_is_compiled_once_and_cached_across_processes(tmp_path: Path)
     assert second.stdout.split() == ["compiled", "1"]  # loaded from the cache, not compiled again
 
 
+def test_an_edited_twin_is_compiled_anew_not_loaded_stale(tmp_path: Path) -> None:
+    """numba checks a cached function against its own file only: the kernel's cache folder is named for all of the
+    package's sources, so an edit of a twin in blocks*.py (not kernel.py) gives the kernel a new folder."""
+    import shutil
+
+    from pr_sim.sim.compiled import cache
+
+    src = Path(cache.__file__).parent
+    copy = tmp_path / "compiled"
+    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert cache.sources_key(copy) == cache.sources_key() and cache.cache_dir().name == cache.sources_key()
+    f = copy / "blocks_adaptive.py"
+    f.write_text(f.read_text().replace("cs[AD_FBSTEPS] += 1.0", "cs[AD_FBSTEPS] += 2.0"))
+    assert cache.sources_key(copy) != cache.sources_key()
+
+
 def test_a_run_without_twins_never_imports_numba() -> None:
     """The structural precheck decides before numba is imported: a long run with a C_roll that has no twin pays
     neither numba's start-up nor its memory (the 3600 s run's memory bound, issue 18), and says why."""

@@ -57,7 +57,10 @@ Y_NPR, YH_ON, YH_WS = 123, 124, 125
 AD_DCAP, AD_EULER, AD_FBREF, AD_FTR2, AD_G = range(126, 131)
 (TR_ON, TR_N1, TR_N2, TR_R0, TR_DT, TR_G, TR_STR2, TR_TURN2, TR_AR, TR_AOFF, TR_AST, TR_HOLD, TR_STOL, TR_SETTLE,
  TR_TC, TR_MAXL, TR_MINMH) = range(131, 148)
-NCP = 148
+# lateral-accel-robust's turn feed-forward (RobustParams.turn_ff; RB_FFMH = 0: off): gate 0 none, 1 hold, 2 zero; v
+# 0 mean, 1 min; C_omega's heading hold's rate term while slipping (0 wheels, 1 gyro, 2 saturated)
+RB_FFMH, RB_G, RB_RD, RB_SLIP, RB_FFGATE, RB_FFVMIN, YH_SD = range(148, 155)
+NCP = 155
 # --- state vector cs ---
 W_PITCH, W_V, W_INT, W_INIT, W_ROLL, W_COS, W_SIN = 0, 1, 2, 3, 4, 5, 6
 Y_OMEGA, Y_INT, Y_SLIPPING, Y_TRUST, Y_ATT_OK, Y_ATT_R, Y_ATT_P, Y_W0, Y_W1, Y_W2 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
@@ -88,7 +91,9 @@ AD_BALLP, AD_KPNOW = 136, 137
 """The adaptive C_roll's low-passed balance angle [rad] and its Kp in use (a retune changes it)."""
 (TR_ASTAT, TR_O2S, TR_GZ, TR_TAUS, TR_TAUOFF, TR_OFFLIVE, TR_OFFMARK, TR_STRT, TR_LEV0, TR_LEV1, TR_DELTA, TR_O2,
  TR_S0, TR_S1, TR_S2, TR_S3, TR_I1, TR_I2, TR_CNT, TR_FULL) = range(138, 158)
-NCS = 158
+RB_FFATTOK, RB_FFATTR, RB_FFATTP, RB_WZ0, RB_WZ1, RB_WZ2, RB_FFHOLD = range(158, 165)
+"""The turn feed-forward's attitude (held at 100 Hz), world z in the body frame and its last value [N m]."""
+NCS = 165
 
 ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW, ROLL_ROBUST, ROLL_ADAPTIVE = 0, 1, 2, 3, 4, 5, 6
 """C_roll twins (``cp[ROLL_KIND]``); ROLL_USER: a user's kernel (see docs/performance.md)."""

@@ -6,7 +6,7 @@ rate, :class:`~pr_sim.controllers.wheel_load.WheelLoadEstimator`), the
 balance-angle and external-torque observers
 (:mod:`pr_sim.controllers.roll_balance`) and the recovery roll-angle PID
 (:func:`pr_sim.sim.compiled.blocks.roll_angle`, its numbers at the ``A_*``
-indices). The numbers are at the ``RB_*``, ``LD_*``, ``BO_*``, ``PO_*``
+indices), the turn feed-forward (``turn_ff``, a study option). The numbers are at the ``RB_*``, ``LD_*``, ``BO_*``, ``PO_*``
 indices of :mod:`pr_sim.sim.compiled.blocks`.
 """
 from __future__ import annotations
@@ -22,7 +22,9 @@ from pr_sim.sim.compiled.blocks import (BO_AD, BO_AL, BO_DT, BO_G, BO_GXP, BO_K,
                                         M_T, M_WSL, M_WSR, PO_A1, PO_A2, PO_B, PO_D, PO_DT, PO_GXP, PO_J, PO_MH,
                                         PO_X1, PO_X2, PO_Y1, PO_Y2, RB_ALPHA, RB_BRAKE, RB_FLOOR, RB_GPD, RB_HOLDT,
                                         RB_HSTEPS, RB_HUNTIL, RB_HZERO, RB_LIM, RB_MGHJ, RB_MODE, RB_OFF, RB_ON,
-                                        RB_PUSH, RB_R, RB_RSTEPS, RB_SENT, RB_TAU, RB_W)
+                                        RB_PUSH, RB_R, RB_RSTEPS, RB_SENT, RB_TAU, RB_W, M_GY, M_GZ, M_PITCH,
+                                        RB_FFATTOK, RB_FFATTP, RB_FFATTR, RB_FFGATE, RB_FFHOLD, RB_FFMH,
+                                        RB_FFVMIN, RB_G, RB_RD, RB_SLIP, RB_WZ0, RB_WZ1, RB_WZ2)
 
 LOOP, HOLD, RECOVER = 0.0, 1.0, 2.0
 
@@ -135,6 +137,40 @@ def robust_roll(cp, cs, mv, theta_ref, pr):
         if mode == LOOP:
             tau -= d
             tau = lim if tau > lim else (-lim if tau < -lim else tau)
+    if cp[RB_FFMH] > 0.0:
+        tau = turn_ff(cp, cs, mv, theta_ref, tau, pr)
     cs[RB_TAU] = tau
     pr[3] = mode
     return tau
+
+
+@njit(cache=True, nogil=True)
+def turn_ff(cp, cs, mv, theta_ref, tau, pr):
+    """RobustLateralAccelController._turn_ff: ``tau`` minus M h a_u, clamped; probe[2]: -M h a_u."""
+    ar, ap = mv[M_ROLL], mv[M_PITCH]
+    if cs[RB_FFATTOK] == 0.0 or ar != cs[RB_FFATTR] or ap != cs[RB_FFATTP]:  # 100 Hz attitude: recompute only then
+        cs[RB_FFATTOK] = 1.0
+        cs[RB_FFATTR] = ar
+        cs[RB_FFATTP] = ap
+        cr, sr = math.cos(ar), math.sin(ar)
+        cq, sq = math.cos(ap), math.sin(ap)
+        cs[RB_WZ0] = -sq
+        cs[RB_WZ1] = sr * cq
+        cs[RB_WZ2] = cr * cq
+    omega_z = cs[RB_WZ0] * mv[M_GX] + cs[RB_WZ1] * mv[M_GY] + cs[RB_WZ2] * mv[M_GZ]
+    wl, wr = mv[M_WSL], mv[M_WSR]
+    gate = cp[RB_FFGATE]
+    if gate != 0.0 and abs(cp[RB_RD] * (wr - wl) - omega_z) > cp[RB_SLIP]:
+        ff = cs[RB_FFHOLD] if gate == 1.0 else 0.0  # a tyre slides: v omega_z is no turn
+    else:
+        r = cp[RB_R]
+        if cp[RB_FFVMIN] != 0.0:
+            v = r * (wl if abs(wl) < abs(wr) else wr)
+        else:
+            v = 0.5 * r * (wl + wr)
+        ff = cp[RB_FFMH] * (v * omega_z + cp[RB_G] * math.tan(theta_ref))
+    cs[RB_FFHOLD] = ff
+    pr[2] = -ff
+    tau -= ff
+    lim = cp[RB_LIM]
+    return lim if tau > lim else (-lim if tau < -lim else tau)

@@ -13,7 +13,7 @@ from numba import njit
 
 from pr_sim.sim.compiled.blocks import (M_GX, M_GY, M_GZ, M_PITCH, M_ROLL, M_T, M_WSL, M_WSR, Y_ATT_OK, Y_ATT_P,
                                         Y_ATT_R, Y_DT, Y_HOLD, Y_ILIM, Y_K, Y_KI, Y_KR, Y_OMEGA, Y_SLIP, Y_SLIPPING,
-                                        Y_THR, Y_TRUST, Y_W0, Y_W1, Y_W2, YH_PSI, YH_WS)
+                                        Y_THR, Y_TRUST, Y_W0, Y_W1, Y_W2, YH_PSI, YH_SD, YH_WS)
 
 
 @njit(cache=True, nogil=True)
@@ -46,7 +46,11 @@ def yaw_heading(cp, cs, mv, omega_ref, pr):
     if cs[Y_SLIPPING] != 0.0:
         cs[Y_OMEGA] = omega_gyro
         pr[0] = omega_gyro
-        return -(cp[Y_KR] * (omega - omega_gyro) + (cp[Y_KI] * held if cp[YH_WS] != 0.0 else 0.0))
+        h = cp[Y_KI] * held if cp[YH_WS] != 0.0 else 0.0
+        sd = cp[YH_SD]  # slip_damping: 0 wheels (C_omega's rule), 1 gyro, 2 saturated (a study option)
+        if sd == 1.0 or (sd == 2.0 and held != psi):
+            return -(cp[Y_KR] * (omega_gyro - omega_ref) + h)
+        return -(cp[Y_KR] * (omega - omega_gyro) + h)
     cs[Y_OMEGA] = omega
     pr[0] = omega
     return -(cp[Y_KR] * (omega - omega_ref) + cp[Y_KI] * held)

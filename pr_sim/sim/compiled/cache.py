@@ -4,30 +4,54 @@
 ``$XDG_CACHE_HOME/pr-sim/numba`` (``~/.cache/pr-sim/numba``), a writable folder of
 the user's, not the installed package (which may be read-only). This module is
 imported before numba so the setting takes effect.
+
+Within that folder the kernels go in a subfolder named for a digest of this
+package's sources (:func:`sources_key`): numba checks a cached function
+against its own file only, so ``kernel.segment`` cached before an edit of a
+twin in ``blocks*.py`` (a merge, a fix) would otherwise load the old twin's
+machine code. ``NUMBA_CACHE_DIR`` is set to that subfolder (a subprocess
+inherits it as it is).
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 from pathlib import Path
 
 
+def sources_key(folder: Path | None = None) -> str:
+    """``src-`` and 16 hex digits of a digest of every module of this package (the kernel's and the twins' code;
+    ``folder``: another copy of it)."""
+    h = hashlib.sha256()
+    for f in sorted((folder or Path(__file__).parent).glob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return "src-" + h.hexdigest()[:16]
+
+
+_KEY = sources_key()
+
+
 def cache_dir() -> Path:
-    """The folder numba caches compiled kernels in."""
+    """The folder numba caches compiled kernels in (for this version of the package's sources)."""
     given = os.environ.get("NUMBA_CACHE_DIR")
     if given:
-        return Path(given)
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "pr-sim" / "numba"
+        base = Path(given)
+    else:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "pr-sim" / "numba"
+    return base if base.name == _KEY else base / _KEY
 
 
-if "NUMBA_CACHE_DIR" not in os.environ:
+if os.environ.get("NUMBA_CACHE_DIR") != str(cache_dir()):
     try:
         cache_dir().mkdir(parents=True, exist_ok=True)
-        os.environ["NUMBA_CACHE_DIR"] = str(cache_dir())
         _config = sys.modules.get("numba.core.config")  # numba imported first (a notebook): set it there too
-        if _config is not None and not getattr(_config, "CACHE_DIR", ""):
-            _config.CACHE_DIR = str(cache_dir())
+        if _config is None or not getattr(_config, "CACHE_DIR", "") or \
+                _config.CACHE_DIR == os.environ.get("NUMBA_CACHE_DIR"):
+            if _config is not None:
+                _config.CACHE_DIR = str(cache_dir())
+            os.environ["NUMBA_CACHE_DIR"] = str(cache_dir())
     except OSError:  # no writable cache: numba falls back to its own places, or compiles in each process
         pass
 

@@ -5,6 +5,8 @@ twin: :func:`pr_sim.sim.compiled.structure.unsupported_config` sends it to the P
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from pr_sim.controllers.roll_robust import RobustLateralAccelController
@@ -14,6 +16,9 @@ from pr_sim.sim.compiled import blocks_robust as BR
 _STATE = (B.RB_W, B.RB_MODE, B.RB_HUNTIL, B.RB_TAU, B.RB_HSTEPS, B.RB_RSTEPS, B.RB_SENT,
           B.LD_GXP, B.LD_TR, B.LD_TOT, B.LD_LEFT, B.LD_RIGHT, B.LD_FY, B.BO_OFF, B.BO_AD, B.BO_GXP,
           B.PO_X1, B.PO_X2, B.PO_Y1, B.PO_Y2, B.PO_GXP, B.PO_D, B.A_INT, B.A_LAST)
+
+
+_GATES = {"none": 0.0, "hold": 1.0, "zero": 2.0}
 
 
 def pack(b: RobustLateralAccelController, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
@@ -32,6 +37,14 @@ def pack(b: RobustLateralAccelController, cp: np.ndarray, cs: np.ndarray, arr: d
     cs[list(_STATE)] = (b.housing_rate, float(b.mode), b._hold_until, b._tau, b.hold_steps, b.recover_steps,
                         b.stop_entries, ld._gx_prev, ld.transfer, ld.total, ld.left, ld.right, ld.f_cg_y,
                         bo.offset, bo.a_d, bo._gx_prev, *pv, rec._int, rec._last)
+    mh = getattr(b, "_ff_mh", 0.0)  # the turn feed-forward (issue 14's study option; off: 0)
+    cp[B.RB_FFMH] = mh
+    if mh > 0.0:
+        cp[[B.RB_G, B.RB_RD, B.RB_SLIP, B.RB_FFGATE, B.RB_FFVMIN]] = (
+            b._g, b._r_d, b._slip, _GATES[p.turn_ff_gate], float(p.turn_ff_v == "min"))
+        ok = not (math.isnan(b._att[0]) or math.isnan(b._att[1]))
+        cs[[B.RB_FFATTOK, B.RB_FFATTR, B.RB_FFATTP, B.RB_WZ0, B.RB_WZ1, B.RB_WZ2, B.RB_FFHOLD]] = (
+            float(ok), b._att[0], b._att[1], *b._wz, b._ff_hold)
 
 
 def unpack(b: RobustLateralAccelController, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
@@ -45,6 +58,11 @@ def unpack(b: RobustLateralAccelController, cs: np.ndarray, arr: dict[str, np.nd
     if po is not None:
         po._x1, po._x2, po._y1, po._y2, po._gx_prev, po.d_hat = x1, x2, y1, y2, gxp, d
     rec._int, rec._last = i, last
+    if getattr(b, "_ff_mh", 0.0) > 0.0:
+        if cs[B.RB_FFATTOK]:
+            b._att = (float(cs[B.RB_FFATTR]), float(cs[B.RB_FFATTP]))
+            b._wz = (float(cs[B.RB_WZ0]), float(cs[B.RB_WZ1]), float(cs[B.RB_WZ2]))
+        b._ff_hold = float(cs[B.RB_FFHOLD])
 
 
 def step(cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray], mv: np.ndarray, u: float,

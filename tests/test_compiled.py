@@ -194,6 +194,47 @@ def test_the_heading_hold_is_bit_identical_on_a_kerb_and_turn_1(tmp_path: Path) 
     assert fa.status == Status.OK and np.abs(h).max() > 0.0
 
 
+def _variant_run(course: Any, variant: str, engine: str, out: Path) -> tuple[Any, bytes]:
+    """A course in the suite's robust configuration with a kerb-study variant (pr_sim.experiment.course_kerb)."""
+    import os
+
+    from pr_sim.experiment.course_kerb import VARIANTS, _apply
+    from pr_sim.experiment.courses import CONTROLLERS
+    from pr_sim.experiment.runner import finish, prepare, split_blocks
+
+    ov = {**CONTROLLERS["robust"], **({"engine": "compiled"} if engine == "compiled" else {})}
+    old = os.environ.pop("PR_SIM_ENGINE", None)
+    if engine == "python":
+        os.environ["PR_SIM_ENGINE"] = "python"
+    try:
+        sc, params, sim = prepare(course.scenario, ov, from_text=False)
+        _apply(sim, VARIANTS[variant])
+        run = finish(sc, split_blocks(ov)[0], params, sim)
+    finally:
+        os.environ.pop("PR_SIM_ENGINE", None)
+        if old is not None:
+            os.environ["PR_SIM_ENGINE"] = old
+    run.write(out, recording=False)
+    return run, (out / "trace.parquet").read_bytes()
+
+
+@pytest.mark.parametrize("variant", ["yaw-gyro+turn-ff-hold", "yaw-saturated+turn-ff-min"])
+def test_the_kerb_studys_variants_are_bit_identical(tmp_path: Path, variant: str) -> None:
+    """Issue 14's study options (the heading hold's slip_damping, lateral-accel-robust's turn_ff and its gate) on
+    the 3 cm kerb at 1.5 m/s, compiled."""
+    course, _ = _course("kerb-3cm-1.5-left")
+    py, py_bytes = _variant_run(course, variant, "python", tmp_path / "py")
+    fa, fa_bytes = _variant_run(course, variant, "compiled", tmp_path / "fast")
+    assert py.metrics["engine"] == "python" and fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert fa_bytes == py_bytes and fa.result.n == py.result.n
+    for f in RECORD:
+        x, y = (np.ascontiguousarray(getattr(r.result, f)) for r in (fa, py))
+        assert np.array_equal(x.view(np.uint8), y.view(np.uint8)), f
+    assert (fa.result.status, fa.result.reason) == (py.result.status, py.result.reason)
+    ff = fa.result.probe[:, list(fa.result.probe_names).index("tau_ff")]  # the turn feed-forward [N m]
+    assert _slip_steps(fa) > 10 and np.abs(ff).max() > 1.0
+
+
 def test_the_baggage_configuration_is_bit_identical(tmp_path: Path) -> None:
     """flat-turn-load as it is: the adaptive C_roll (lock-in, retunes in Python every 10 ms) and the scheduled
     C_WIP, baggage loaded at 9 s and unloaded at 13 s."""

@@ -28,7 +28,7 @@ def _blocks(roll: str, **ov: Any) -> dict[str, Any]:
     _, _, sim = prepare("flat-turn", {"roll_controller": roll, **ov}, from_text=False)
     c = sim.controller
     c.reset(sim.robot)
-    return {"R": c.reference, "wip": c.wip, "yaw": c.yaw, "mixer": c.mixer, "roll": c.roll}
+    return {"R": c.reference, "wip": c.wip, "yaw": c.yaw, "mixer": c.mixer, "roll": c.roll, "robot": sim.robot}
 
 
 def _inputs(seed: int, joint: float | None = None, mild: bool = False) -> list[tuple[Measurements, Any]]:
@@ -324,11 +324,15 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     heading_no_slip.p = replace(heading_no_slip.p, slip_threshold=None)
     heading_off.p = replace(heading_off.p, int_limit=0.02)  # its heading term on the limit (the clamp)
     heading_off.while_slipping = False  # and held off while a wheel slips
+    heading_gyro, heading_sat = _heading(), _heading()  # issue 14's study options: damp the gyro's yaw rate
+    heading_gyro.slip_damping, heading_sat.slip_damping = "gyro", "saturated"
+    heading_sat.p = replace(heading_sat.p, int_limit=0.02)  # (while the heading term is on its limit)
     return {ReferenceGenerator: [("R", lat["R"])],
             WipController: [("wip", lat["wip"]), ("wip", ff[0], _preview(1), 10), ("wip", ff[1], timeline, 0),
                             ("wip", ff[2], None, 0)],
             YawRateController: [("yaw", ang["yaw"]), ("yaw", no_slip)], Mixer: [("mixer", lat["mixer"])],
-            HeadingHoldController: [("yaw", heading), ("yaw", heading_no_slip), ("yaw", heading_off)],
+            HeadingHoldController: [("yaw", heading), ("yaw", heading_no_slip), ("yaw", heading_off),
+                                    ("yaw", heading_gyro), ("yaw", heading_sat)],
             LateralAccelRollController: [("roll", lat["roll"]), ("roll", no_guard)],
             RollAngleController: [("roll", ang["roll"])], NoRollTorque: [("roll", none["roll"])],
             PreviewRollController: [("roll", pre[0], _preview(2), 10), ("roll", pre_no_guard, _preview(3), 7),
@@ -350,7 +354,9 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
             ScheduledWipController: [("wip-scheduled", {}), ("wip-scheduled", {"wip_feedforward": True})],
             RobustLateralAccelController: [("roll", _blocks("lateral-accel-robust")["roll"], None, 0, 0.2),
                                            ("roll", robust_hz, None, 0, 0.2), ("roll", robust_np, None, 0, 0.2),
-                                           ("roll", _blocks("lateral-accel-robust")["roll"])]}
+                                           ("roll", _blocks("lateral-accel-robust")["roll"]),
+                                           *(("roll", _turn_ff(gate, v), None, 0, 0.2)
+                                             for gate, v in (("none", "mean"), ("hold", "mean"), ("zero", "min")))]}
 
 
 def _adaptive(name: str, adaptive: dict[str, Any], **ov: Any) -> Any:
@@ -359,6 +365,15 @@ def _adaptive(name: str, adaptive: dict[str, Any], **ov: Any) -> Any:
     if adaptive:
         b.adaptive = replace(b.adaptive, **adaptive)
         b.reset(b._robot_info)
+    return b
+
+
+def _turn_ff(gate: str, v: str) -> Any:
+    """lateral-accel-robust with issue 14's turn feed-forward (a study option; reset as a run would)."""
+    blk = _blocks("lateral-accel-robust")
+    b = blk["roll"]
+    b.params = replace(b.params, turn_ff=True, turn_ff_gate=gate, turn_ff_v=v)
+    b.reset(blk["robot"])
     return b
 
 
@@ -459,6 +474,34 @@ def test_the_heading_holds_branches_were_exercised() -> None:
         if p_lim is not None:
             assert high > 100 and low > 100, (high, low)
         assert compare("yaw", b, TWINS[type(b)], 1, rows=_yaw_inputs(1, b._k)) == -1  # from this state, on more rows
+
+
+def test_the_turn_feedforward_and_the_gyro_damping_were_exercised() -> None:
+    """Issue 14's study options: the turn feed-forward acts (its probe), its gate sees sliding tyres (held or
+    dropped); the heading hold's "gyro" and "saturated" rate terms differ from C_omega's rule while slipping."""
+    from pr_sim.controllers.roll_robust import HOLD
+    from pr_sim.sim.compiled.twins import TWINS
+
+    for gate in ("hold", "zero"):
+        b = _turn_ff(gate, "mean")
+        ffs, gated = [], 0
+        for meas, u in _inputs(4, 0.2):
+            b.update(meas, u[2])
+            if b.mode != HOLD:  # not HOLD with its zero command
+                ffs.append(b.probe[2])
+                omega_z = sum(w * g for w, g in zip(b._wz, (meas.gyro_x, meas.gyro_y, meas.gyro_z)))
+                gated += abs(b._r_d * (meas.wheel_speed_right - meas.wheel_speed_left) - omega_z) > b._slip
+        assert gated > 100 and len(set(ffs)) > 100, (gate, gated)
+        assert compare("roll", b, TWINS[type(b)], 5, None, 0, 0.2) == -1
+    outs = {}
+    for sd in ("wheels", "gyro", "saturated"):
+        h = _heading()
+        h.slip_damping = sd
+        h.p = replace(h.p, int_limit=0.02)
+        outs[sd] = [h.update(meas, u[1]) for meas, u in _yaw_inputs(0, h._k)]
+        assert compare("yaw", h, TWINS[type(h)], 1, rows=_yaw_inputs(1, h._k)) == -1
+    for sd in ("gyro", "saturated"):
+        assert sum(a != b for a, b in zip(outs[sd], outs["wheels"])) > 100, sd
 
 
 def test_the_robust_loops_modes_were_exercised() -> None:

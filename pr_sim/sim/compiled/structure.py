@@ -68,10 +68,10 @@ FINGERPRINTS: dict[type, str] = {
     NoRollTorque: "19025afc3fb264c3",
     PreviewRollController: "4a32aa94a32df20a",
     FollowerBlock: "6f532d254933f2e9",
-    RobustLateralAccelController: "2e49a3b71bdcf4ad",
+    RobustLateralAccelController: "b46a25531eb5fcbe",
     AdaptiveLateralAccelController: "92faf63b359e330b",
     ScheduledWipController: "a8f25bc50f0a18fd",
-    HeadingHoldController: "8d3d66c76c302f18",
+    HeadingHoldController: "2dcb489589392eea",
 }
 """The fingerprint of each block's code (its MRO's methods, :data:`HELPERS`' too) when its twin was last checked
 bit for bit; Fig4Controller's: the diagram's order of calls, which the kernel copies."""

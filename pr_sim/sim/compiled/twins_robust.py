@@ -37,7 +37,7 @@ def pack(b: RobustLateralAccelController, cp: np.ndarray, cs: np.ndarray, arr: d
     cs[list(_STATE)] = (b.housing_rate, float(b.mode), b._hold_until, b._tau, b.hold_steps, b.recover_steps,
                         b.stop_entries, ld._gx_prev, ld.transfer, ld.total, ld.left, ld.right, ld.f_cg_y,
                         bo.offset, bo.a_d, bo._gx_prev, *pv, rec._int, rec._last)
-    mh = getattr(b, "_ff_mh", 0.0)  # the turn feed-forward (issue 14's study option; off: 0)
+    mh = b._ff_mh  # the turn feed-forward (a study option; off: 0)
     cp[B.RB_FFMH] = mh
     if mh > 0.0:
         cp[[B.RB_G, B.RB_RD, B.RB_SLIP, B.RB_FFGATE, B.RB_FFVMIN]] = (
@@ -58,7 +58,7 @@ def unpack(b: RobustLateralAccelController, cs: np.ndarray, arr: dict[str, np.nd
     if po is not None:
         po._x1, po._x2, po._y1, po._y2, po._gx_prev, po.d_hat = x1, x2, y1, y2, gxp, d
     rec._int, rec._last = i, last
-    if getattr(b, "_ff_mh", 0.0) > 0.0:
+    if b._ff_mh > 0.0:
         if cs[B.RB_FFATTOK]:
             b._att = (float(cs[B.RB_FFATTR]), float(cs[B.RB_FFATTP]))
             b._wz = (float(cs[B.RB_WZ0]), float(cs[B.RB_WZ1]), float(cs[B.RB_WZ2]))

@@ -24,7 +24,7 @@ def pack(b: HeadingHoldController, cp: np.ndarray, cs: np.ndarray, arr: dict[str
     cp[[B.Y_K, B.Y_SLIP, B.Y_THR, B.Y_HOLD, B.Y_KR, B.Y_KI, B.Y_DT, B.Y_ILIM, B.Y_NPR, B.YH_ON, B.YH_WS]] = (
         b._k, float(slip), p.slip_threshold if slip else 0.0, p.slip_hold, p.k_rate, p.k_int, p.dt, p.int_limit,
         len(HeadingHoldController.signals), 1.0, float(b.while_slipping))
-    cp[B.YH_SD] = _SLIP_DAMPING[getattr(b, "slip_damping", "wheels")]  # issue 14's study option
+    cp[B.YH_SD] = _SLIP_DAMPING[b.slip_damping]  # a study option
     ok = not (math.isnan(b._att[0]) or math.isnan(b._att[1]))
     cs[[B.Y_OMEGA, B.YH_PSI, B.Y_SLIPPING, B.Y_TRUST, B.Y_ATT_OK, B.Y_ATT_R, B.Y_ATT_P, B.Y_W0, B.Y_W1, B.Y_W2]] = (
         b.omega, b.heading_error, float(b.slipping), b._trust_at, float(ok), b._att[0], b._att[1], *b._w)

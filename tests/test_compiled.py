@@ -1,10 +1,13 @@
 """The compiled fast path is bit-identical to the Python loop: the same trace.parquet bytes, the same metrics.
 
 On the paper's turn 1 (flat-turn), the bump, a baggage run with [[payload]] events, a course with a lateral
-push and a kerb course, and the roll-angle and locked robots; the preview C_roll with C_WIP's feed-forward on
+push and kerb courses (the course suite's configuration: the robust C_roll with C_omega's heading hold, and two
+kerb-study variants), and the roll-angle and locked robots; the preview C_roll with C_WIP's feed-forward on
 the turn; following a person (follow-zigzag: the leg tracker's scan and path following in Python at the steps
-the kernel stops in, its preview replanned 100 times a second); a sensor delay, the scheduled C_WIP and the
-robust C_roll fall back to the Python path and say so; C_omega's heading hold on a kerb course and turn 1; the same seed twice gives the same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
+the kernel stops in, its preview replanned 100 times a second; leg-tracker-kerb over a kerb); the adaptive C_roll
+with its balance trim and the scheduled C_WIP (flat-turn-load); a sensor delay, --isolate, a user's C_roll and
+the robust C_roll's paper core fall back to the Python path and say so; the same seed twice gives the same bytes.
+Which engine ran is in metrics.json (``engine``, ``engine_note``).
 """
 from __future__ import annotations
 

@@ -8,8 +8,8 @@ otherwise ``python``, with the reason (metrics.json ``engine`` and
 ``engine_note``, and ``pr-sim bench``). See docs/performance.md.
 
 Supported: Fig. 4 with every built-in block (R, C_WIP with or without
-the feed-forward and the scheduled gains, C_omega, Q, each built-in C_roll,
-the follower) or a user's C_roll with a twin; sensors without transport
+the feed-forward and the scheduled gains, C_omega or its heading hold, Q,
+each built-in C_roll, the followers) or a user's C_roll with a twin; sensors without transport
 delay, faults or a slower accelerometer/gyro refresh (the attitude output's
 refresh and the internal low-pass are supported); events (pushes, payload,
 actuator faults) and the world tick (person, range finder), run by Python

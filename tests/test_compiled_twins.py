@@ -419,7 +419,8 @@ def test_twin_matches_its_block_bit_for_bit(cls: type) -> None:
             ad = ov.pop("adaptive", {})
             a, b = (_adaptive(block, ad, **ov) for _ in range(2))
             assert type(a) is cls
-            assert compare_two("roll", a, b, TWINS[cls], 0, joint, mild, rows) == -1, f"{block} {pv} differs from its twin"
+            assert compare_two("roll", a, b, TWINS[cls], 0, joint, mild, rows) == -1, \
+                f"{block} {pv} differs from its twin"
             continue
         if slot == "wip-scheduled":
             w = _blocks("lateral-accel-adaptive", wip_design="scheduled", **block)["wip"]
@@ -448,6 +449,17 @@ def test_the_guard_and_the_slip_check_were_exercised() -> None:
         yaw.update(meas, u[1])
         slips += yaw.slipping
     assert slips > 50
+    # the random rows keep C_omega slipping nearly throughout; rows with slip bursts reach its re-trust and PI too
+    yaw = _blocks("lateral-accel")["yaw"]
+    slips = trusted = 0
+    was = False
+    for meas, u in _yaw_inputs(0, yaw._k):
+        yaw.update(meas, u[1])
+        slips += yaw.slipping
+        trusted += was and not yaw.slipping
+        was = yaw.slipping
+    assert slips > 200 and trusted > 5 and 3000 - slips > 500
+    assert compare("yaw", yaw, TWINS[type(yaw)], 1, rows=_yaw_inputs(1, yaw._k)) == -1
 
 
 def test_the_heading_holds_branches_were_exercised() -> None:

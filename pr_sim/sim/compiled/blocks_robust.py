@@ -6,8 +6,9 @@ rate, :class:`~pr_sim.controllers.wheel_load.WheelLoadEstimator`), the
 balance-angle and external-torque observers
 (:mod:`pr_sim.controllers.roll_balance`) and the recovery roll-angle PID
 (:func:`pr_sim.sim.compiled.blocks.roll_angle`, its numbers at the ``A_*``
-indices), the turn feed-forward (``turn_ff``, a study option). The numbers are at the ``RB_*``, ``LD_*``, ``BO_*``, ``PO_*``
-indices of :mod:`pr_sim.sim.compiled.blocks`.
+indices), the turn feed-forward (``turn_ff``, a study option). The numbers
+are at the ``RB_*``, ``LD_*``, ``BO_*``, ``PO_*`` indices of
+:mod:`pr_sim.sim.compiled.blocks`.
 """
 from __future__ import annotations
 

@@ -102,7 +102,7 @@ class CompiledDriver:
         ev, ev_i, w_next = lp.events, lp._ev_i, lp._w_next
         next_ev = ev[ev_i].step if ev_i < len(ev) else -1
         world_tick = lp.world.tick if lp.world is not None else None
-        s, ctx, pk = lp.sensors, lp.ctx, self.pk
+        s, pk = lp.sensors, self.pk
         row0, k0, resume = lp.base, k, 0
         status, reason = Status.OK, ""
         fidx, fkind, fval = self._faults()
@@ -116,15 +116,9 @@ class CompiledDriver:
         try:
             with (L.Watchdog() if alone else contextlib.nullcontext(watch)) as intr:
                 while k < k_stop:
-                    while k == next_ev:
-                        ev[ev_i].apply(m, d, ctx)
-                        ev_i += 1
-                        next_ev = ev[ev_i].step if ev_i < len(ev) else -1
-                        mujoco.mj_step1(m, d)
-                        mujoco.mj_forwardSkip(m, d, L._STAGE_VEL, 0)
+                    if k == next_ev:
+                        ev_i, next_ev = self._events_at(k, ev_i)
                         fidx, fkind, fval = self._faults()
-                        if s._general:
-                            raise RuntimeError("an event switched the sensors to their general path mid-run")
                     if k == w_next:
                         w_next = world_tick(m, d, k)
                     if k >= s._bn:
@@ -172,6 +166,23 @@ class CompiledDriver:
         elif k >= n:
             lp.done = True
         return k - k0
+
+    def _events_at(self, k: int, ev_i: int) -> tuple[int, int]:
+        """Apply the events due at step k (from ``ev_i`` on) as the Python loop does; (next index, its step or -1)."""
+        from pr_sim.sim import loop as L
+
+        lp = self.loop
+        m, d, ev = lp.m, lp.d, lp.events
+        next_ev = k
+        while k == next_ev:
+            ev[ev_i].apply(m, d, lp.ctx)
+            ev_i += 1
+            next_ev = ev[ev_i].step if ev_i < len(ev) else -1
+            mujoco.mj_step1(m, d)
+            mujoco.mj_forwardSkip(m, d, L._STAGE_VEL, 0)
+            if lp.sensors._general:
+                raise RuntimeError("an event switched the sensors to their general path mid-run")
+        return ev_i, next_ev
 
     def _python_instant(self, code: int, k: int) -> tuple[int, Status, str]:
         """(how the kernel resumes step k, status, reason) after a pause: the blocks' Python part done."""

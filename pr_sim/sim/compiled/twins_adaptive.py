@@ -94,8 +94,9 @@ def unpack(b: AdaptiveLateralAccelController, cs: np.ndarray, arr: dict[str, np.
     b._est._z = [z[0:12], z[12:24]]
     trim = b._trim
     if trim is not None:
+        vals = cs[list(_TRIM)].tolist()
         (trim.a_d_static, trim.omega2_slow, trim.gz, trim.tau_static, trim.tau_offset, trim._off_live, trim._off_mark,
-         trim._straight_t, l0, l1, trim.delta, trim.omega2, s0, s1, s2, s3, i1, i2, cnt, full) = cs[list(_TRIM)].tolist()
+         trim._straight_t, l0, l1, trim.delta, trim.omega2, s0, s1, s2, s3, i1, i2, cnt, full) = vals
         trim.lever = [l0, l1]
         m = trim._means
         m.sums = [s0, s1, s2, s3]

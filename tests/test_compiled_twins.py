@@ -346,8 +346,9 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
                                              ("roll-two", "lateral-accel-adaptive",
                                               {"trim": True, "adaptive": {"fallback_ref": "balance", "dither_cap": 0.9,
                                                                           "damping_rate": "washout"}}),
-                                             ("roll-two", "lateral-accel-adaptive",
-                                              {"trim": True, "adaptive": {"fallback_ref": "held"}}),
+                                             *(("roll-two", "lateral-accel-adaptive",
+                                                {"trim": True, "adaptive": {"fallback_ref": ref}})
+                                               for ref in ("held", "upright", "auto-held")),
                                              ("roll-two", "lateral-accel-adaptive", {"adaptive": {"trim": None}}),
                                              ("roll-two", "lateral-accel-adaptive",
                                               {"trim": True, "adaptive": {"trim": None, "fallback_ref": "balance"}})],
@@ -566,7 +567,8 @@ def test_the_adaptive_loops_branches_were_exercised(monkeypatch: pytest.MonkeyPa
 def test_the_balance_trims_branches_were_exercised() -> None:
     """The adaptive C_roll's balance trim learns the offset's torque driving straight and adapts both levers in the
     steady turns, frozen while the fallback holds; the fallback starts in a turn and holds the sensors' balance
-    angle there ("auto"), the held roll driving straight; the dither's cap and the Euler-rate damping act."""
+    angle there ("auto"), the upright driving straight (the held roll with "auto-held"); the dither's cap and the
+    Euler-rate damping act."""
     from pr_sim.sim.compiled.twins import TWINS
 
     a, b = (_adaptive("lateral-accel-adaptive", {}) for _ in range(2))
@@ -584,6 +586,22 @@ def test_the_balance_trims_branches_were_exercised() -> None:
     assert trim.tau_offset != 0.0 and trim.lever[0] != 0.0 and trim.lever[1] != 0.0, (trim.tau_offset, trim.lever)
     assert a.fallbacks >= 1 and a.fallback_steps > 500
     assert any(bal and w2 > 0.09 for bal, w2 in refs) and any(not bal and w2 < 0.09 for bal, w2 in refs)
+    for ref, straight in (("auto", 0.0), ("auto-held", None)):  # what the fallback holds driving straight
+        a = _adaptive("lateral-accel-adaptive", {"fallback_ref": ref})
+        held = []
+        orig = a._fallback_ref
+
+        def spy2(orig: Any = orig, a: Any = a, held: list[float] = held) -> float:
+            r = orig()
+            if a._trim.omega2_slow < 0.09:
+                held.append(r)
+            return r
+
+        a._fallback_ref = spy2
+        for meas, u in _trim_inputs(0):
+            a.update(meas, u[2])
+        assert held and (all(r == 0.0 for r in held) if straight == 0.0 else all(r == a._hold_ref for r in held))
+        assert straight == 0.0 or a._hold_ref != 0.0
     c = _adaptive("lateral-accel-adaptive", {"dither_cap": 0.9})
     assert c.scale > 0.9 or c.adaptive.s_min > 0.9  # the cap is below the gain scale: it acts
 

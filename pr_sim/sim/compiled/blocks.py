@@ -52,7 +52,7 @@ SW_ON, SW_NKP, SW_NKW, SW_NKPR, SW_NKI, SW_EKP, SW_EKW, SW_EKPR, SW_EKI, SW_JL, 
 # own PI), its heading term while a wheel slips
 Y_NPR, YH_ON, YH_WS = 123, 124, 125
 # lateral-accel-adaptive's dither cap, damping rate (1: the Euler rate, 0: the washed-out gyro), fallback reference
-# (0 held, 1 balance, 2 auto) and its turn rate squared, g; its balance trim (roll_trim.py; TR_ON = 0: none), the
+# (0 held, 1 balance, 2 auto, 3 upright, 4 auto-held) and its turn rate squared, g; its balance trim (roll_trim.py; TR_ON = 0: none), the
 # trim's two running means of TR_N1 and TR_N2 samples in SNAP from TR_R0 on
 AD_DCAP, AD_EULER, AD_FBREF, AD_FTR2, AD_G = range(126, 131)
 (TR_ON, TR_N1, TR_N2, TR_R0, TR_DT, TR_G, TR_STR2, TR_TURN2, TR_AR, TR_AOFF, TR_AST, TR_HOLD, TR_STOL, TR_SETTLE,

@@ -199,10 +199,12 @@ def _damping_rate(cp, cs, mv):
 @njit(cache=True, nogil=True)
 def _fallback_ref(cp, cs):
     """AdaptiveLateralAccelController._fallback_ref: the roll the fallback holds [rad]."""
-    mode = cp[AD_FBREF]
+    mode = cp[AD_FBREF]  # 0 held, 1 balance, 2 auto, 3 upright, 4 auto-held
     turning = cp[TR_ON] != 0.0 and cs[TR_O2S] >= cp[AD_FTR2]
-    if (mode == 1.0 or (mode == 2.0 and turning)) and math.isfinite(cs[AD_BALLP]):
+    if (mode == 1.0 or ((mode == 2.0 or mode == 4.0) and turning)) and math.isfinite(cs[AD_BALLP]):
         return cs[AD_BALLP]
+    if mode == 2.0 or mode == 3.0:
+        return 0.0  # upright: the straight balance
     return cs[AD_HOLDREF]
 
 

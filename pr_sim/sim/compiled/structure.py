@@ -69,7 +69,7 @@ FINGERPRINTS: dict[type, str] = {
     PreviewRollController: "4a32aa94a32df20a",
     FollowerBlock: "6f532d254933f2e9",
     RobustLateralAccelController: "b46a25531eb5fcbe",
-    AdaptiveLateralAccelController: "92faf63b359e330b",
+    AdaptiveLateralAccelController: "144190ff841514ec",
     ScheduledWipController: "a8f25bc50f0a18fd",
     HeadingHoldController: "2dcb489589392eea",
 }

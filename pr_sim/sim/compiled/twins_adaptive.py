@@ -23,7 +23,7 @@ _STATE = (B.AD_T0, B.AD_GXP, B.AD_GSEEN, B.AD_ROLLLP, B.AD_NEXT, B.AD_SAT, B.AD_
 _TRIM = (B.TR_ASTAT, B.TR_O2S, B.TR_GZ, B.TR_TAUS, B.TR_TAUOFF, B.TR_OFFLIVE, B.TR_OFFMARK, B.TR_STRT, B.TR_LEV0,
          B.TR_LEV1, B.TR_DELTA, B.TR_O2, B.TR_S0, B.TR_S0 + 1, B.TR_S0 + 2, B.TR_S0 + 3, B.TR_I1, B.TR_I2, B.TR_CNT,
          B.TR_FULL)
-_FALLBACK_REF = {"held": 0.0, "balance": 1.0, "auto": 2.0}
+_FALLBACK_REF = {"held": 0.0, "balance": 1.0, "auto": 2.0, "upright": 3.0, "auto-held": 4.0}
 
 
 def pack(b: AdaptiveLateralAccelController, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:

@@ -163,7 +163,7 @@ def test_the_robust_roll_loop_is_bit_identical_on_the_turn_and_the_courses(tmp_p
     assert fa.metrics["engine"] == "compiled" and "RobustLateralAccelController" in fa.metrics["engine_note"]
     for name in ("push-stand-100N-left", "kerb-2cm-1.11-left"):
         course, ctl = _course(name)
-        py, fa = _same(course.scenario, dict(ctl["robust"]), tmp_path / name)
+        py, fa = _same(course.scenario, dict(ctl["robust-heading"]), tmp_path / name)
         assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
         roll = fa.sim.controller.roll
         assert roll.hold_steps + roll.recover_steps > 0 or abs(roll.push.d_hat) > 0.0, name  # its modes ran
@@ -182,12 +182,12 @@ def _slip_steps(run: Any) -> int:
 
 
 def test_the_heading_hold_is_bit_identical_on_a_kerb_and_turn_1(tmp_path: Path) -> None:
-    """C_omega's heading hold (yaw_controller = "heading"): the course suite's configuration over a 3 cm kerb at
+    """C_omega's heading hold (yaw_controller = "heading"): the suite's robust-heading configuration over a 3 cm kerb at
     1.11 m/s (the kerb's yaw kick: its slip check re-synchronises the wheels while the heading term turns the robot
     back), and turn 1 with the paper's C_roll."""
     course, ctl = _course("kerb-3cm-1.11-left")
-    assert ctl["robust"]["yaw_controller"] == "heading"
-    py, fa = _same(course.scenario, dict(ctl["robust"]), tmp_path / "kerb")
+    assert ctl["robust-heading"]["yaw_controller"] == "heading"
+    py, fa = _same(course.scenario, dict(ctl["robust-heading"]), tmp_path / "kerb")
     assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
     assert "HeadingHoldController" in fa.metrics["engine_note"]
     assert _slip_steps(fa) > 10  # the kerb's kick: the slip branch ran
@@ -198,14 +198,14 @@ def test_the_heading_hold_is_bit_identical_on_a_kerb_and_turn_1(tmp_path: Path) 
 
 
 def _variant_run(course: Any, variant: str, engine: str, out: Path) -> tuple[Any, bytes]:
-    """A course in the suite's robust configuration with a kerb-study variant (pr_sim.experiment.course_kerb)."""
+    """A course in the suite's robust-heading configuration with a kerb-study variant (course_kerb)."""
     import os
 
     from pr_sim.experiment.course_kerb import VARIANTS, _apply
     from pr_sim.experiment.courses import CONTROLLERS
     from pr_sim.experiment.runner import finish, prepare, split_blocks
 
-    ov = {**CONTROLLERS["robust"], **({"engine": "compiled"} if engine == "compiled" else {})}
+    ov = {**CONTROLLERS["robust-heading"], **({"engine": "compiled"} if engine == "compiled" else {})}
     old = os.environ.pop("PR_SIM_ENGINE", None)
     if engine == "python":
         os.environ["PR_SIM_ENGINE"] = "python"
@@ -224,7 +224,7 @@ def _variant_run(course: Any, variant: str, engine: str, out: Path) -> tuple[Any
 @pytest.mark.parametrize("variant", ["yaw-gyro+turn-ff-hold", "yaw-saturated+turn-ff-min"])
 def test_the_kerb_studys_variants_are_bit_identical(tmp_path: Path, variant: str) -> None:
     """Issue 14's study options (the heading hold's slip_damping, lateral-accel-robust's turn_ff and its gate) on
-    the 3 cm kerb at 1.5 m/s, compiled."""
+    the 3 cm kerb at 1.5 m/s in the suite's robust-heading configuration, compiled."""
     course, _ = _course("kerb-3cm-1.5-left")
     py, py_bytes = _variant_run(course, variant, "python", tmp_path / "py")
     fa, fa_bytes = _variant_run(course, variant, "compiled", tmp_path / "fast")
@@ -236,6 +236,19 @@ def test_the_kerb_studys_variants_are_bit_identical(tmp_path: Path, variant: str
     assert (fa.result.status, fa.result.reason) == (py.result.status, py.result.reason)
     ff = fa.result.probe[:, list(fa.result.probe_names).index("tau_ff")]  # the turn feed-forward [N m]
     assert _slip_steps(fa) > 10 and np.abs(ff).max() > 1.0
+
+
+def test_the_course_suites_configuration_runs_as_the_python_path_says(tmp_path: Path) -> None:
+    """The suite's robust configuration (C_omega through the gripping wheel, controllers/yaw_grip.py, and its own
+    Q) on the 3 cm kerb at 1.5 m/s: the same bits on both engines, and the engine it took says why."""
+    course, ctl = _course("kerb-3cm-1.5-left")
+    assert ctl["robust"]["yaw_controller"] == "grip"
+    py, fa = _same(course.scenario, dict(ctl["robust"]), tmp_path)
+    if fa.metrics["engine"] == "python":  # no twin: the run says which block
+        assert "GripYawController has no compiled twin" in fa.metrics["engine_note"]
+    else:
+        assert "GripYawController" in fa.metrics["engine_note"] and "GripMixer" in fa.metrics["engine_note"]
+        assert np.any(fa.result.probe[:, list(fa.result.probe_names).index("grip_side")] != 0.0)
 
 
 def test_the_baggage_configuration_is_bit_identical(tmp_path: Path) -> None:

@@ -379,10 +379,10 @@ def _turn_ff(gate: str, v: str) -> Any:
 
 
 def _heading() -> Any:
-    """C_omega's heading hold as the course suite's configuration builds it."""
+    """C_omega's heading hold as the course suite's robust-heading configuration builds it."""
     from pr_sim.experiment.courses import CONTROLLERS
 
-    cfg = dict(CONTROLLERS["robust"])
+    cfg = dict(CONTROLLERS["robust-heading"])
     return _blocks(cfg.pop("roll_controller"), **cfg)["yaw"]
 
 

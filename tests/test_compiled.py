@@ -238,17 +238,17 @@ def test_the_kerb_studys_variants_are_bit_identical(tmp_path: Path, variant: str
     assert _slip_steps(fa) > 10 and np.abs(ff).max() > 1.0
 
 
-def test_the_course_suites_configuration_runs_as_the_python_path_says(tmp_path: Path) -> None:
-    """The suite's robust configuration (C_omega through the gripping wheel, controllers/yaw_grip.py, and its own
-    Q) on the 3 cm kerb at 1.5 m/s: the same bits on both engines, and the engine it took says why."""
-    course, ctl = _course("kerb-3cm-1.5-left")
-    assert ctl["robust"]["yaw_controller"] == "grip"
-    py, fa = _same(course.scenario, dict(ctl["robust"]), tmp_path)
-    if fa.metrics["engine"] == "python":  # no twin: the run says which block
-        assert "GripYawController has no compiled twin" in fa.metrics["engine_note"]
-    else:
+def test_the_course_suites_configuration_is_bit_identical(tmp_path: Path) -> None:
+    """The suite's robust configuration (C_omega through the gripping wheel, controllers/yaw_grip.py, with its own
+    Q, and lateral-accel-robust) on the 3 cm kerb at 1.5 m/s and a 150 N push in the turn: compiled, and a wheel
+    was taken as the gripping one."""
+    for name in ("kerb-3cm-1.5-left", "push-turn-150N-1.11-outward"):
+        course, ctl = _course(name)
+        assert ctl["robust"]["yaw_controller"] == "grip"
+        py, fa = _same(course.scenario, dict(ctl["robust"]), tmp_path / name)
+        assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
         assert "GripYawController" in fa.metrics["engine_note"] and "GripMixer" in fa.metrics["engine_note"]
-        assert np.any(fa.result.probe[:, list(fa.result.probe_names).index("grip_side")] != 0.0)
+        assert np.any(fa.result.probe[:, list(fa.result.probe_names).index("grip_side")] != 0.0), name
 
 
 def test_the_baggage_configuration_is_bit_identical(tmp_path: Path) -> None:

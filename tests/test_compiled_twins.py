@@ -72,12 +72,15 @@ def _py_call(slot: str, block: Any, meas: Measurements, u: tuple) -> Any:
         return block.update(meas, omega_ref)
     if slot == "mixer":
         return block.update(meas, taus)
+    if slot == "mixer-grip":  # the grip block's Q: (tau_v, (tau_yaw_L, tau_yaw_R))
+        return block.update(meas, (taus[0] + taus[1], taus))
     return block.update(meas, theta_ref)
 
 
 def _twin_input(slot: str, u: tuple) -> Any:
     v_ref, omega_ref, theta_ref, taus = u
-    return {"R": References(v_ref, omega_ref), "wip": v_ref, "yaw": omega_ref, "mixer": taus}.get(slot, theta_ref)
+    return {"R": References(v_ref, omega_ref), "wip": v_ref, "yaw": omega_ref, "mixer": taus,
+            "mixer-grip": (taus[0] + taus[1], taus)}.get(slot, theta_ref)
 
 
 def _bits(x: Any) -> bytes:
@@ -305,6 +308,7 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
     from pr_sim.controllers.wip_robust import ScheduledWipController
     from pr_sim.controllers.yaw_heading import HeadingHoldController
+    from pr_sim.controllers.yaw_grip import GripMixer, GripYawController
 
     lat, ang, none = _blocks("lateral-accel"), _blocks("roll-angle"), _blocks("none")
     no_guard = _blocks("lateral-accel", lift_guard_rate=0.0)["roll"]
@@ -327,12 +331,17 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     heading_gyro, heading_sat = _heading(), _heading()  # issue 14's study options: damp the gyro's yaw rate
     heading_gyro.slip_damping, heading_sat.slip_damping = "gyro", "saturated"
     heading_sat.p = replace(heading_sat.p, int_limit=0.02)  # (while the heading term is on its limit)
+    grip_1, grip_no_slip = _grip(), _grip()  # C_omega through the gripping wheel (the suite's configuration)
+    grip_1.grip_gain = 1.0
+    grip_no_slip.p = replace(grip_no_slip.p, slip_threshold=None)
     return {ReferenceGenerator: [("R", lat["R"])],
             WipController: [("wip", lat["wip"]), ("wip", ff[0], _preview(1), 10), ("wip", ff[1], timeline, 0),
                             ("wip", ff[2], None, 0)],
             YawRateController: [("yaw", ang["yaw"]), ("yaw", no_slip)], Mixer: [("mixer", lat["mixer"])],
             HeadingHoldController: [("yaw", heading), ("yaw", heading_no_slip), ("yaw", heading_off),
                                     ("yaw", heading_gyro), ("yaw", heading_sat)],
+            GripYawController: [("yaw", _grip()), ("yaw", grip_1), ("yaw", grip_no_slip)],
+            GripMixer: [("mixer-grip", _blocks("lateral-accel-robust", yaw_controller="grip")["mixer"])],
             LateralAccelRollController: [("roll", lat["roll"]), ("roll", no_guard)],
             RollAngleController: [("roll", ang["roll"])], NoRollTorque: [("roll", none["roll"])],
             PreviewRollController: [("roll", pre[0], _preview(2), 10), ("roll", pre_no_guard, _preview(3), 7),
@@ -376,6 +385,15 @@ def _turn_ff(gate: str, v: str) -> Any:
     b.params = replace(b.params, turn_ff=True, turn_ff_gate=gate, turn_ff_v=v)
     b.reset(blk["robot"])
     return b
+
+
+def _grip() -> Any:
+    """C_omega through the gripping wheel as the course suite's robust configuration builds it."""
+    from pr_sim.experiment.courses import CONTROLLERS
+
+    cfg = dict(CONTROLLERS["robust"])
+    assert cfg["yaw_controller"] == "grip"
+    return _blocks(cfg.pop("roll_controller"), **cfg)["yaw"]
 
 
 def _heading() -> Any:
@@ -487,6 +505,23 @@ def test_the_heading_holds_branches_were_exercised() -> None:
         if p_lim is not None:
             assert high > 100 and low > 100, (high, low)
         assert compare("yaw", b, TWINS[type(b)], 1, rows=_yaw_inputs(1, b._k)) == -1  # from this state, on more rows
+
+
+def test_the_grip_blocks_branches_were_exercised() -> None:
+    """C_omega through the gripping wheel: both wheels rolling, each wheel taken as the gripping one in the slip
+    bursts, the encoders trusted again after them; compared with its twin on those rows."""
+    from pr_sim.sim.compiled.twins import TWINS
+
+    b = _grip()
+    sides = {-1: 0, 0: 0, 1: 0}
+    trusted, was = 0, False
+    for meas, u in _yaw_inputs(0, b._k):
+        b.update(meas, u[1])
+        sides[b.grip_side] += 1
+        trusted += was and not b.slipping
+        was = b.slipping
+    assert min(sides.values()) > 50 and trusted > 5, (sides, trusted)
+    assert compare("yaw", b, TWINS[type(b)], 1, rows=_yaw_inputs(1, b._k)) == -1
 
 
 def test_the_turn_feedforward_and_the_gyro_damping_were_exercised() -> None:

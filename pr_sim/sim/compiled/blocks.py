@@ -60,7 +60,9 @@ AD_DCAP, AD_EULER, AD_FBREF, AD_FTR2, AD_G = range(126, 131)
 # lateral-accel-robust's turn feed-forward (RobustParams.turn_ff; RB_FFMH = 0: off): gate 0 none, 1 hold, 2 zero; v
 # 0 mean, 1 min; C_omega's heading hold's rate term while slipping (0 wheels, 1 gyro, 2 saturated)
 RB_FFMH, RB_G, RB_RD, RB_SLIP, RB_FFGATE, RB_FFVMIN, YH_SD = range(148, 155)
-NCP = 155
+# C_omega through the gripping wheel (yaw_grip.py; YG_ON = 0: not it): grip gain, the IMU's height, g, r, d
+YG_ON, YG_GG, YG_H, YG_G, YG_R, YG_D = range(155, 161)
+NCP = 161
 # --- state vector cs ---
 W_PITCH, W_V, W_INT, W_INIT, W_ROLL, W_COS, W_SIN = 0, 1, 2, 3, 4, 5, 6
 Y_OMEGA, Y_INT, Y_SLIPPING, Y_TRUST, Y_ATT_OK, Y_ATT_R, Y_ATT_P, Y_W0, Y_W1, Y_W2 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
@@ -93,7 +95,9 @@ AD_BALLP, AD_KPNOW = 136, 137
  TR_S0, TR_S1, TR_S2, TR_S3, TR_I1, TR_I2, TR_CNT, TR_FULL) = range(138, 158)
 RB_FFATTOK, RB_FFATTR, RB_FFATTP, RB_WZ0, RB_WZ1, RB_WZ2, RB_FFHOLD = range(158, 165)
 """The turn feed-forward's attitude (held at 100 Hz), world z in the body frame and its last value [N m]."""
-NCS = 165
+YG_VHAT, YG_VIMU, YG_SIDE = range(165, 168)
+"""The grip block's forward speed [m/s] (and the IMU's) and which wheel grips (0 both, -1 left, +1 right)."""
+NCS = 168
 
 ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW, ROLL_ROBUST, ROLL_ADAPTIVE = 0, 1, 2, 3, 4, 5, 6
 """C_roll twins (``cp[ROLL_KIND]``); ROLL_USER: a user's kernel (see docs/performance.md)."""

@@ -196,6 +196,10 @@ def _wheels(cp, cs, mv, v_ref, omega_ref, pr, WF, WX, po, nw):
     pw = po + 1
     tau_v = B.wip(cp, cs, mv, v_ref, pr[pw:pw + nw], WF, WX)
     py = pw + nw
+    if cp[B.YG_ON] != 0.0:  # C_omega through the gripping wheel, and its Q: eq. (1) per wheel
+        yl, yr = BY.yaw_grip(cp, cs, mv, omega_ref, pr[py:py + 4])
+        k = cp[B.Q_K]
+        return 0.5 * tau_v - k * yl, 0.5 * tau_v + k * yr, theta_ref
     if cp[B.YH_ON] != 0.0:
         tau_w = BY.yaw_heading(cp, cs, mv, omega_ref, pr[py:py + 2])
     else:

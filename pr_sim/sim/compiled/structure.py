@@ -36,6 +36,7 @@ from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.speed_plan import SpeedPlan
 from pr_sim.controllers.wip_feedforward import PitchPlan
 from pr_sim.controllers.wip_robust import ScheduledWipController, blend
+from pr_sim.controllers.yaw_grip import GripMixer, GripYawController
 from pr_sim.controllers.yaw_heading import HeadingHoldController
 from pr_sim.controllers.yaw_rate import YawRateController
 from pr_sim.sim.compiled.fingerprint import fingerprint
@@ -44,7 +45,7 @@ TWINNED: dict[type, str] = {ReferenceGenerator: "R", WipController: "wip", YawRa
                             LateralAccelRollController: "roll", RollAngleController: "roll", NoRollTorque: "roll",
                             PreviewRollController: "roll", FollowerBlock: "follower", RobustLateralAccelController: "roll",
                             AdaptiveLateralAccelController: "roll", ScheduledWipController: "wip",
-                            HeadingHoldController: "yaw"}
+                            HeadingHoldController: "yaw", GripYawController: "yaw", GripMixer: "mixer"}
 """The block classes with a compiled twin, and their slot in Fig. 4."""
 
 SLOTS = ("R", "wip", "yaw", "mixer", "roll", "follower")
@@ -72,6 +73,8 @@ FINGERPRINTS: dict[type, str] = {
     AdaptiveLateralAccelController: "144190ff841514ec",
     ScheduledWipController: "a8f25bc50f0a18fd",
     HeadingHoldController: "2dcb489589392eea",
+    GripYawController: "1cabdad6bb6343eb",
+    GripMixer: "88c30aaf8638effb",
 }
 """The fingerprint of each block's code (its MRO's methods, :data:`HELPERS`' too) when its twin was last checked
 bit for bit; Fig4Controller's: the diagram's order of calls, which the kernel copies."""
@@ -88,10 +91,12 @@ def unsupported_config(b: Any) -> str:
 
 def unsupported_diagram(c: Fig4Controller) -> str:
     """Why the diagram's wiring is beyond the kernel ('' if it is not): the scheduled C_WIP reads the adaptive
-    C_roll's load estimate."""
+    C_roll's load estimate; the grip block's yaw torques go through its own Q."""
     if type(c.wip) is ScheduledWipController and (c.wip.source is not c.roll
                                                   or type(c.roll) is not AdaptiveLateralAccelController):
         return "the scheduled C_WIP reads a load estimate the kernel does not have (only the adaptive C_roll's)"
+    if (type(c.yaw) is GripYawController) != (type(c.mixer) is GripMixer):
+        return "the kernel runs GripYawController only with its own Q, GripMixer (and GripMixer only with it)"
     return ""
 
 

@@ -263,6 +263,10 @@ def _register_more() -> None:
     from pr_sim.sim.compiled import twins_yaw as TY
 
     register_twin(HeadingHoldController, Twin(TY.pack, TY.unpack, "yaw", TY.step))
+    from pr_sim.controllers.yaw_grip import GripMixer, GripYawController
+
+    register_twin(GripYawController, Twin(TY.pack_grip, TY.unpack_grip, "yaw", TY.step_grip))
+    register_twin(GripMixer, Twin(TY.pack_grip_mixer, _nothing, "mixer", TY.step_grip_mixer))
 
 
 def _pack_follower(b: FollowerBlock, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:

@@ -1,10 +1,13 @@
 """The compiled fast path is bit-identical to the Python loop: the same trace.parquet bytes, the same metrics.
 
 On the paper's turn 1 (flat-turn), the bump, a baggage run with [[payload]] events, a course with a lateral
-push and a kerb course, and the roll-angle and locked robots; the preview C_roll with C_WIP's feed-forward on
+push and kerb courses (the course suite's configuration: the robust C_roll with C_omega's heading hold, and two
+kerb-study variants), and the roll-angle and locked robots; the preview C_roll with C_WIP's feed-forward on
 the turn; following a person (follow-zigzag: the leg tracker's scan and path following in Python at the steps
-the kernel stops in, its preview replanned 100 times a second); a sensor delay, the scheduled C_WIP and the
-robust C_roll fall back to the Python path and say so; the same seed twice gives the same bytes. Which engine ran is in metrics.json (``engine``, ``engine_note``).
+the kernel stops in, its preview replanned 100 times a second; leg-tracker-kerb over a kerb); the adaptive C_roll
+with its balance trim and the scheduled C_WIP (flat-turn-load); a sensor delay, --isolate, a user's C_roll and
+the robust C_roll's paper core fall back to the Python path and say so; the same seed twice gives the same bytes.
+Which engine ran is in metrics.json (``engine``, ``engine_note``).
 """
 from __future__ import annotations
 
@@ -137,16 +140,115 @@ def test_the_first_leg_tracker_is_bit_identical(tmp_path: Path) -> None:
     assert fa.metrics["engine"] == "compiled" and "FollowerBlock" in fa.metrics["engine_note"]
 
 
+def test_the_kerb_follower_is_bit_identical(tmp_path: Path) -> None:
+    """leg-tracker-kerb on follow-street with a 2 cm kerb (up at 6.0 m, down at 7.5 m): its kerb watch reads the
+    downward range finder's casts in Python at the steps the kernel stops in, and caps the speed at both edges."""
+    root = Path(__file__).resolve().parent.parent
+    kerb = "".join(f'[[terrain]]\nkind = "step"\nside = "both"\nstart = {x}\nheight = {h}\nwidth = 0.10\n\n'
+                   for x, h in ((6.0, 0.02), (7.5, -0.02)))
+    f = tmp_path / "follow-street-kerb.toml"
+    f.write_text((root / "scenarios" / "follow-street.toml").read_text().replace("[bounds]", kerb + "[bounds]", 1))
+    py, fa = _same(str(f), {"follower": "leg-tracker-kerb", "ground_ranger": True}, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and "FollowerBlock" in fa.metrics["engine_note"]
+    kw = fa.sim.controller.follower._kerb
+    assert kw._seq > 1000 and kw.raised == 0 and fa.status == Status.OK  # its casts were read; up and down again
+    bx, v = np.asarray(fa.trace["base_x"]), np.asarray(fa.trace["v"])
+    i = int(np.searchsorted(bx, 6.0 - 0.08))
+    assert 0.0 < v[i] <= 0.6  # the kerb watch capped the speed at the step up (test_follow_kerb.py's bound)
+
+
 def test_the_robust_roll_loop_is_bit_identical_on_the_turn_and_the_courses(tmp_path: Path) -> None:
     """lateral-accel-robust (the course suite's new loop) on turn 1, a mid-turn push and a kerb."""
     py, fa = _same("flat-turn", {"roll_controller": "lateral-accel-robust", "duration": 10.0}, tmp_path / "turn")
     assert fa.metrics["engine"] == "compiled" and "RobustLateralAccelController" in fa.metrics["engine_note"]
     for name in ("push-stand-100N-left", "kerb-2cm-1.11-left"):
         course, ctl = _course(name)
-        py, fa = _same(course.scenario, dict(ctl["robust"]), tmp_path / name)
+        py, fa = _same(course.scenario, dict(ctl["robust-heading"]), tmp_path / name)
         assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
         roll = fa.sim.controller.roll
         assert roll.hold_steps + roll.recover_steps > 0 or abs(roll.push.d_hat) > 0.0, name  # its modes ran
+
+
+def _slip_steps(run: Any) -> int:
+    """Control steps at which C_omega re-synchronised the wheels with the gyro (its omega_est is the gyro's, not the
+    encoders' r (w_R - w_L) / d)."""
+    from pr_sim.sim.sensors import MEAS_FIELDS
+
+    r = run.result
+    meas = r.meas[:, :len(MEAS_FIELDS)]
+    enc = run.sim.controller.yaw._k * (meas[:, MEAS_FIELDS.index("wheel_speed_right")]
+                                       - meas[:, MEAS_FIELDS.index("wheel_speed_left")])
+    return int(np.sum(r.probe[:, list(r.probe_names).index("omega_est")] != enc))
+
+
+def test_the_heading_hold_is_bit_identical_on_a_kerb_and_turn_1(tmp_path: Path) -> None:
+    """C_omega's heading hold (yaw_controller = "heading"): the suite's robust-heading configuration over a 3 cm kerb at
+    1.11 m/s (the kerb's yaw kick: its slip check re-synchronises the wheels while the heading term turns the robot
+    back), and turn 1 with the paper's C_roll."""
+    course, ctl = _course("kerb-3cm-1.11-left")
+    assert ctl["robust-heading"]["yaw_controller"] == "heading"
+    py, fa = _same(course.scenario, dict(ctl["robust-heading"]), tmp_path / "kerb")
+    assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert "HeadingHoldController" in fa.metrics["engine_note"]
+    assert _slip_steps(fa) > 10  # the kerb's kick: the slip branch ran
+    py, fa = _same("flat-turn", {"yaw_controller": "heading"}, tmp_path / "turn")
+    assert fa.metrics["engine"] == "compiled" and "HeadingHoldController" in fa.metrics["engine_note"]
+    h = fa.result.probe[:, list(fa.result.probe_names).index("heading_error")]
+    assert fa.status == Status.OK and np.abs(h).max() > 0.0
+
+
+def _variant_run(course: Any, variant: str, engine: str, out: Path) -> tuple[Any, bytes]:
+    """A course in the suite's robust-heading configuration with a kerb-study variant (course_kerb)."""
+    import os
+
+    from pr_sim.experiment.course_kerb import VARIANTS, _apply
+    from pr_sim.experiment.courses import CONTROLLERS
+    from pr_sim.experiment.runner import finish, prepare, split_blocks
+
+    ov = {**CONTROLLERS["robust-heading"], **({"engine": "compiled"} if engine == "compiled" else {})}
+    old = os.environ.pop("PR_SIM_ENGINE", None)
+    if engine == "python":
+        os.environ["PR_SIM_ENGINE"] = "python"
+    try:
+        sc, params, sim = prepare(course.scenario, ov, from_text=False)
+        _apply(sim, VARIANTS[variant])
+        run = finish(sc, split_blocks(ov)[0], params, sim)
+    finally:
+        os.environ.pop("PR_SIM_ENGINE", None)
+        if old is not None:
+            os.environ["PR_SIM_ENGINE"] = old
+    run.write(out, recording=False)
+    return run, (out / "trace.parquet").read_bytes()
+
+
+@pytest.mark.parametrize("variant", ["yaw-gyro+turn-ff-hold", "yaw-saturated+turn-ff-min"])
+def test_the_kerb_studys_variants_are_bit_identical(tmp_path: Path, variant: str) -> None:
+    """Issue 14's study options (the heading hold's slip_damping, lateral-accel-robust's turn_ff and its gate) on
+    the 3 cm kerb at 1.5 m/s in the suite's robust-heading configuration, compiled."""
+    course, _ = _course("kerb-3cm-1.5-left")
+    py, py_bytes = _variant_run(course, variant, "python", tmp_path / "py")
+    fa, fa_bytes = _variant_run(course, variant, "compiled", tmp_path / "fast")
+    assert py.metrics["engine"] == "python" and fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+    assert fa_bytes == py_bytes and fa.result.n == py.result.n
+    for f in RECORD:
+        x, y = (np.ascontiguousarray(getattr(r.result, f)) for r in (fa, py))
+        assert np.array_equal(x.view(np.uint8), y.view(np.uint8)), f
+    assert (fa.result.status, fa.result.reason) == (py.result.status, py.result.reason)
+    ff = fa.result.probe[:, list(fa.result.probe_names).index("tau_ff")]  # the turn feed-forward [N m]
+    assert _slip_steps(fa) > 10 and np.abs(ff).max() > 1.0
+
+
+def test_the_course_suites_configuration_is_bit_identical(tmp_path: Path) -> None:
+    """The suite's robust configuration (C_omega through the gripping wheel, controllers/yaw_grip.py, with its own
+    Q, and lateral-accel-robust) on the 3 cm kerb at 1.5 m/s and a 150 N push in the turn: compiled, and a wheel
+    was taken as the gripping one."""
+    for name in ("kerb-3cm-1.5-left", "push-turn-150N-1.11-outward"):
+        course, ctl = _course(name)
+        assert ctl["robust"]["yaw_controller"] == "grip"
+        py, fa = _same(course.scenario, dict(ctl["robust"]), tmp_path / name)
+        assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+        assert "GripYawController" in fa.metrics["engine_note"] and "GripMixer" in fa.metrics["engine_note"]
+        assert np.any(fa.result.probe[:, list(fa.result.probe_names).index("grip_side")] != 0.0), name
 
 
 def test_the_baggage_configuration_is_bit_identical(tmp_path: Path) -> None:
@@ -372,6 +474,22 @@ def test_the_kernel_is_compiled_once_and_cached_across_processes(tmp_path: Path)
     assert first.stdout.split() == ["compiled", "0"]
     assert "compiling the fast path" not in second.stderr
     assert second.stdout.split() == ["compiled", "1"]  # loaded from the cache, not compiled again
+
+
+def test_an_edited_twin_is_compiled_anew_not_loaded_stale(tmp_path: Path) -> None:
+    """numba checks a cached function against its own file only: the kernel's cache folder is named for all of the
+    package's sources, so an edit of a twin in blocks*.py (not kernel.py) gives the kernel a new folder."""
+    import shutil
+
+    from pr_sim.sim.compiled import cache
+
+    src = Path(cache.__file__).parent
+    copy = tmp_path / "compiled"
+    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert cache.sources_key(copy) == cache.sources_key() and cache.cache_dir().name == cache.sources_key()
+    f = copy / "blocks_adaptive.py"
+    f.write_text(f.read_text().replace("cs[AD_FBSTEPS] += 1.0", "cs[AD_FBSTEPS] += 2.0"))
+    assert cache.sources_key(copy) != cache.sources_key()
 
 
 def test_a_run_without_twins_never_imports_numba() -> None:

@@ -28,7 +28,7 @@ def _blocks(roll: str, **ov: Any) -> dict[str, Any]:
     _, _, sim = prepare("flat-turn", {"roll_controller": roll, **ov}, from_text=False)
     c = sim.controller
     c.reset(sim.robot)
-    return {"R": c.reference, "wip": c.wip, "yaw": c.yaw, "mixer": c.mixer, "roll": c.roll}
+    return {"R": c.reference, "wip": c.wip, "yaw": c.yaw, "mixer": c.mixer, "roll": c.roll, "robot": sim.robot}
 
 
 def _inputs(seed: int, joint: float | None = None, mild: bool = False) -> list[tuple[Measurements, Any]]:
@@ -72,12 +72,15 @@ def _py_call(slot: str, block: Any, meas: Measurements, u: tuple) -> Any:
         return block.update(meas, omega_ref)
     if slot == "mixer":
         return block.update(meas, taus)
+    if slot == "mixer-grip":  # the grip block's Q: (tau_v, (tau_yaw_L, tau_yaw_R))
+        return block.update(meas, (taus[0] + taus[1], taus))
     return block.update(meas, theta_ref)
 
 
 def _twin_input(slot: str, u: tuple) -> Any:
     v_ref, omega_ref, theta_ref, taus = u
-    return {"R": References(v_ref, omega_ref), "wip": v_ref, "yaw": omega_ref, "mixer": taus}.get(slot, theta_ref)
+    return {"R": References(v_ref, omega_ref), "wip": v_ref, "yaw": omega_ref, "mixer": taus,
+            "mixer-grip": (taus[0] + taus[1], taus)}.get(slot, theta_ref)
 
 
 def _bits(x: Any) -> bytes:
@@ -102,8 +105,37 @@ def _replan(pv: Any, rng: np.random.Generator, t: float) -> None:
     pv.version += 1
 
 
+def _yaw_inputs(seed: int, k_enc: float) -> list[tuple[Measurements, Any]]:
+    """Rows where the encoders' yaw rate (k_enc (w_R - w_L)) agrees with the gyro's about the vertical but in bursts
+    of 10-150 ms (a wheel slipping), and omega_ref wanders about the robot's yaw rate (the heading error swings
+    +-0.07 rad); the attitude held between its 100 Hz updates, one infinite gyro reading near the end."""
+    rng = np.random.default_rng(seed)
+    rows, held, burst, kick = [], (0.0, 0.0), 0, 0.0
+    for k in range(STEPS):
+        t = k * 1e-3
+        if k % 10 == 0:
+            held = (float(rng.normal(0, 0.1)), float(rng.normal(0, 0.05)))
+        roll, pitch = held
+        w = 0.8 * math.sin(1.3 * t) + 0.3 * math.sin(7.0 * t)  # the robot's yaw rate [rad/s]
+        if burst == 0 and rng.random() < 0.004:
+            burst, kick = int(rng.integers(10, 150)), float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 3.0))
+        slip = kick if burst > 0 else 0.0
+        burst = max(0, burst - 1)
+        v = rng.normal(0.0, [1, 2, 1, 0.01, 0.01, 0.01, 0, 0, 3, 3, 0, 0, 0.1, 0.5])
+        v[3:6] += (-math.sin(pitch) * w, math.sin(roll) * math.cos(pitch) * w, math.cos(roll) * math.cos(pitch) * w)
+        v[6], v[7] = held
+        base = float(rng.normal(0.0, 5.0))
+        v[10], v[11] = base - 0.5 * (w + slip) / k_enc, base + 0.5 * (w + slip) / k_enc
+        if k == STEPS - 300:  # one infinite gyro reading: psi_hat is infinite from here, its term on the limit (a
+            v[3] = math.inf   # second NaN meeting the first differs only in the NaN's sign; a run ends at the first)
+        meas = Measurements(t, *map(float, v))
+        omega_ref = w + 0.3 * math.cos(2 * math.pi * t / 1.5) + float(rng.normal(0, 0.05))
+        rows.append((meas, (float(rng.normal(1, 0.5)), omega_ref, 0.0, (0.0, 0.0))))
+    return rows
+
+
 def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, replan: int = 0,
-            joint: float | None = None) -> int:
+            joint: float | None = None, rows: list[tuple[Measurements, Any]] | None = None) -> int:
     """Step ``block`` and ``twin`` side by side; return the first step whose output or probe differs (-1: none).
 
     A preview-reading block is given ``pv`` (as Fig. 4 does); with ``replan``, the preview changes every
@@ -118,7 +150,7 @@ def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, rep
     rng = np.random.default_rng(seed + 100)
     if twin.preview is not None:
         twin.preview(block, pv, cs, arr)
-    for k, (meas, u) in enumerate(_inputs(seed, joint)):
+    for k, (meas, u) in enumerate(_inputs(seed, joint) if rows is None else rows):
         if replan and k and k % replan == 0:
             _replan(pv, rng, meas.t)
             twin.preview(block, pv, cs, arr)
@@ -131,8 +163,45 @@ def compare(slot: str, block: Any, twin: Any, seed: int = 0, pv: Any = None, rep
     return -1
 
 
+def _trim_inputs(seed: int, n: int = 14000) -> list[tuple[Measurements, Any]]:
+    """Small readings (the adaptive loop off its torque limit) in a drive of 14 s: straight, a steady left turn
+    (omega 1 rad/s from 2.8 to 6.0 s), a steady right turn (6.5-10.0 s), straight again; the roll leaning into the
+    turns, g on the accelerometer's z', a housing-rate spike late in the right turn (the wheel-lift guard: the
+    roll-angle fallback starts while turning) and one in the last straight. The balance trim learns the offset's
+    torque and adapts both levers."""
+    rng = np.random.default_rng(seed)
+    rows, held = [], (0.0, 0.0)
+
+    def omega(t: float) -> float:
+        if t < 2.5 or t > 10.5:
+            return 0.0
+        if t < 2.8:
+            return (t - 2.5) / 0.3
+        if t < 6.0:
+            return 1.0
+        if t < 6.5:
+            return 1.0 - 2.0 * (t - 6.0) / 0.5
+        return -1.0 if t < 10.0 else -1.0 + 2.0 * (t - 10.0)
+
+    spikes = {9700, 13000}
+    for k in range(n):
+        t = k * 1e-3
+        w = omega(t)
+        v = rng.normal(0.0, [0.01, 0.02, 0.01, 0.002, 0.002, 0.005, 0, 0, 0.03, 0.03, 0.0005, 0.0005, 0.001, 0.005])
+        v[2] += 9.81
+        v[5] += w
+        v[10:12] += 5.0
+        if k % 10 == 0:
+            held = (float(-0.1 * w + rng.normal(0, 0.002)), float(rng.normal(0, 0.002)))
+        v[6], v[7] = held
+        if k in spikes:
+            v[13] += 5.0
+        rows.append((Measurements(t, *map(float, v)), (1.0, w, -0.1 * w, (0.0, 0.0))))
+    return rows
+
+
 def compare_two(slot: str, a: Any, b: Any, twin: Any, seed: int = 0, joint: float | None = None,
-                mild: bool = False) -> int:
+                mild: bool = False, rows: list[tuple[Measurements, Any]] | None = None) -> int:
     """For a twin that runs its block's own Python code at some steps: block ``a`` stepped in Python, a second one,
     ``b``, through its twin (u: (b, meas, theta_ref)); the first step whose output or probe differs, or -1."""
     from pr_sim.sim.compiled import blocks as B
@@ -140,7 +209,9 @@ def compare_two(slot: str, a: Any, b: Any, twin: Any, seed: int = 0, joint: floa
     cp, cs, arr = np.zeros(B.NCP), np.zeros(B.NCS), {"M": np.zeros((1, 1)), "buf": np.zeros((2, 1))}
     twin.pack(b, cp, cs, arr)
     pr = np.array(b.probe, dtype=float)
-    for k, (meas, u) in enumerate(_inputs(seed, joint, mild)):
+    if rows is not None:
+        mild = False
+    for k, (meas, u) in enumerate(_inputs(seed, joint, mild) if rows is None else rows):
         want = a.update(meas, u[2] * (0.1 if mild else 1.0))
         got = twin.step(cp, cs, arr, _mv(meas), (b, meas, u[2] * (0.1 if mild else 1.0)), pr)
         if _bits(want) != _bits(got) or _bits(a.probe) != _bits(pr):
@@ -236,6 +307,8 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     from pr_sim.controllers.roll_robust import RobustLateralAccelController
     from pr_sim.controllers.roll_adaptive import AdaptiveLateralAccelController
     from pr_sim.controllers.wip_robust import ScheduledWipController
+    from pr_sim.controllers.yaw_heading import HeadingHoldController
+    from pr_sim.controllers.yaw_grip import GripMixer, GripYawController
 
     lat, ang, none = _blocks("lateral-accel"), _blocks("roll-angle"), _blocks("none")
     no_guard = _blocks("lateral-accel", lift_guard_rate=0.0)["roll"]
@@ -251,10 +324,24 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     # (slot, block[, preview, replan every]): the feed-forward with a follower's changing preview, with the whole
     # timeline as the open-loop scenarios give it, and without any
     timeline = _preview(5, n=STEPS + 200, dt=1e-3)
+    heading, heading_no_slip, heading_off = (_heading() for _ in range(3))
+    heading_no_slip.p = replace(heading_no_slip.p, slip_threshold=None)
+    heading_off.p = replace(heading_off.p, int_limit=0.02)  # its heading term on the limit (the clamp)
+    heading_off.while_slipping = False  # and held off while a wheel slips
+    heading_gyro, heading_sat = _heading(), _heading()  # issue 14's study options: damp the gyro's yaw rate
+    heading_gyro.slip_damping, heading_sat.slip_damping = "gyro", "saturated"
+    heading_sat.p = replace(heading_sat.p, int_limit=0.02)  # (while the heading term is on its limit)
+    grip_1, grip_no_slip = _grip(), _grip()  # C_omega through the gripping wheel (the suite's configuration)
+    grip_1.grip_gain = 1.0
+    grip_no_slip.p = replace(grip_no_slip.p, slip_threshold=None)
     return {ReferenceGenerator: [("R", lat["R"])],
             WipController: [("wip", lat["wip"]), ("wip", ff[0], _preview(1), 10), ("wip", ff[1], timeline, 0),
                             ("wip", ff[2], None, 0)],
             YawRateController: [("yaw", ang["yaw"]), ("yaw", no_slip)], Mixer: [("mixer", lat["mixer"])],
+            HeadingHoldController: [("yaw", heading), ("yaw", heading_no_slip), ("yaw", heading_off),
+                                    ("yaw", heading_gyro), ("yaw", heading_sat)],
+            GripYawController: [("yaw", _grip()), ("yaw", grip_1), ("yaw", grip_no_slip)],
+            GripMixer: [("mixer-grip", _blocks("lateral-accel-robust", yaw_controller="grip")["mixer"])],
             LateralAccelRollController: [("roll", lat["roll"]), ("roll", no_guard)],
             RollAngleController: [("roll", ang["roll"])], NoRollTorque: [("roll", none["roll"])],
             PreviewRollController: [("roll", pre[0], _preview(2), 10), ("roll", pre_no_guard, _preview(3), 7),
@@ -263,11 +350,58 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
             AdaptiveLateralAccelController: [("roll-two", "lateral-accel-adaptive", {}),
                                              ("roll-two", "lateral-accel-adaptive", {"lift_guard_rate": 0.0}),
                                              ("roll-two", "lateral-accel-adaptive", {"joint": 0.2}),
-                                             ("roll-two", "lateral-accel-adaptive", {"mild": True})],
+                                             ("roll-two", "lateral-accel-adaptive", {"mild": True}),
+                                             ("roll-two", "lateral-accel-adaptive", {"trim": True}),
+                                             ("roll-two", "lateral-accel-adaptive",
+                                              {"trim": True, "adaptive": {"fallback_ref": "balance", "dither_cap": 0.9,
+                                                                          "damping_rate": "washout"}}),
+                                             *(("roll-two", "lateral-accel-adaptive",
+                                                {"trim": True, "adaptive": {"fallback_ref": ref}})
+                                               for ref in ("held", "upright", "auto-held")),
+                                             ("roll-two", "lateral-accel-adaptive", {"adaptive": {"trim": None}}),
+                                             ("roll-two", "lateral-accel-adaptive",
+                                              {"trim": True, "adaptive": {"trim": None, "fallback_ref": "balance"}})],
             ScheduledWipController: [("wip-scheduled", {}), ("wip-scheduled", {"wip_feedforward": True})],
             RobustLateralAccelController: [("roll", _blocks("lateral-accel-robust")["roll"], None, 0, 0.2),
                                            ("roll", robust_hz, None, 0, 0.2), ("roll", robust_np, None, 0, 0.2),
-                                           ("roll", _blocks("lateral-accel-robust")["roll"])]}
+                                           ("roll", _blocks("lateral-accel-robust")["roll"]),
+                                           *(("roll", _turn_ff(gate, v), None, 0, 0.2)
+                                             for gate, v in (("none", "mean"), ("hold", "mean"), ("zero", "min")))]}
+
+
+def _adaptive(name: str, adaptive: dict[str, Any], **ov: Any) -> Any:
+    """The adaptive C_roll, its AdaptiveParams changed by ``adaptive`` (then reset, as a run would)."""
+    b = _blocks(name, **ov)["roll"]
+    if adaptive:
+        b.adaptive = replace(b.adaptive, **adaptive)
+        b.reset(b._robot_info)
+    return b
+
+
+def _turn_ff(gate: str, v: str) -> Any:
+    """lateral-accel-robust with issue 14's turn feed-forward (a study option; reset as a run would)."""
+    blk = _blocks("lateral-accel-robust")
+    b = blk["roll"]
+    b.params = replace(b.params, turn_ff=True, turn_ff_gate=gate, turn_ff_v=v)
+    b.reset(blk["robot"])
+    return b
+
+
+def _grip() -> Any:
+    """C_omega through the gripping wheel as the course suite's robust configuration builds it."""
+    from pr_sim.experiment.courses import CONTROLLERS
+
+    cfg = dict(CONTROLLERS["robust"])
+    assert cfg["yaw_controller"] == "grip"
+    return _blocks(cfg.pop("roll_controller"), **cfg)["yaw"]
+
+
+def _heading() -> Any:
+    """C_omega's heading hold as the course suite's robust-heading configuration builds it."""
+    from pr_sim.experiment.courses import CONTROLLERS
+
+    cfg = dict(CONTROLLERS["robust-heading"])
+    return _blocks(cfg.pop("roll_controller"), **cfg)["yaw"]
 
 
 def _followers(name: str) -> tuple[Any, Any]:
@@ -300,9 +434,12 @@ def test_twin_matches_its_block_bit_for_bit(cls: type) -> None:
         if slot == "roll-two":
             ov = dict(pv[0])
             joint, mild = ov.pop("joint", None), ov.pop("mild", False)
-            a, b = (_blocks(block, **ov)["roll"] for _ in range(2))
+            rows = _trim_inputs(0) if ov.pop("trim", False) else None
+            ad = ov.pop("adaptive", {})
+            a, b = (_adaptive(block, ad, **ov) for _ in range(2))
             assert type(a) is cls
-            assert compare_two("roll", a, b, TWINS[cls], 0, joint, mild) == -1, f"{block} {pv} differs from its twin"
+            assert compare_two("roll", a, b, TWINS[cls], 0, joint, mild, rows) == -1, \
+                f"{block} {pv} differs from its twin"
             continue
         if slot == "wip-scheduled":
             w = _blocks("lateral-accel-adaptive", wip_design="scheduled", **block)["wip"]
@@ -331,6 +468,88 @@ def test_the_guard_and_the_slip_check_were_exercised() -> None:
         yaw.update(meas, u[1])
         slips += yaw.slipping
     assert slips > 50
+    # the random rows keep C_omega slipping nearly throughout; rows with slip bursts reach its re-trust and PI too
+    yaw = _blocks("lateral-accel")["yaw"]
+    slips = trusted = 0
+    was = False
+    for meas, u in _yaw_inputs(0, yaw._k):
+        yaw.update(meas, u[1])
+        slips += yaw.slipping
+        trusted += was and not yaw.slipping
+        was = yaw.slipping
+    assert slips > 200 and trusted > 5 and 3000 - slips > 500
+    assert compare("yaw", yaw, TWINS[type(yaw)], 1, rows=_yaw_inputs(1, yaw._k)) == -1
+
+
+def test_the_heading_holds_branches_were_exercised() -> None:
+    """The heading hold's comparison reaches its slip check (re-synchronising, with and without its heading term),
+    the heading term on its limit on both sides and off it, and the 100 Hz attitude recompute."""
+    from pr_sim.sim.compiled.twins import TWINS
+
+    for p_lim, keep in ((None, True), (0.02, True), (0.02, False)):
+        b = _heading()
+        if p_lim is not None:
+            b.p = replace(b.p, int_limit=p_lim)
+        b.while_slipping = keep
+        slips = trusted = high = low = free = 0
+        was = False
+        for meas, u in _yaw_inputs(0, b._k):
+            b.update(meas, u[1])
+            slips += b.slipping
+            trusted += was and not b.slipping
+            was = b.slipping
+            high += b.heading_error > b.p.int_limit
+            low += b.heading_error < -b.p.int_limit
+            free += abs(b.heading_error) < b.p.int_limit and not b.slipping
+        assert slips > 200 and trusted > 5 and free > 100, (p_lim, slips, trusted, free)
+        if p_lim is not None:
+            assert high > 100 and low > 100, (high, low)
+        assert compare("yaw", b, TWINS[type(b)], 1, rows=_yaw_inputs(1, b._k)) == -1  # from this state, on more rows
+
+
+def test_the_grip_blocks_branches_were_exercised() -> None:
+    """C_omega through the gripping wheel: both wheels rolling, each wheel taken as the gripping one in the slip
+    bursts, the encoders trusted again after them; compared with its twin on those rows."""
+    from pr_sim.sim.compiled.twins import TWINS
+
+    b = _grip()
+    sides = {-1: 0, 0: 0, 1: 0}
+    trusted, was = 0, False
+    for meas, u in _yaw_inputs(0, b._k):
+        b.update(meas, u[1])
+        sides[b.grip_side] += 1
+        trusted += was and not b.slipping
+        was = b.slipping
+    assert min(sides.values()) > 50 and trusted > 5, (sides, trusted)
+    assert compare("yaw", b, TWINS[type(b)], 1, rows=_yaw_inputs(1, b._k)) == -1
+
+
+def test_the_turn_feedforward_and_the_gyro_damping_were_exercised() -> None:
+    """Issue 14's study options: the turn feed-forward acts (its probe), its gate sees sliding tyres (held or
+    dropped); the heading hold's "gyro" and "saturated" rate terms differ from C_omega's rule while slipping."""
+    from pr_sim.controllers.roll_robust import HOLD
+    from pr_sim.sim.compiled.twins import TWINS
+
+    for gate in ("hold", "zero"):
+        b = _turn_ff(gate, "mean")
+        ffs, gated = [], 0
+        for meas, u in _inputs(4, 0.2):
+            b.update(meas, u[2])
+            if b.mode != HOLD:  # not HOLD with its zero command
+                ffs.append(b.probe[2])
+                omega_z = sum(w * g for w, g in zip(b._wz, (meas.gyro_x, meas.gyro_y, meas.gyro_z)))
+                gated += abs(b._r_d * (meas.wheel_speed_right - meas.wheel_speed_left) - omega_z) > b._slip
+        assert gated > 100 and len(set(ffs)) > 100, (gate, gated)
+        assert compare("roll", b, TWINS[type(b)], 5, None, 0, 0.2) == -1
+    outs = {}
+    for sd in ("wheels", "gyro", "saturated"):
+        h = _heading()
+        h.slip_damping = sd
+        h.p = replace(h.p, int_limit=0.02)
+        outs[sd] = [h.update(meas, u[1]) for meas, u in _yaw_inputs(0, h._k)]
+        assert compare("yaw", h, TWINS[type(h)], 1, rows=_yaw_inputs(1, h._k)) == -1
+    for sd in ("gyro", "saturated"):
+        assert sum(a != b for a, b in zip(outs[sd], outs["wheels"])) > 100, sd
 
 
 def test_the_robust_loops_modes_were_exercised() -> None:
@@ -378,6 +597,48 @@ def test_the_adaptive_loops_branches_were_exercised(monkeypatch: pytest.MonkeyPa
     seen: list[float] = []
     assert compare_scheduled(w, TWINS[type(w)], 0, seen) == -1
     assert len(set(seen)) > 20 and 0.0 in seen and 1.0 in seen
+
+
+def test_the_balance_trims_branches_were_exercised() -> None:
+    """The adaptive C_roll's balance trim learns the offset's torque driving straight and adapts both levers in the
+    steady turns, frozen while the fallback holds; the fallback starts in a turn and holds the sensors' balance
+    angle there ("auto"), the upright driving straight (the held roll with "auto-held"); the dither's cap and the
+    Euler-rate damping act."""
+    from pr_sim.sim.compiled.twins import TWINS
+
+    a, b = (_adaptive("lateral-accel-adaptive", {}) for _ in range(2))
+    refs: list[tuple[bool, float]] = []
+    real = a._fallback_ref
+
+    def spy() -> float:
+        r = real()
+        refs.append((r == a._bal_lp, a._trim.omega2_slow))
+        return r
+
+    a._fallback_ref = spy
+    assert compare_two("roll", a, b, TWINS[type(a)], rows=_trim_inputs(0)) == -1
+    trim = a._trim
+    assert trim.tau_offset != 0.0 and trim.lever[0] != 0.0 and trim.lever[1] != 0.0, (trim.tau_offset, trim.lever)
+    assert a.fallbacks >= 1 and a.fallback_steps > 500
+    assert any(bal and w2 > 0.09 for bal, w2 in refs) and any(not bal and w2 < 0.09 for bal, w2 in refs)
+    for ref, straight in (("auto", 0.0), ("auto-held", None)):  # what the fallback holds driving straight
+        a = _adaptive("lateral-accel-adaptive", {"fallback_ref": ref})
+        held = []
+        orig = a._fallback_ref
+
+        def spy2(orig: Any = orig, a: Any = a, held: list[float] = held) -> float:
+            r = orig()
+            if a._trim.omega2_slow < 0.09:
+                held.append(r)
+            return r
+
+        a._fallback_ref = spy2
+        for meas, u in _trim_inputs(0):
+            a.update(meas, u[2])
+        assert held and (all(r == 0.0 for r in held) if straight == 0.0 else all(r == a._hold_ref for r in held))
+        assert straight == 0.0 or a._hold_ref != 0.0
+    c = _adaptive("lateral-accel-adaptive", {"dither_cap": 0.9})
+    assert c.scale > 0.9 or c.adaptive.s_min > 0.9  # the cap is below the gain scale: it acts
 
 
 def test_the_compiled_speed_plan_preview_matches_its_method() -> None:

@@ -48,7 +48,21 @@ PO_J, PO_MH, PO_DT, PO_B, PO_A1, PO_A2 = range(83, 89)
 FB_KP, FB_KI, FB_KD, FB_LIM, FB_DT, FB_ILIM = range(104, 110)
 # the scheduled C_WIP (wip_robust.py): nominal and envelope gains, the blend's J range; W_NPR: C_WIP's signals
 SW_ON, SW_NKP, SW_NKW, SW_NKPR, SW_NKI, SW_EKP, SW_EKW, SW_EKPR, SW_EKI, SW_JL, SW_JH, SW_STEP, W_NPR = range(110, 123)
-NCP = 123
+# C_omega's signals (1: yaw_rate.py; 2: the heading hold, yaw_heading.py); the heading hold (YH_ON = 0: C_omega's
+# own PI), its heading term while a wheel slips
+Y_NPR, YH_ON, YH_WS = 123, 124, 125
+# lateral-accel-adaptive's dither cap, damping rate (1: the Euler rate, 0: the washed-out gyro), fallback reference
+# (0 held, 1 balance, 2 auto, 3 upright, 4 auto-held) and its turn rate squared, g; its balance trim (roll_trim.py; TR_ON = 0: none), the
+# trim's two running means of TR_N1 and TR_N2 samples in SNAP from TR_R0 on
+AD_DCAP, AD_EULER, AD_FBREF, AD_FTR2, AD_G = range(126, 131)
+(TR_ON, TR_N1, TR_N2, TR_R0, TR_DT, TR_G, TR_STR2, TR_TURN2, TR_AR, TR_AOFF, TR_AST, TR_HOLD, TR_STOL, TR_SETTLE,
+ TR_TC, TR_MAXL, TR_MINMH) = range(131, 148)
+# lateral-accel-robust's turn feed-forward (RobustParams.turn_ff; RB_FFMH = 0: off): gate 0 none, 1 hold, 2 zero; v
+# 0 mean, 1 min; C_omega's heading hold's rate term while slipping (0 wheels, 1 gyro, 2 saturated)
+RB_FFMH, RB_G, RB_RD, RB_SLIP, RB_FFGATE, RB_FFVMIN, YH_SD = range(148, 155)
+# C_omega through the gripping wheel (yaw_grip.py; YG_ON = 0: not it): grip gain, the IMU's height, g, r, d
+YG_ON, YG_GG, YG_H, YG_G, YG_R, YG_D = range(155, 161)
+NCP = 161
 # --- state vector cs ---
 W_PITCH, W_V, W_INT, W_INIT, W_ROLL, W_COS, W_SIN = 0, 1, 2, 3, 4, 5, 6
 Y_OMEGA, Y_INT, Y_SLIPPING, Y_TRUST, Y_ATT_OK, Y_ATT_R, Y_ATT_P, Y_W0, Y_W1, Y_W2 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
@@ -73,7 +87,17 @@ FB_INT, FB_LAST = 128, 129
 K_TL, K_TR, K_TQ, K_TH = 130, 131, 132, 133
 """The step's wheel torques, roll torque and theta_ref while Python runs C_roll (the kernel's PAUSE_ROLL)."""
 SW_ALPHA = 134
-NCS = 135
+YH_PSI = 135
+"""The heading hold's psi_hat - psi_ref [rad]."""
+AD_BALLP, AD_KPNOW = 136, 137
+"""The adaptive C_roll's low-passed balance angle [rad] and its Kp in use (a retune changes it)."""
+(TR_ASTAT, TR_O2S, TR_GZ, TR_TAUS, TR_TAUOFF, TR_OFFLIVE, TR_OFFMARK, TR_STRT, TR_LEV0, TR_LEV1, TR_DELTA, TR_O2,
+ TR_S0, TR_S1, TR_S2, TR_S3, TR_I1, TR_I2, TR_CNT, TR_FULL) = range(138, 158)
+RB_FFATTOK, RB_FFATTR, RB_FFATTP, RB_WZ0, RB_WZ1, RB_WZ2, RB_FFHOLD = range(158, 165)
+"""The turn feed-forward's attitude (held at 100 Hz), world z in the body frame and its last value [N m]."""
+YG_VHAT, YG_VIMU, YG_SIDE = range(165, 168)
+"""The grip block's forward speed [m/s] (and the IMU's) and which wheel grips (0 both, -1 left, +1 right)."""
+NCS = 168
 
 ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW, ROLL_ROBUST, ROLL_ADAPTIVE = 0, 1, 2, 3, 4, 5, 6
 """C_roll twins (``cp[ROLL_KIND]``); ROLL_USER: a user's kernel (see docs/performance.md)."""

@@ -66,6 +66,7 @@ class RobustParams:
     balance_share: float = 0.5
     """|balance offset| <= this x |theta_ref| (``core="balance"``; see :class:`BalanceObserver`)."""
     balance_hold_zero: bool = False
+    """``core="balance"``: command 0 in HOLD (True) or keep the roll-angle loop running (False)."""
     brake_share: float = 1.0
     """``core="balance"``: once the angle loop saturates, the body approaches its target no faster than this
     share of the torque limit (with gravity's help) can stop it: 1 = the nominal model's time-optimal
@@ -75,7 +76,6 @@ class RobustParams:
     command [rad/s] (:class:`TorqueObserver`, damping ``base.zeta_ob``); None: the printed loop's observer
     bandwidth ``base.omega_ob`` (6 Hz); 0: off. Of 0, 3 and 6 Hz, 6 Hz passed the most courses (105 / 104 / 103
     of 121, docs/courses.md)."""
-    """``core="balance"``: command 0 in HOLD (True) or keep the roll-angle loop running (False)."""
     turn_ff: bool = False
     """``core="balance"``: cancel the moment of the turn the robot makes beyond the one its references ask
     for, M h a_u with a_u = v omega_z + g tan theta_ref (v from the wheel encoders, omega_z the gyro's yaw rate

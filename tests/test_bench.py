@@ -62,16 +62,19 @@ def test_bench_rows_startup_profile(tmp_path, capsys):
 
 
 def test_bench_reports_a_python_controller_on_the_python_path(tmp_path, capsys):
-    """A controller without a compiled twin: the compiled rows run the Python path and say why."""
+    """A controller without a compiled twin: the compiled rows run the Python path and say why (once on stderr,
+    though the bench builds the run many times)."""
     out = tmp_path / "bench.json"
     (tmp_path / "mine.py").write_text("class Zero:\n    def reset(self, robot): pass\n"
                                       "    def update(self, meas, theta_ref): return 0.0\n")
     rc = main(["bench", "--repeat", "1", "--no-startup", "--set", "duration=0.2", "--set",
                f"roll_controller={tmp_path / 'mine.py'}:Zero", "--json", str(out)])
-    text = capsys.readouterr().out
+    cap = capsys.readouterr()
+    text = cap.out
     assert rc == 0
     res = json.loads(out.read_text())
     assert res["rows"][2]["engine"] == "python" and "no compiled twin" in res["rows"][2]["engine_note"]
+    assert cap.err.count("running the Python path") == 1, cap.err
     assert "ran the Python path" in text and res["startup_s"] is None
 
 

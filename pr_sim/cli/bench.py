@@ -2,9 +2,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TextIO
 
 from pr_sim.cli.args import add_set_args, overrides
 from pr_sim.cli.progress import add_output_args, progress_enabled
@@ -57,9 +60,10 @@ def main(args: argparse.Namespace) -> int:
     from pr_sim.bench.run import run_bench
 
     show = progress_enabled(args)
-    res = run_bench(args.scenario, args.repeat, overrides=overrides(args), profile=args.profile,
-                    startup=args.startup,
-                    log=lambda s: print(f"bench: {s}", file=sys.stderr, flush=True) if show else None)
+    with _each_note_once():
+        res = run_bench(args.scenario, args.repeat, overrides=overrides(args), profile=args.profile,
+                        startup=args.startup,
+                        log=lambda s: print(f"bench: {s}", file=sys.stderr, flush=True) if show else None)
     print(format_report(res))
     if args.json is not None:
         from pr_sim.io.atomic import write_json
@@ -67,6 +71,44 @@ def main(args: argparse.Namespace) -> int:
         write_json(args.json, res)
         print(f"\n-> {args.json}")
     return 0
+
+
+class _NotesOnce:
+    """stderr, but a line starting with ``pr-sim: `` that was written before is dropped.
+
+    The bench builds its scenario a dozen times per repetition; a run the compiled path cannot take
+    (a user's controller) says why each time, the same words. Every other line passes as it is.
+    """
+
+    def __init__(self, inner: TextIO) -> None:
+        self.inner, self.seen, self.partial = inner, set(), ""
+
+    def write(self, text: str) -> int:
+        self.partial += text
+        *lines, self.partial = self.partial.split("\n")
+        for line in lines:
+            if line.startswith("pr-sim: "):
+                if line in self.seen:
+                    continue
+                self.seen.add(line)
+            self.inner.write(line + "\n")
+        return len(text)
+
+    def flush(self) -> None:
+        self.inner.flush()
+
+
+@contextlib.contextmanager
+def _each_note_once() -> Iterator[None]:
+    """Within the block, each ``pr-sim: ...`` note reaches stderr once."""
+    notes = _NotesOnce(sys.stderr)
+    with contextlib.redirect_stderr(notes):  # type: ignore[type-var]
+        try:
+            yield
+        finally:
+            if notes.partial:
+                notes.inner.write(notes.partial)
+            notes.flush()
 
 
 def _has_numba() -> bool:

@@ -108,8 +108,16 @@ def replay_inputs(rec: dict[str, Any], d: Path):
     payload = rec.get("payload", [])
     if not isinstance(payload, list):
         raise InputError(f"{where}: 'payload' is malformed")
-    sc = Scenario(name, str(rec.get("scenario_description") or ""), {}, dist, bounds, path, terrain=terrain,
-                  payload=[{k: v for k, v in e.items() if v is not None} for e in payload])
+    person = rec.get("person")
+    if "person" not in rec:  # written before the person was stored: take it from the scenario file if it is there
+        try:
+            person = load(str(path)).person
+        except InputError:
+            person = None
+    if person is not None and not isinstance(person, dict):
+        raise InputError(f"{where}: 'person' is malformed")
+    sc = Scenario(name, str(rec.get("scenario_description") or ""), {}, dist, bounds, path, person=person,
+                  terrain=terrain, payload=[{k: v for k, v in e.items() if v is not None} for e in payload])
     return sc, params
 
 

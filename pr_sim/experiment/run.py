@@ -152,6 +152,7 @@ class Run:
             "params": self.params,
             "disturbances": list(self.scenario.disturbances),
             "terrain": list(self.scenario.terrain),
+            "person": dict(self.scenario.person) if self.scenario.person is not None else None,
             "payload": [asdict(e) for e in self.scenario.payload],
             "bounds": self.scenario.bounds,
             "checks": self.checks,

@@ -103,7 +103,11 @@ def _prepare(study: Study, out: Path, overwrite: bool, bar: Progress) -> tuple[A
     from pr_sim.experiment.scenario import load
 
     sc = load(study.scenario)
-    runs = plan.build(study)
+    if study.bounds is not None:  # the study's pass criteria replace the scenario's
+        import dataclasses
+
+        sc = dataclasses.replace(sc, bounds=study.bounds)
+    runs = plan.build(study, sc.person)
     runs = plan.validate(sc, runs, bar.tick)
     fp = plan.fingerprint(sc, runs)
     return sc, runs, fp, store.open_folder(out, fp, overwrite)
@@ -139,7 +143,7 @@ def run_study(study: Study, out: str | Path, *, engine: Any = None,
         skipped = sum(r is not None for r in rows)
         if resume:
             bar.note(f"resuming in {out}: {skipped} of {len(runs)} run(s) done and verified, skipped")
-        tasks = [{"index": r.index, "name": r.name, "scenario": sc, "overrides": r.overrides, "fingerprint": fp,
+        tasks = [{"index": r.index, "name": r.name, "scenario": plan.scenario_for(sc, r), "overrides": r.overrides, "fingerprint": fp,
                   "recording": recording, "cwd": os.getcwd()} for r, row in zip(runs, rows) if row is None]
         if tasks and callable(getattr(engine, "decide", None)):
             engine.decide(sc, tasks)  # the default engine: batch mode for runs that share a model and compile

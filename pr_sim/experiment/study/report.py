@@ -60,7 +60,10 @@ def score(row: dict[str, Any]) -> float:
 
 
 def replay_command(study: Study, run: RunSpec) -> str:
-    """The ``pr-sim run`` command that repeats one run alone, bit for bit."""
+    """The ``pr-sim run`` command that repeats one run alone, bit for bit (``pr-sim replay OUT/RUN`` for a run with
+    its own ``[person]`` table, which ``--set`` cannot give)."""
+    if run.person is not None:
+        return f"pr-sim replay OUT/{run.name}"
     sets = " ".join(f"--set {shlex.quote(f'{k}={_text(v)}')}" for k, v in run.overrides.items())
     return f"pr-sim run {shlex.quote(study.scenario)} {sets}".strip()
 
@@ -92,7 +95,7 @@ def _heatmap(path: Path, study: Study, runs: Sequence[RunSpec], rows: Sequence[d
     fin = [(run, r) for run, r in zip(runs, rows) if r["status"] not in FINISHED_EXCLUDE]
     if not fin:
         return None
-    from pr_sim.experiment.params import coerce
+    from pr_sim.experiment.study.person_path import typed
 
     categorical = {k for k, _ in study.grid} | {k for k, smp in study.random
                                               if smp.kind == "choice" or (smp.kind == "randint" and
@@ -100,9 +103,9 @@ def _heatmap(path: Path, study: Study, runs: Sequence[RunSpec], rows: Sequence[d
     what = study.heatmap_of
     cells = []
     for k in axes:
-        typed = [coerce(k, run.values[k], from_text=True) for run, _ in fin]
-        cat = k in categorical or not all(isinstance(v, (int, float)) for v in typed)
-        cells.append(_axis_bins(np.array(typed, dtype=object if cat else float), cat))
+        vals = [typed(k, run.values[k]) for run, _ in fin]
+        cat = k in categorical or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in vals)
+        cells.append(_axis_bins(np.array(vals, dtype=object if cat else float), cat))
     (ix, xl), (iy, yl) = cells
     z = np.array([float(r["passed"]) if what == "passed" else _number(r["metrics"].get(what)) for _, r in fin])
     total = np.zeros((len(yl), len(xl)))

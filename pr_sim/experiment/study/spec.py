@@ -17,6 +17,12 @@ The study file (TOML)::
     payload_mass = "uniform(0, 20)"
     seed = "randint(0, 2147483647)" # the run's own noise seed
 
+    [person_path]                   # a seeded random path of the scenario's person per sample
+    corners = [1, 3]                # (see pr_sim.experiment.study.person_path; person.speed etc. are axes)
+
+    [bounds]                        # the pass criteria of every run (default: the scenario's [bounds])
+    follow_error_rms = { max = 0.15 }
+
     [report]
     heatmap = ["payload_mass", "accel_bias"]   # two axes (default: the first two)
     heatmap_of = "passed"           # "passed" (pass rate) or a metric name
@@ -37,9 +43,12 @@ from typing import Any
 
 from pr_sim.errors import InputError, closest
 from pr_sim.experiment.params import PARAMS
+from pr_sim.experiment.study import person_path
+from pr_sim.experiment.study.person_path import PathSampler
 from pr_sim.experiment.study.samplers import Sampler, parse
 
-TOP_LEVEL = ("description", "scenario", "study_seed", "samples", "params", "grid", "random", "report")
+TOP_LEVEL = ("description", "scenario", "study_seed", "samples", "params", "grid", "random", "person_path", "bounds",
+             "report")
 REPORT_KEYS = ("heatmap", "heatmap_of", "worst")
 MAX_RUNS = 1_000_000
 
@@ -58,14 +67,19 @@ class Study:
     heatmap: tuple[str, str] | None = None
     heatmap_of: str = "passed"
     worst: int = 10
+    person_path: PathSampler | None = None
+    """Each sample's path of the scenario's person (None: the scenario's path)."""
+    bounds: Mapping[str, Mapping[str, Any]] | None = None
+    """The pass criteria of every run, replacing the scenario's ``[bounds]`` (None: the scenario's)."""
 
     def __post_init__(self) -> None:
         _check(self)
 
     @property
     def axes(self) -> list[str]:
-        """The varied parameters: grid axes, then random axes."""
-        return [k for k, _ in self.grid] + [k for k, _ in self.random]
+        """The varied parameters: grid axes, then random axes (then the generated path's columns)."""
+        path = list(person_path.PATH_COLUMNS) if self.person_path is not None else []
+        return [k for k, _ in self.grid] + [k for k, _ in self.random] + path
 
     @property
     def n_runs(self) -> int:
@@ -74,11 +88,15 @@ class Study:
     def to_json(self) -> dict[str, Any]:
         return {"scenario": self.scenario, "description": self.description, "study_seed": self.study_seed,
                 "samples": self.samples, "params": dict(self.fixed), "grid": {k: list(v) for k, v in self.grid},
-                "random": {k: str(s) for k, s in self.random}}
+                "random": {k: str(s) for k, s in self.random},
+                **({"person_path": self.person_path.to_json()} if self.person_path is not None else {}),
+                **({"bounds": {k: dict(v) for k, v in self.bounds.items()}} if self.bounds is not None else {})}
 
 
 def _known(key: str, where: str) -> None:
-    if key not in PARAMS:
+    if person_path.is_person_key(key):
+        person_path.check_key(key, where)
+    elif key not in PARAMS:
         raise InputError(f"{where}: unknown parameter '{key}'{closest(key, list(PARAMS))}")
 
 
@@ -91,6 +109,12 @@ def _check(s: Study) -> None:
             if k in seen:
                 raise InputError(f"'{k}' is given in both {seen[k]} and {table}; give it once")
             seen[k] = table
+            if s.person_path is not None and k in person_path.DERIVED:
+                raise InputError(f"{table} {k}: set by [person_path] (the walk time + settle); do not give it")
+    if s.bounds is not None:
+        from pr_sim.experiment.scenario import _check_bounds
+
+        _check_bounds(s.bounds, "study")
     for k, vals in s.grid:
         if not vals:
             raise InputError(f"grid {k}: needs at least one value")
@@ -101,12 +125,12 @@ def _check(s: Study) -> None:
                 raise InputError(f"grid {k}: value '{v}' is listed twice")
     if isinstance(s.samples, bool) or not isinstance(s.samples, int) or s.samples < 1:
         raise InputError(f"samples must be an integer >= 1, got {s.samples!r}")
-    if s.samples > 1 and not s.random:
+    if s.samples > 1 and not s.random and s.person_path is None:
         raise InputError(f"samples = {s.samples} needs at least one random axis "
                          "(e.g. --vary seed=randint(0,1000000))")
     if isinstance(s.study_seed, bool) or not isinstance(s.study_seed, int) or not 0 <= s.study_seed < 2**63:
         raise InputError(f"study_seed must be an integer in [0, 2^63 - 1], got {s.study_seed!r}")
-    if not s.grid and not s.random:
+    if not s.grid and not s.random and s.person_path is None:
         raise InputError("a study needs at least one axis: a grid (--set KEY=V1,V2) or a random one "
                          "(--vary KEY=uniform(a,b))")
     if s.n_runs > MAX_RUNS:
@@ -168,9 +192,11 @@ def from_mapping(raw: Mapping[str, Any], base: Path | None = None) -> Study:
     desc = raw.get("description", "")
     if not isinstance(desc, str):
         raise InputError("'description' must be text")
+    path = person_path.parse(raw["person_path"]) if "person_path" in raw else None
+    bounds = dict(_table(raw, "bounds")) if "bounds" in raw else None
     return Study(sc, dict(_table(raw, "params")), tuple(grid), tuple(rnd), raw.get("samples", 1),
                  raw.get("study_seed", 0), desc.strip(), tuple(hm) if hm is not None else None,
-                 rep.get("heatmap_of", "passed"), rep.get("worst", 10))
+                 rep.get("heatmap_of", "passed"), rep.get("worst", 10), path, bounds)
 
 
 def load(path: str | Path) -> Study:

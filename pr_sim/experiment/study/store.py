@@ -29,7 +29,7 @@ from typing import Any
 
 from pr_sim.errors import InputError, OutputError
 from pr_sim.experiment.metrics import METRICS
-from pr_sim.experiment.params import coerce
+from pr_sim.experiment.study.person_path import typed
 from pr_sim.experiment.study.plan import RunSpec
 from pr_sim.io.atomic import atomic_write, commit, discard, json_text, prepare_dir, stage, write_json
 from pr_sim.status import Status
@@ -66,7 +66,9 @@ def write_plan(out: Path, study_doc: dict[str, Any], runs: Sequence[RunSpec]) ->
     prepare_dir(out, True)
     write_json(out / PLAN_FILE, {"fingerprint": study_doc["fingerprint"],
                                   "runs": [{"index": r.index, "name": r.name, "values": r.values,
-                                            "overrides": r.overrides, "seed": r.seed} for r in runs]})
+                                            "overrides": r.overrides, "seed": r.seed,
+                                            **({"person": r.person} if r.person is not None else {})}
+                                           for r in runs]})
     write_json(out / STUDY_FILE, study_doc)
 
 
@@ -138,7 +140,7 @@ def summary_records(runs: Sequence[RunSpec], rows: Sequence[dict[str, Any]]) -> 
     for run, r in zip(runs, rows):
         checks = {f"pass:{c['metric']}.{c['op']}": bool(c["pass"]) for c in r.get("checks", [])}
         m = r.get("metrics") or {}
-        recs.append([run.index, run.name, *(coerce(k, run.values[k], from_text=True) for k in axes), *([] if "seed" in axes else [run.seed]),
+        recs.append([run.index, run.name, *(typed(k, run.values[k]) for k in axes), *([] if "seed" in axes else [run.seed]),
                      r["status"], bool(r["passed"]), *(checks.get(c) for c in bcols),
                      *(m.get(k) for k in SUMMARY_METRICS), r.get("reason", "")])
     return head, recs

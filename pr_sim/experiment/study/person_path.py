@@ -16,7 +16,7 @@ pauses; the person's ``start`` stays the scenario's)::
     u_turn_width = [0.8, 1.6]     # the U-turn's short leg between them [m]
     pause = 0.25                  # probability of a pause at the middle of each leg
     pause_duration = [1.0, 3.0]   # [s]
-    clearance = 2.0               # legs that are not neighbours stay this far apart [m] (the U-turn's two legs excepted)
+    clearance = 2.0               # legs that are not neighbours stay this far apart [m] (a U-turn's way back: its width)
     settle = 4.0                  # the run lasts the walk plus this [s]
 
 Sample ``j``'s path is drawn from its own stream,
@@ -151,11 +151,13 @@ class PathSampler:
         if has_u:
             events.insert(u_at, ("u", float(rng.uniform(*self.u_turn_width)) * (1.0 if rng.uniform() < 0.5 else -1.0)))
         legs = [float(rng.uniform(*self.leg)) for _ in range(len(events) + 1)]
+        if has_u and u_at > 0:  # the way back ends before the corner the person came round (by the clearance)
+            legs[u_at + 1] = min(legs[u_at + 1], max(self.leg[0], legs[u_at] - self.clearance))
         pauses = [float(rng.uniform(*self.pause_duration)) if rng.uniform() < self.pause else 0.0 for _ in legs]
         x, y, h = float(start[0]), float(start[1]), 0.0
         corners_xy: list[tuple[float, float]] = [(x - ROBOT_BEHIND, y), (x, y)]
         main: list[int] = []  # index in corners_xy of each main leg's far end
-        exempt: set[tuple[int, int]] = set()  # segment pairs allowed closer (the U-turn's two long legs)
+        near: dict[int, float] = {}  # a U-turn's way there (segment index) -> its width
         for i, leg in enumerate(legs):
             x, y = x + leg * math.cos(h), y + leg * math.sin(h)
             corners_xy.append((x, y))
@@ -171,10 +173,10 @@ class PathSampler:
                 corners_xy.append((x, y))
                 h += math.copysign(math.pi / 2, val)
                 seg = len(corners_xy) - 2  # segment index of the short leg (segment k: corners_xy[k] -> [k+1])
-                exempt.add((seg - 1, seg + 1))
-                if seg - 1 == 1:  # after the first leg: the way back passes the robot's stretch too
-                    exempt.add((0, seg + 1))
-        if not _clear(corners_xy, exempt, self.clearance):
+                near[seg - 1] = abs(val)
+                if seg - 1 == 1:  # the first leg: the robot's stretch behind the start is its extension
+                    near[0] = abs(val)
+        if not _clear(corners_xy, near, self.clearance):
             return None
         return _table(corners_xy, main, pauses, n, has_u, events)
 
@@ -195,17 +197,27 @@ def _seg_dist(a: tuple[float, float], b: tuple[float, float], c: tuple[float, fl
     return min(point(a, c, d), point(b, c, d), point(c, a, b), point(d, a, b))
 
 
-def _clear(pts: list[tuple[float, float]], exempt: set[tuple[int, int]], clearance: float) -> bool:
-    """True if no two segments of the polyline but neighbours (and ``exempt`` pairs) come closer than clearance.
+def _clear(pts: list[tuple[float, float]], near: dict[int, float], clearance: float) -> bool:
+    """True if no two segments of the polyline but neighbours come closer than ``clearance``.
 
     Segment 0 (the robot's stretch behind the start) and segment 1 (the first leg) are one straight line.
+    A U-turn's way there (segment i in ``near``) has its way back at the U-turn's width: every later
+    segment keeps that width from it (instead of ``clearance``), and the way back keeps it from every
+    segment before.
     """
     segs = [(pts[k], pts[k + 1]) for k in range(len(pts) - 1)]
     for i in range(len(segs)):
         for k in range(i + 2, len(segs)):
-            if (i, k) in exempt or (i == 0 and k == 2):  # 0 and 1 are one line: 2 is the first leg's neighbour
+            if i == 0 and k == 2:  # 0 and 1 are one line: 2 is the first leg's neighbour
                 continue
-            if _seg_dist(*segs[i], *segs[k]) < clearance:
+            if i in near:
+                need = near[i]
+            elif k - 2 in near:  # k is a way back: it keeps its U-turn's width from the segments before
+                need = near[k - 2]
+            else:
+                need = clearance
+            need *= 1.0 - 1e-9 if need != clearance else 1.0
+            if _seg_dist(*segs[i], *segs[k]) < need:
                 return False
     return True
 

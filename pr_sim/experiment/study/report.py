@@ -209,6 +209,9 @@ def write_report(out: Path, study: Study, sc: Any, runs: Sequence[RunSpec], rows
     hm = _heatmap(out / "heatmap.png", study, runs, rows)
     if hm:
         lines += ["## Heat map", "", f"![heat map](heatmap.png)", "", hm + ".", ""]
+    from pr_sim.experiment.study.bands import band_lines
+
+    lines += band_lines(study, runs, rows, FINISHED_EXCLUDE)
     lines += _worst(study, runs, rows)
     text = "\n".join(lines) + "\n"
     atomic_write(out / "report.md", lambda p: p.write_text(text, encoding="utf-8"))

@@ -27,6 +27,8 @@ The study file (TOML)::
     heatmap = ["payload_mass", "accel_bias"]   # two axes (default: the first two)
     heatmap_of = "passed"           # "passed" (pass rate) or a metric name
     worst = 10                      # how many worst runs the report lists
+    bands = { "payload_mass" = [0, 10, 20], "roll_controller" = [] }   # pass rate per band of an axis
+                                    # (band edges; [] = per value) and which bounds fail there
 
 Runs = (grid combinations) x samples; sample j has the same random draws at
 every grid point. On the command line ``pr-sim sweep SCENARIO --set K=V1,V2
@@ -49,7 +51,7 @@ from pr_sim.experiment.study.samplers import Sampler, parse
 
 TOP_LEVEL = ("description", "scenario", "study_seed", "samples", "params", "grid", "random", "person_path", "bounds",
              "report")
-REPORT_KEYS = ("heatmap", "heatmap_of", "worst")
+REPORT_KEYS = ("heatmap", "heatmap_of", "worst", "bands")
 MAX_RUNS = 1_000_000
 
 
@@ -71,6 +73,8 @@ class Study:
     """Each sample's path of the scenario's person (None: the scenario's path)."""
     bounds: Mapping[str, Mapping[str, Any]] | None = None
     """The pass criteria of every run, replacing the scenario's ``[bounds]`` (None: the scenario's)."""
+    bands: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    """The report's pass rate per band of an axis: (axis, increasing band edges; () = one band per value)."""
 
     def __post_init__(self) -> None:
         _check(self)
@@ -152,6 +156,13 @@ def _check_report(s: Study) -> None:
                          f"{closest(s.heatmap_of, list(METRICS))}")
     if isinstance(s.worst, bool) or not isinstance(s.worst, int) or s.worst < 0:
         raise InputError(f"report worst must be an integer >= 0, got {s.worst!r}")
+    for k, edges in s.bands:
+        if k not in s.axes:
+            raise InputError(f"report bands: '{k}' is not an axis of the study{closest(k, s.axes)}")
+        ok = all(isinstance(e, (int, float)) and not isinstance(e, bool) and math.isfinite(e) for e in edges)
+        if not ok or len(edges) == 1 or any(b <= a for a, b in zip(edges, edges[1:])):
+            raise InputError(f"report bands {k}: needs increasing band edges (at least two numbers), or [] for "
+                             f"one band per value, got {list(edges)!r}")
 
 
 def _table(raw: Mapping[str, Any], name: str) -> Mapping[str, Any]:
@@ -186,6 +197,9 @@ def from_mapping(raw: Mapping[str, Any], base: Path | None = None) -> Study:
     bad = sorted(set(rep) - set(REPORT_KEYS))
     if bad:
         raise InputError(f"[report]: unknown key '{bad[0]}'; accepted: {', '.join(REPORT_KEYS)}")
+    bands = rep.get("bands", {})
+    if not isinstance(bands, Mapping) or not all(isinstance(v, list) for v in bands.values()):
+        raise InputError("report bands must be a table of AXIS = [edges...] (or [] for one band per value)")
     hm = rep.get("heatmap")
     if hm is not None and not (isinstance(hm, list) and all(isinstance(x, str) for x in hm)):
         raise InputError("report heatmap must be a list of two axis names")
@@ -196,7 +210,8 @@ def from_mapping(raw: Mapping[str, Any], base: Path | None = None) -> Study:
     bounds = dict(_table(raw, "bounds")) if "bounds" in raw else None
     return Study(sc, dict(_table(raw, "params")), tuple(grid), tuple(rnd), raw.get("samples", 1),
                  raw.get("study_seed", 0), desc.strip(), tuple(hm) if hm is not None else None,
-                 rep.get("heatmap_of", "passed"), rep.get("worst", 10), path, bounds)
+                 rep.get("heatmap_of", "passed"), rep.get("worst", 10), path, bounds,
+                 tuple((k, tuple(v)) for k, v in bands.items()))
 
 
 def load(path: str | Path) -> Study:

@@ -41,7 +41,8 @@ BAD = [
     (HEAD + "[grid]\n'person.speed' = [2.5]\n[person_path]\n", "person speed must be a number in [0.5, 1.8]"),
     (HEAD + "[person_path]\ncorners = [3, 1]\n", "corners must be two integers [min, max]"),
     (HEAD + "[person_path]\ncorners = [1.5, 2]\n", "corners must be two integers [min, max]"),
-    (HEAD + "[person_path]\nturn_deg = [20, 175]\n", "turn_deg must be two numbers [min, max] with 0 <= min <= max <= 170"),
+    (HEAD + "[person_path]\nturn_deg = [20, 175]\n",
+     "turn_deg must be two numbers [min, max] with 0 <= min <= max <= 170"),
     (HEAD + "[person_path]\nu_turn = 1.5\n", "u_turn must be a number in [0, 1]"),
     (HEAD + "[person_path]\nturns = [1, 2]\n", "unknown key 'turns'"),
     (HEAD + "[params]\nduration = 10.0\n[person_path]\n", "duration: set by [person_path]"),
@@ -167,7 +168,8 @@ def test_u_turn_is_two_right_angles_the_same_way_its_width_apart() -> None:
     for r in u:
         pts = [r.person["start"]] + r.person["waypoints"]
         turns = _turns(r.person["waypoints"], r.person["start"])
-        pairs = [i for i in range(len(turns) - 1) if abs(abs(turns[i]) - 90) < 1e-6 and turns[i] == pytest.approx(turns[i + 1])]
+        pairs = [i for i in range(len(turns) - 1)
+                 if abs(abs(turns[i]) - 90) < 1e-6 and turns[i] == pytest.approx(turns[i + 1])]
         assert pairs, turns
         i = pairs[0]
         width = math.dist(pts[i + 1], pts[i + 2])
@@ -237,3 +239,54 @@ u_turn_width = [1.0, 1.6]
 pause = 0.0
 settle = 3.0
 """
+
+
+def _summary(out: Path) -> list[dict]:
+    import pyarrow.parquet as pq
+
+    return pq.read_table(out / "summary.parquet").to_pylist()
+
+
+def test_slow_end_of_the_envelope_holds_the_issue_bounds(tmp_path: Path) -> None:
+    """4 random paths at 0.5-0.7 m/s (a U-turn among them): every bound of the issue holds on every one."""
+    f = tmp_path / "slow-end.toml"
+    f.write_text(SLOW_END + ISSUE_BOUNDS)
+    out = tmp_path / "out"
+    rc = main(["study", str(f), "--workers", "1", "--out", str(out)])
+    rows = _summary(out)
+    assert len(rows) == 4 and any(r["person_path.u_turn"] for r in rows)
+    for r in rows:
+        assert 0.5 <= r["person.speed"] <= 0.7 and r["status"] == "ok" and r["unstable"] is False, r
+        assert r["follow_error_rms"] <= 0.15, r
+        assert r["min_person_distance"] >= 0.5, r
+        assert r["person_lost_time"] <= 1.0, r
+        assert r["min_support_margin"] >= 0.5, r
+        assert r["passed"], r
+    assert rc == 0
+    report = (out / "report.md").read_text()
+    assert "**Pass rate: 4/4 = 100.0%**" in report
+
+
+# --------------------------------------------------------------------------
+# The whole envelope (on demand: -m slow; about 15 min on 2 workers)
+# --------------------------------------------------------------------------
+
+ENVELOPE_MEASURED = (
+    "measured 2026-12-15 (studies/follow-envelope.toml, 1000 paths, study seed 15; docs/follow-envelope.md): 425/1000 "
+    "= 42.5 % pass (Wilson 95 %: 39.5-45.6 %); by speed 0.5-0.9 m/s 90 %, 0.9-1.3 45 %, 1.3-1.8 5 %; failed "
+    "follow_error_rms <= 0.15 in 513 (worst 10.3 m rms), min_person_distance >= 0.5 in 288 (down to 0.0001 m, "
+    "mostly with the person standing), min_support_margin >= 0.5 in 289 (a wheel lifting in turns), person lost "
+    "> 1 s in 16, 16 falls (>= 0.98 m/s, arcs <= 0.52 m); with stops 36 % pass, without 58 %")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=ENVELOPE_MEASURED)
+def test_every_path_of_the_envelope_holds_the_issue_bounds(tmp_path: Path) -> None:
+    """studies/follow-envelope.toml (1000 random paths, 0.5-1.8 m/s): the issue asks every one to hold."""
+    out = tmp_path / "envelope"
+    rc = main(["study", str(STUDY), "--workers", "2", "--out", str(out)])
+    rows = _summary(out)
+    assert len(rows) == 1000 and all(r["status"] == "ok" for r in rows)
+    failed = [r["run"] for r in rows if not r["passed"]]
+    assert not failed, f"{len(failed)} of {len(rows)} paths fail a bound: {failed[:10]}"
+    assert rc == 0

@@ -143,8 +143,9 @@ def run_study(study: Study, out: str | Path, *, engine: Any = None,
         skipped = sum(r is not None for r in rows)
         if resume:
             bar.note(f"resuming in {out}: {skipped} of {len(runs)} run(s) done and verified, skipped")
-        tasks = [{"index": r.index, "name": r.name, "scenario": plan.scenario_for(sc, r), "overrides": r.overrides, "fingerprint": fp,
-                  "recording": recording, "cwd": os.getcwd()} for r, row in zip(runs, rows) if row is None]
+        tasks = [{"index": r.index, "name": r.name, "scenario": plan.scenario_for(sc, r), "overrides": r.overrides,
+                  "fingerprint": fp, "recording": recording, "cwd": os.getcwd()}
+                 for r, row in zip(runs, rows) if row is None]
         if tasks and callable(getattr(engine, "decide", None)):
             engine.decide(sc, tasks)  # the default engine: batch mode for runs that share a model and compile
         if getattr(engine, "spools", False) and tasks:

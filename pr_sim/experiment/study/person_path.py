@@ -16,7 +16,8 @@ pauses; the person's ``start`` stays the scenario's)::
     u_turn_width = [0.8, 1.6]     # the U-turn's short leg between them [m]
     pause = 0.25                  # probability of a pause at the middle of each leg
     pause_duration = [1.0, 3.0]   # [s]
-    clearance = 2.0               # legs that are not neighbours stay this far apart [m] (a U-turn's way back: its width)
+    clearance = 2.0               # legs that are not neighbours stay this far apart [m]
+                                  # (a U-turn's way back: its width from the way there)
     settle = 4.0                  # the run lasts the walk plus this [s]
 
 Sample ``j``'s path is drawn from its own stream,

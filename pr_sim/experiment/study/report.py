@@ -202,7 +202,10 @@ def write_report(out: Path, study: Study, sc: Any, runs: Sequence[RunSpec], rows
     lines += ["", "Statuses: " + ", ".join(f"{s} {c}" for s, c in sorted(statuses.items())), "",
               "Axes: " + ", ".join([f"{k} grid {list(v)}" for k, v in study.grid] +
                                    [f"{k} ~ {s}" for k, s in study.random]) +
-              f"; study seed {study.study_seed}, {study.samples} sample(s) per grid point.", ""]
+              f"; study seed {study.study_seed}, {study.samples} sample(s) per grid point." +
+              (f" Each sample's path drawn by [person_path] {study.person_path.to_json()}."
+               if study.person_path is not None else "") +
+              (" Bounds: the study's [bounds]." if study.bounds is not None else ""), ""]
     names = _histograms(out / "metrics.png", sc, rows)
     lines += ["## Distributions", "", f"![metrics](metrics.png)", "", "Metrics: " + ", ".join(names)
               + " (dashed: the scenario's bounds).", ""]

@@ -92,8 +92,10 @@ def verified(out: Path, run: RunSpec, fp: str) -> dict[str, Any] | None:
     if rec.get("trace_sha256") is None or _sha256(folder / "trace.parquet") != rec["trace_sha256"]:
         return None
     metrics = {k: (math.nan if rec.get(k) is None and k != "status" else rec.get(k)) for k in METRICS}
+    failed = [f"{c['metric']} {c['op']} {c['limit']}" for c in rec.get("checks", []) if not c.get("pass")]
+    reason = rec.get("reason", "") or ("bound failed: " + "; ".join(failed) if failed else "")  # as the worker says
     return {"index": run.index, "status": rec["status"], "passed": bool(rec.get("passed")),
-            "reason": rec.get("reason", ""), "metrics": metrics, "checks": rec.get("checks", []),
+            "reason": reason, "metrics": metrics, "checks": rec.get("checks", []),
             "files": {}, "wall_s": rec.get("wall_time_s"), "resumed": True}
 
 

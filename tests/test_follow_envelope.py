@@ -268,7 +268,7 @@ def test_slow_end_of_the_envelope_holds_the_issue_bounds(tmp_path: Path) -> None
 
 
 # --------------------------------------------------------------------------
-# The whole envelope (on demand: -m slow; about 15 min on 2 workers)
+# The whole envelope (on demand: -m slow; about 11 min on 2 workers)
 # --------------------------------------------------------------------------
 
 ENVELOPE_MEASURED = (

@@ -417,7 +417,9 @@ _KERB = "".join(f'[[terrain]]\nkind = "step"\nside = "both"\nstart = {x}\nheight
                    "wheels stay down stepping up only at 0.5-0.6 m/s (faster they bounce off the face, slower the "
                    "robot stalls and falls) and stepping down at 0.3 m/s or slower; leg-tracker-kerb (a downward "
                    "range finder) crosses so, but then follow_error_rms is 2.35-2.41 m, the person is lost "
-                   "1.18-1.26 s and the margin is 0.28-0.32 (docs/follow.md, 'The 2 cm kerb')")
+                   "1.18-1.26 s and the margin is 0.28-0.32 (docs/follow.md, 'The 2 cm kerb'). The tyre's "
+                   "restitution (0.46) is why; no tyre or controller keeps a 0.1 m wheel down at the person's "
+                   "1.3 m/s, where v^2/(g r) = 1.72 > 1 (docs/kerb-physics.md)")
 def test_follow_street_crosses_the_2cm_kerb(tmp_path: Path) -> None:
     """The issue's follow-street crosses a 2 cm kerb (up at x = 6 m, down at 7.5 m, before the corner) and keeps every
     bound: no fall, not on the stop, support margin >= 0.5, never closer than 0.5 m, never lost > 1 s."""

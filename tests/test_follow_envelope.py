@@ -207,6 +207,16 @@ def test_person_speed_alone_varies_the_scenarios_own_path() -> None:
     assert [r.name for r in runs] == ["person.speed=0.6", "person.speed=1.7"]
 
 
+def test_unquoted_dotted_keys_are_the_same_axes_as_quoted_ones() -> None:
+    """TOML parses `person.speed = ...` unquoted as a nested table; the study reads it as the axis 'person.speed'."""
+    quoted = _runs("scenario = 'follow-u-turn'\n[grid]\n'person.speed' = [0.6, 1.7]\n"
+                   "[random]\n'person.corner_radius' = 'uniform(0.3, 0.6)'\n")[1]
+    dotted = _runs("scenario = 'follow-u-turn'\n[grid]\nperson.speed = [0.6, 1.7]\n"
+                   "[random]\nperson.corner_radius = 'uniform(0.3, 0.6)'\n")[1]
+    assert [(r.name, r.person) for r in dotted] == [(r.name, r.person) for r in quoted]
+    assert [r.person["speed"] for r in dotted] == [0.6, 1.7]
+
+
 def test_study_without_person_is_unchanged() -> None:
     """A study that does not vary the person builds the same runs as before (no person table, same folders)."""
     from pr_sim.experiment.study import plan

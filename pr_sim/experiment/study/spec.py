@@ -172,6 +172,19 @@ def _table(raw: Mapping[str, Any], name: str) -> Mapping[str, Any]:
     return t
 
 
+def _dotted(t: Mapping[str, Any]) -> dict[str, Any]:
+    """A table whose keys may be TOML dotted keys (``person.speed = ...`` unquoted parses as a nested table) with
+    the nesting folded back into dotted axis names: ``{"person": {"speed": x}}`` -> ``{"person.speed": x}``.
+    For [grid], [random] and report bands only, whose values are never tables."""
+    out: dict[str, Any] = {}
+    for k, v in t.items():
+        if isinstance(v, Mapping):
+            out.update({f"{k}.{kk}": vv for kk, vv in _dotted(v).items()})
+        else:
+            out[k] = v
+    return out
+
+
 def from_mapping(raw: Mapping[str, Any], base: Path | None = None) -> Study:
     """A study from the parsed tables of a study file; relative scenario paths are taken from ``base``."""
     unknown = sorted(set(raw) - set(TOP_LEVEL))
@@ -184,12 +197,12 @@ def from_mapping(raw: Mapping[str, Any], base: Path | None = None) -> Study:
     if (sc.endswith(".toml") or "/" in sc) and base is not None and not Path(sc).is_absolute():
         sc = str(base / sc)
     grid = []
-    for k, v in _table(raw, "grid").items():
+    for k, v in _dotted(_table(raw, "grid")).items():
         if not isinstance(v, list):
             raise InputError(f"grid {k}: needs a list of values, e.g. {k} = [1, 2]")
         grid.append((k, tuple(v)))
     rnd = []
-    for k, v in _table(raw, "random").items():
+    for k, v in _dotted(_table(raw, "random")).items():
         if not isinstance(v, str):
             raise InputError(f"random {k}: needs a sampler as text, e.g. {k} = \"uniform(0, 1)\"")
         rnd.append((k, parse(k, v)))
@@ -198,6 +211,7 @@ def from_mapping(raw: Mapping[str, Any], base: Path | None = None) -> Study:
     if bad:
         raise InputError(f"[report]: unknown key '{bad[0]}'; accepted: {', '.join(REPORT_KEYS)}")
     bands = rep.get("bands", {})
+    bands = _dotted(bands) if isinstance(bands, Mapping) else bands
     if not isinstance(bands, Mapping) or not all(isinstance(v, list) for v in bands.values()):
         raise InputError("report bands must be a table of AXIS = [edges...] (or [] for one band per value)")
     hm = rep.get("heatmap")

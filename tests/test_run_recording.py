@@ -46,3 +46,29 @@ def test_compare_recording_holds_both_variants(tmp_path: Path) -> None:
         np.testing.assert_array_equal(ns, expected_ns(trace["t"]))
         i = line_index(rrd, f"/plots/roll/{v}", "roll")
         np.testing.assert_array_equal(np.array([v_[i] for v_ in values]), trace["roll"])
+
+
+def test_the_recording_child_is_chosen_by_the_tasks_running_now_not_the_disk_wait(tmp_path: Path, monkeypatch) -> None:
+    """A child only with a core to spare: the running count (this process included) <= the cores; the load average,
+    which also counts tasks waiting for the disk, only where the running count is unknown."""
+    import os
+
+    from pr_sim.experiment import record_child as rc
+
+    f = tmp_path / "loadavg"
+    f.write_text("3.10 1.20 1.10 2/115 12345\n")
+    assert rc.running_now(path=str(f), gap_s=0.0) == 2
+    assert rc.running_now(path=str(tmp_path / "missing"), gap_s=0.0) is None
+    monkeypatch.delenv("PR_SIM_RECORDING_CHILD", raising=False)
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    monkeypatch.setattr(os, "getloadavg", lambda: (3.1, 1.2, 1.1))  # disk wait: high, yet the cores are idle
+    for running, child in ((1, True), (2, True), (3, False)):
+        monkeypatch.setattr(rc, "running_now", lambda running=running: running)
+        assert rc.worth_a_child() is child, running
+    monkeypatch.setattr(rc, "running_now", lambda: None)
+    assert rc.worth_a_child() is False  # falls back on the load average: 3.1 > 1
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
+    monkeypatch.setattr(rc, "running_now", lambda: 1)
+    assert rc.worth_a_child() is False  # one core: nothing to spare
+    monkeypatch.setenv("PR_SIM_RECORDING_CHILD", "1")
+    assert rc.worth_a_child() is True

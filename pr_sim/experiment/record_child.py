@@ -30,6 +30,7 @@ import pickle
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -92,11 +93,17 @@ def worth_a_child() -> bool:
     """Whether a recording child would shorten the run: only with a core to spare for it.
 
     ``PR_SIM_RECORDING_CHILD=1`` forces the child, ``0`` forbids it; by
-    default (``auto``) a child is used when the 1-minute load average leaves
-    at least one of this process's cores idle. On a loaded machine the child
-    would only take CPU time from the run itself (measured: slower than
-    writing in-process), so the recording is then written in-process. The
-    files are the same either way.
+    default (``auto``) a child is used when the tasks running now, this
+    process included, leave at least one of this process's cores idle
+    (:func:`running_now`; where the kernel does not say, the 1-minute load
+    average). On a loaded machine the child would only take CPU time from the
+    run itself (measured: slower than writing in-process), so the recording is
+    then written in-process. The files are the same either way.
+
+    Not the load average where the running count is known: it counts tasks
+    waiting for the disk (at load 1.1 on 2 idle cores, after a few runs had
+    written their outputs, it kept the recording in-process: 1.26-1.47 s for a
+    16 s flat turn against 1.02-1.13 s with the child) and lags a minute.
     """
     mode = os.environ.get("PR_SIM_RECORDING_CHILD", "auto").strip().lower()
     if mode in ("1", "on", "yes", "true"):
@@ -107,11 +114,33 @@ def worth_a_child() -> bool:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = os.cpu_count() or 1
+    if cores <= 1:
+        return False
+    running = running_now()
+    if running is not None:
+        return running <= cores
     try:
-        load = os.getloadavg()[0]
+        return os.getloadavg()[0] <= cores - 1
     except (AttributeError, OSError):
-        return cores > 1
-    return cores > 1 and load <= cores - 1
+        return True
+
+
+def running_now(samples: int = 3, gap_s: float = 0.001, path: str = "/proc/loadavg") -> int | None:
+    """The number of tasks running or runnable now (this one included), the least of ``samples`` reads of the
+    kernel's count (``/proc/loadavg``'s fourth field, R/total) ``gap_s`` apart, so a task that runs for an
+    instant is not counted; None where the file is missing or unreadable. Tasks waiting for the disk are not
+    counted."""
+    least: int | None = None
+    for i in range(samples):
+        if i:
+            time.sleep(gap_s)
+        try:
+            with open(path, encoding="ascii") as f:
+                r = int(f.read().split()[3].split("/")[0])
+        except (OSError, ValueError, IndexError):
+            return None
+        least = r if least is None else min(least, r)
+    return least
 
 
 class RecordingChild:

@@ -114,12 +114,18 @@ def leg_tracker(ctx: BuildContext) -> FollowerBlock:
     return FollowerBlock(FollowerParams(distance=ctx.params.get("follow_distance", 1.0)))
 
 
+def _guarded(p: FollowerParams, ctx: BuildContext) -> FollowerParams:
+    """``p`` with the scenario's ``follow_guard_decel`` if it sets one (> 0; the distance guard, docs/follow.md)."""
+    a = float(ctx.params.get("follow_guard_decel", 0.0))
+    return replace(p, guard_decel=a) if a > 0.0 else p
+
+
 def leg_tracker_plan(ctx: BuildContext) -> FollowerBlock:
     """leg-tracker with its speed plan for C_WIP's feed-forward (controllers/speed_plan.py); needs wip_feedforward."""
     if not ctx.params.get("wip_feedforward", False):
         raise InputError("follower 'leg-tracker-plan' needs wip_feedforward = true (its speed plan is previewed for "
                          "C_WIP's feed-forward; without it the robot lags the plan)")
-    return FollowerBlock(planned_params(ctx.params.get("follow_distance", 1.0)))
+    return FollowerBlock(_guarded(planned_params(ctx.params.get("follow_distance", 1.0)), ctx))
 
 
 def leg_tracker_kerb(ctx: BuildContext) -> FollowerBlock:
@@ -127,7 +133,7 @@ def leg_tracker_kerb(ctx: BuildContext) -> FollowerBlock:
     docs/follow.md); needs wip_feedforward and ground_ranger."""
     if not (ctx.params.get("wip_feedforward", False) and ctx.params.get("ground_ranger", False)):
         raise InputError("follower 'leg-tracker-kerb' needs wip_feedforward = true and ground_ranger = true")
-    return FollowerBlock(kerb_params(ctx.params.get("follow_distance", 1.0)))
+    return FollowerBlock(_guarded(kerb_params(ctx.params.get("follow_distance", 1.0)), ctx))
 
 
 register("lateral-accel", lateral_accel)

@@ -91,6 +91,23 @@ class FollowerParams:
     capped at sqrt(2 ``brake`` (s_stop - ``distance`` - s_robot)) [m/s^2]; 0: off (react to the gap only)."""
     brake: float = 1.2
     """The robot's planned braking for that cap [m/s^2]."""
+    guard_decel: float = 0.0
+    """Distance guard (from measurements only): the speed demand is capped so that the robot, braking at this
+    deceleration after ``guard_lag``, stops ``guard_distance`` short of the tracked person (and, with ``guard_legs``,
+    of the leg returns of the latest scan) in a corridor ahead, d measured along the robot's heading:
+    v <= a (sqrt(T^2 + 2 (d - d_min) / a) - T) [m/s^2] (at most the plan's ``accel``, which limits its braking);
+    0: off."""
+    guard_distance: float = 0.6
+    """The guard's d_min: how far short of the person it plans to stop [m]."""
+    guard_lag: float = 0.35
+    """The guard's T: from a new speed demand to the robot's deceleration (the plan's commit, its jerk limit, C_WIP's
+    lean back) [s]."""
+    guard_width: float = 0.4
+    """Half-width of the corridor ahead of the robot in which the person (and leg returns) count for the guard [m]."""
+    guard_legs: bool = False
+    """The guard's d is also the nearest leg centre of the latest scan in the corridor (the back leg swings up to
+    0.2 m nearer than the hip at the gait's rhythm: the cap then chatters, measured: follow-zigzag support margin
+    0.30 against 0.46 with the track alone); False: the track alone."""
     k_speed: float = 0.0
     """Feedback of the speed error around C_WIP (v_ref = plan + k_speed (plan - v_measured)); 0.7 tipped the
     robot over forward at start-up, so it is off."""
@@ -198,6 +215,7 @@ class FollowerBlock:
         self.preview = Preview(dt=self.p.preview_dt, v_ref=np.zeros(n), omega_ref=np.zeros(n), n=n, version=0)
         self.ref.preview = self.preview
         self._plan: SpeedPlan | None = None
+        self._guard_legs = np.zeros((0, 2))
 
     # ---------------------------------------------------------------- state
     def reset(self, robot: RobotInfo) -> None:
@@ -224,6 +242,7 @@ class FollowerBlock:
         self.v_ref = self.omega_ref = 0.0
         self.gap = 0.0
         self._gap_f: float | None = None
+        self._guard_legs = np.zeros((0, 2))
         self.e_lat = 0.0
         self.preview.version = 0
         self.preview.v_ref[:] = 0.0
@@ -341,7 +360,10 @@ class FollowerBlock:
 
     def _on_scan(self, s: Measurements) -> None:
         t = s.scan.stamp
-        cands = self._candidates(self._legs(s))
+        legs = self._legs(s)
+        if self.p.guard_decel > 0.0 and self.p.guard_legs:
+            self._guard_legs = legs
+        cands = self._candidates(legs)
         p = self.p
         if not self.tracking:
             x0, y0, psi = self._pose_at(t)
@@ -462,6 +484,10 @@ class FollowerBlock:
                 v_cap = math.sqrt(2.0 * p.brake * max(0.0, room))
                 if v_cmd > v_cap:
                     v_cmd, capped = v_cap, True
+            if p.guard_decel > 0.0:
+                v_guard = self._guard_cap(tx, ty)
+                if v_cmd > v_guard:
+                    v_cmd, capped = v_guard, True
             dist = math.hypot(tx - self.x, ty - self.y)
             if dist < p.min_distance:
                 v_cmd = 0.0
@@ -496,6 +522,37 @@ class FollowerBlock:
         # C_WIP lags and overshoots a speed ramp: feed back the measured speed's error around it
         self.v_ref = max(0.0, min(p.v_max, self._v_plan + p.k_speed * (self._v_plan - self.v_odo_f)))
         self.omega_ref = max(-3.0, min(3.0, w_cmd))
+
+    def guard_range(self, tx: float, ty: float) -> float:
+        """The guard's d [m]: the tracked person (``tx``, ``ty``, odometry frame [m]; with ``guard_legs`` the nearest of
+        it and the leg centres of the latest scan) within ``guard_width`` of the robot's heading line, along that
+        heading, ahead of the axle (inf if none)."""
+        c, sn = math.cos(self.psi), math.sin(self.psi)
+        d = math.inf
+        ax, ay = tx - self.x, ty - self.y
+        along = ax * c + ay * sn
+        if along > 0.0 and abs(-ax * sn + ay * c) <= self.p.guard_width:
+            d = along
+        lg = self._guard_legs
+        if len(lg):
+            lx, ly = lg[:, 0] - self.x, lg[:, 1] - self.y
+            al = lx * c + ly * sn
+            inside = (al > 0.0) & (np.abs(-lx * sn + ly * c) <= self.p.guard_width)
+            if inside.any():
+                d = min(d, float(np.min(al[inside])))
+        return d
+
+    def _guard_cap(self, tx: float, ty: float) -> float:
+        """The guard's cap on the speed demand [m/s]: stop ``guard_distance`` short of :meth:`guard_range` braking at
+        ``guard_decel`` after ``guard_lag``."""
+        p = self.p
+        room = self.guard_range(tx, ty) - p.guard_distance
+        if room <= 0.0:
+            return 0.0
+        if math.isinf(room):
+            return p.v_max
+        a, lag = min(p.guard_decel, p.accel), p.guard_lag
+        return a * (math.sqrt(lag * lag + 2.0 * room / a) - lag)
 
     def _filter_gap(self, gap: float, v_person: float, dtu: float) -> float:
         """The complementary filter of ``gap_tau`` (the along-path gap as it is if 0)."""

@@ -140,6 +140,18 @@ def test_the_first_leg_tracker_is_bit_identical(tmp_path: Path) -> None:
     assert fa.metrics["engine"] == "compiled" and "FollowerBlock" in fa.metrics["engine_note"]
 
 
+def test_the_guarded_follower_is_bit_identical(tmp_path: Path) -> None:
+    """leg-tracker-plan with its distance guard (follow_guard_decel; the guard reads the scan in ``_on_scan`` and caps
+    the demand in ``_follow``, both Python at the steps the kernel stops in): follow-street to after the shop window."""
+    py, fa = _same("follow-street", {"follow_guard_decel": 1.5, "duration": 9.0}, tmp_path)
+    assert fa.metrics["engine"] == "compiled" and "FollowerBlock" in fa.metrics["engine_note"]
+    f = fa.sim.controller.follower
+    assert f.p.guard_decel == 1.5 and f.tracking  # the guard was on
+    gap = np.asarray(fa.trace["follow_gap"])
+    t = np.asarray(fa.trace["t"])
+    assert np.mean(gap[t > 3.0]) > 1.2  # it held the robot back (without it: 0.90 m)
+
+
 def test_the_kerb_follower_is_bit_identical(tmp_path: Path) -> None:
     """leg-tracker-kerb on follow-street with a 2 cm kerb (up at 6.0 m, down at 7.5 m): its kerb watch reads the
     downward range finder's casts in Python at the steps the kernel stops in, and caps the speed at both edges."""

@@ -94,6 +94,8 @@ PARAMS: dict[str, Param] = {
                   "or FILE.py:NAME "
                   "(see controllers/follower.py)"),
     "follow_distance": P(float, 1.0, "following distance along the person's path [m]", 0.3, 5.0),
+    "follow_guard_decel": P(float, 0.0, "the follower's distance guard: the deceleration it plans to stop with, short "
+                            "of the person seen ahead (FollowerParams.guard_decel) [m/s^2]; 0: off", 0.0, 3.0),
     "lidar": P(bool, False, "fit the laser range finder (always fitted when the scenario has a [person])"),
     "lidar_rate": P(float, 25.0, "laser scans per second [Hz] (must divide 1 kHz into whole periods)", 1.0, 100.0),
     "lidar_delay": P(float, 0.02, "laser scan transport delay [s] (less than one scan interval)", 0.0, 1.0),

@@ -59,7 +59,7 @@ def _absolute(key: str, value: str, cwd: Path | None) -> str:
     return value  # a built-in controller's name
 
 
-ADDED_LATER = ("isolate",)
+ADDED_LATER = ("isolate", "follow_guard_decel")
 """Parameters newer than some metrics.json files; their default repeats the old run."""
 
 

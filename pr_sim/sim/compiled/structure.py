@@ -68,7 +68,7 @@ FINGERPRINTS: dict[type, str] = {
     RollAngleController: "5a6e564c9a1cc72e",
     NoRollTorque: "19025afc3fb264c3",
     PreviewRollController: "4a32aa94a32df20a",
-    FollowerBlock: "6f532d254933f2e9",
+    FollowerBlock: "fc4971d0f6b64e17",
     RobustLateralAccelController: "b46a25531eb5fcbe",
     AdaptiveLateralAccelController: "144190ff841514ec",
     ScheduledWipController: "a8f25bc50f0a18fd",

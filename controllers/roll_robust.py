@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from pr_sim.controllers.attitude import vertical_in_body
 from pr_sim.controllers.roll_angle import RollAngleController, RollAngleParams
 from pr_sim.controllers.roll_balance import BalanceObserver, TorqueObserver
 from pr_sim.controllers.roll_lateral_accel import LateralAccelParams, LateralAccelRollController
@@ -294,9 +295,7 @@ class RobustLateralAccelController:
         of the turn the robot makes beyond the one its references ask for (``RobustParams.turn_ff``)."""
         if (meas.att_roll, meas.att_pitch) != self._att:  # 100 Hz attitude: recompute only then
             self._att = (meas.att_roll, meas.att_pitch)
-            cr, sr = math.cos(meas.att_roll), math.sin(meas.att_roll)
-            cp, sp = math.cos(meas.att_pitch), math.sin(meas.att_pitch)
-            self._wz = (-sp, sr * cp, cr * cp)  # world z in the body frame (Z-Y-X Euler)
+            self._wz = vertical_in_body(meas.att_roll, meas.att_pitch)  # world z in the body frame
         wx, wy, wz = self._wz
         omega_z = wx * meas.gyro_x + wy * meas.gyro_y + wz * meas.gyro_z
         wl, wr = meas.wheel_speed_left, meas.wheel_speed_right

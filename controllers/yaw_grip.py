@@ -29,11 +29,11 @@ Sensors only; no signal from another block.
 """
 from __future__ import annotations
 
-import math
-
+from pr_sim.controllers.attitude import vertical_in_body
 from pr_sim.controllers.yaw_heading import HeadingHoldController
 from pr_sim.controllers.yaw_rate import YawParams
 from pr_sim.interface import Measurements, RobotInfo
+
 
 class GripYawController(HeadingHoldController):
     """C_omega with a heading hold whose yaw damping, while a wheel slips, acts through the wheel that grips.
@@ -78,9 +78,7 @@ class GripYawController(HeadingHoldController):
         omega = self._k * (wr - wl)
         if (s.att_roll, s.att_pitch) != self._att:  # 100 Hz attitude: recompute only then
             self._att = (s.att_roll, s.att_pitch)
-            cr, sr = math.cos(s.att_roll), math.sin(s.att_roll)
-            cp, sp = math.cos(s.att_pitch), math.sin(s.att_pitch)
-            self._w = (-sp, sr * cp, cr * cp)  # world z in the body frame (Z-Y-X Euler)
+            self._w = vertical_in_body(s.att_roll, s.att_pitch)  # world z in the body frame
         wx, wy, wz = self._w
         omega_gyro = wx * s.gyro_x + wy * s.gyro_y + wz * s.gyro_z
         psi = self.heading_error + (omega_gyro - omega_ref) * p.dt

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 
+from pr_sim.controllers.attitude import vertical_in_body
 from pr_sim.controllers.yaw_rate import YawParams
 from pr_sim.interface import Measurements, RobotInfo
 
@@ -86,9 +87,7 @@ class HeadingHoldController:
         omega = self._k * (s.wheel_speed_right - s.wheel_speed_left)
         if (s.att_roll, s.att_pitch) != self._att:  # 100 Hz attitude: recompute only then
             self._att = (s.att_roll, s.att_pitch)
-            cr, sr = math.cos(s.att_roll), math.sin(s.att_roll)
-            cp, sp = math.cos(s.att_pitch), math.sin(s.att_pitch)
-            self._w = (-sp, sr * cp, cr * cp)  # world z in the body frame (Z-Y-X Euler)
+            self._w = vertical_in_body(s.att_roll, s.att_pitch)  # world z in the body frame
         wx, wy, wz = self._w
         omega_gyro = wx * s.gyro_x + wy * s.gyro_y + wz * s.gyro_z
         psi = self.heading_error + (omega_gyro - omega_ref) * p.dt

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from pr_sim.controllers.attitude import vertical_in_body
 from pr_sim.interface import Measurements, RobotInfo
 
 
@@ -79,9 +80,7 @@ class YawRateController:
         if p.slip_threshold is not None:
             if (s.att_roll, s.att_pitch) != self._att:  # 100 Hz attitude: recompute only then
                 self._att = (s.att_roll, s.att_pitch)
-                cr, sr = math.cos(s.att_roll), math.sin(s.att_roll)
-                cp, sp = math.cos(s.att_pitch), math.sin(s.att_pitch)
-                self._w = (-sp, sr * cp, cr * cp)  # world z in the body frame (Z-Y-X Euler)
+                self._w = vertical_in_body(s.att_roll, s.att_pitch)  # world z in the body frame
             wx, wy, wz = self._w
             omega_gyro = wx * s.gyro_x + wy * s.gyro_y + wz * s.gyro_z
             if abs(omega - omega_gyro) > p.slip_threshold:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from pr_sim.controllers.attitude import vertical_in_body
 from pr_sim.controllers.fig4 import Fig4Controller
 from pr_sim.controllers.follower import FollowerBlock
 from pr_sim.controllers.mixer import Mixer
@@ -52,7 +53,11 @@ SLOTS = ("R", "wip", "yaw", "mixer", "roll", "follower")
 
 HELPERS: dict[type, tuple[Any, ...]] = {WipController: (PitchPlan,), FollowerBlock: (SpeedPlan,),
                                          RobustLateralAccelController: (WheelLoadEstimator, BalanceObserver,
-                                                                        TorqueObserver, RollAngleController),
+                                                                        TorqueObserver, RollAngleController,
+                                                                        vertical_in_body),
+                                         YawRateController: (vertical_in_body,),
+                                         HeadingHoldController: (vertical_in_body,),
+                                         GripYawController: (vertical_in_body,),
                                          AdaptiveLateralAccelController: (LoadEstimator, RollAngleController,
                                                                           BalanceTrim, _Means),
                                          ScheduledWipController: (PitchPlan, blend)}
@@ -62,18 +67,18 @@ FINGERPRINTS: dict[type, str] = {
     Fig4Controller: "1335fca4ffb01a3b",
     ReferenceGenerator: "f66195e28b2f544b",
     WipController: "202f1641391b5e20",
-    YawRateController: "c427590dbeaae31c",
+    YawRateController: "853b96e8c2040dab",
     Mixer: "7179accb2e11415a",
     LateralAccelRollController: "1dc9429084bc7129",
     RollAngleController: "5a6e564c9a1cc72e",
     NoRollTorque: "19025afc3fb264c3",
     PreviewRollController: "4a32aa94a32df20a",
     FollowerBlock: "fc4971d0f6b64e17",
-    RobustLateralAccelController: "b46a25531eb5fcbe",
+    RobustLateralAccelController: "c413efa185327c24",
     AdaptiveLateralAccelController: "144190ff841514ec",
     ScheduledWipController: "a8f25bc50f0a18fd",
-    HeadingHoldController: "2dcb489589392eea",
-    GripYawController: "1cabdad6bb6343eb",
+    HeadingHoldController: "e6f816459d943616",
+    GripYawController: "ecdf7d5891cc333a",
     GripMixer: "88c30aaf8638effb",
 }
 """The fingerprint of each block's code (its MRO's methods, :data:`HELPERS`' too) when its twin was last checked

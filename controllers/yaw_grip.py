@@ -29,7 +29,6 @@ Sensors only; no signal from another block.
 """
 from __future__ import annotations
 
-from pr_sim.controllers.attitude import vertical_in_body
 from pr_sim.controllers.yaw_heading import HeadingHoldController
 from pr_sim.controllers.yaw_rate import YawParams
 from pr_sim.interface import Measurements, RobotInfo
@@ -76,21 +75,9 @@ class GripYawController(HeadingHoldController):
         wl = s.wheel_speed_left + s.gyro_y  # ground-relative wheel rates: the encoders are relative to the body
         wr = s.wheel_speed_right + s.gyro_y
         omega = self._k * (wr - wl)
-        if (s.att_roll, s.att_pitch) != self._att:  # 100 Hz attitude: recompute only then
-            self._att = (s.att_roll, s.att_pitch)
-            self._w = vertical_in_body(s.att_roll, s.att_pitch)  # world z in the body frame
-        wx, wy, wz = self._w
-        omega_gyro = wx * s.gyro_x + wy * s.gyro_y + wz * s.gyro_z
-        psi = self.heading_error + (omega_gyro - omega_ref) * p.dt
-        self.heading_error = psi
-        lim = p.int_limit
-        held = lim if psi > lim else (-lim if psi < -lim else psi)
-        if p.slip_threshold is not None:
-            if abs(omega - omega_gyro) > p.slip_threshold:
-                self.slipping = True
-                self._trust_at = s.t + p.slip_hold
-            elif self.slipping and s.t >= self._trust_at:
-                self.slipping = False
+        omega_gyro = self._observe(s, omega, omega_ref)
+        psi, held = self.heading_error, self._held
+        wx = self._w[0]
         out = self.out
         pr = self.probe
         pr[1] = psi

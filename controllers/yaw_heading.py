@@ -81,10 +81,14 @@ class HeadingHoldController:
         self._trust_at = 0.0
         self._att = (math.nan, math.nan)
         self._w = (0.0, 0.0, 1.0)
+        self._held = 0.0
 
-    def update(self, s: Measurements, omega_ref: float) -> float:
+    def _observe(self, s: Measurements, omega: float, omega_ref: float) -> float:
+        """The gyro's yaw rate about the world vertical [rad/s]; integrates the heading error psi_hat - psi_ref
+        (``heading_error``, and ``_held``: limited to ``int_limit``) and runs C_omega's slip check of the encoders'
+        yaw rate ``omega`` against it (``slipping``). Shared with the grip C_omega, which measures ``omega``
+        from ground-relative wheel rates."""
         p = self.p
-        omega = self._k * (s.wheel_speed_right - s.wheel_speed_left)
         if (s.att_roll, s.att_pitch) != self._att:  # 100 Hz attitude: recompute only then
             self._att = (s.att_roll, s.att_pitch)
             self._w = vertical_in_body(s.att_roll, s.att_pitch)  # world z in the body frame
@@ -93,13 +97,20 @@ class HeadingHoldController:
         psi = self.heading_error + (omega_gyro - omega_ref) * p.dt
         self.heading_error = psi
         lim = p.int_limit
-        held = lim if psi > lim else (-lim if psi < -lim else psi)
+        self._held = lim if psi > lim else (-lim if psi < -lim else psi)
         if p.slip_threshold is not None:
             if abs(omega - omega_gyro) > p.slip_threshold:
                 self.slipping = True
                 self._trust_at = s.t + p.slip_hold
             elif self.slipping and s.t >= self._trust_at:
                 self.slipping = False
+        return omega_gyro
+
+    def update(self, s: Measurements, omega_ref: float) -> float:
+        p = self.p
+        omega = self._k * (s.wheel_speed_right - s.wheel_speed_left)
+        omega_gyro = self._observe(s, omega, omega_ref)
+        psi, held = self.heading_error, self._held
         self.probe[1] = psi
         if self.slipping:
             # a wheel is not rolling: re-synchronise the wheels with the robot's real yaw motion (C_omega's

@@ -77,8 +77,8 @@ FINGERPRINTS: dict[type, str] = {
     RobustLateralAccelController: "c413efa185327c24",
     AdaptiveLateralAccelController: "144190ff841514ec",
     ScheduledWipController: "a8f25bc50f0a18fd",
-    HeadingHoldController: "e6f816459d943616",
-    GripYawController: "ecdf7d5891cc333a",
+    HeadingHoldController: "f69faedec618d8bb",
+    GripYawController: "e24796f8dcc0dc99",
     GripMixer: "88c30aaf8638effb",
 }
 """The fingerprint of each block's code (its MRO's methods, :data:`HELPERS`' too) when its twin was last checked

@@ -98,7 +98,12 @@ def fig4(ctx: BuildContext) -> Fig4Controller:
     nominal = WipParams(g.k_pitch, g.k_wheel_rate, g.k_pitch_rate, g.k_int, r.wheel_radius, r.dt, feedforward=ff)
     roll = ctx.build("roll_controller")
     design = ctx.params.get("wip_design", "nominal")
-    wip = ScheduledWipController(nominal, roll) if design == "scheduled" else WipController(wip_params(nominal, design))
+    if ctx.params.get("wip_coriolis", False):
+        wip = _coriolis_wip(ctx, wip_params(nominal, design), design)
+    elif design == "scheduled":
+        wip = ScheduledWipController(nominal, roll)
+    else:
+        wip = WipController(wip_params(nominal, design))
     yp = YawParams(g.k_yaw_rate * ctx.params.get("yaw_rate_gain", 1.0), g.k_yaw_int, r.wheel_radius, r.tread, r.dt)
     choice = ctx.params.get("yaw_controller", "rate")
     follower = ctx.build("follower") if ctx.params.get("follower", "none") != "none" else None
@@ -107,6 +112,18 @@ def fig4(ctx: BuildContext) -> Fig4Controller:
         return Fig4Controller(wip, grip, roll, mixer=GripMixer(), follower=follower)  # type: ignore[arg-type]
     yaw = HeadingHoldController(yp) if choice == "heading" else YawRateController(yp)
     return Fig4Controller(wip, yaw, roll, follower=follower)
+
+
+def _coriolis_wip(ctx: BuildContext, p: WipParams, design: str) -> WipController:
+    """C_WIP with the turn compensation (``wip_coriolis``, controllers/wip_coriolis.py); nominal or envelope gains."""
+    from pr_sim.controllers.wip_coriolis import CoriolisParams, CoriolisWipController
+
+    if design == "scheduled":
+        raise InputError("wip_coriolis = true needs wip_design = nominal or envelope (not scheduled)")
+    g, r = ctx.wheel_gains(), ctx.robot
+    ff = WipFeedforward(*g.feedforward)
+    c = CoriolisParams(r.upper_mass, r.cg_height, r.roll_inertia, (ff.m11 + ff.m12) / ff.lean_per_alpha, r.g)
+    return CoriolisWipController(p, ff, c)
 
 
 def leg_tracker(ctx: BuildContext) -> FollowerBlock:

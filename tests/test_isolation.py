@@ -1,5 +1,9 @@
 """``isolate = true``: the controller in a worker process gives the same run, bit for bit, and leaves nothing behind.
 
+Also a follow run: the follower reads ``Measurements.scan`` (and the ground
+caster's ``Measurements.ground``), which must cross to the worker as they
+change in place in-process.
+
 Also prints the isolation's cost per control step (the figure docs/errors.md
 reports); nothing is asserted about speed.
 """
@@ -32,6 +36,24 @@ def test_isolated_run_is_bit_identical_to_the_in_process_run():
     n = plain.result.n
     print(f"\nisolation cost: {(iso.wall_s - plain.wall_s) / n * 1e6:.1f} us per control step "
           f"(flat-turn 4 s: in-process {plain.wall_s / n * 1e6:.1f} us/step, isolated {iso.wall_s / n * 1e6:.1f} us/step)")
+
+
+def test_isolated_follow_run_follows_and_is_bit_identical():
+    # the follower reads the laser scan (and, with leg-tracker-kerb, the ground caster's casts) and fills its
+    # own preview: isolated, the robot must follow the person exactly as in-process (it stood still when the
+    # scans did not cross to the worker: follow_error_rms 5.6 m on the full run)
+    ov = {"duration": 6.0, "follower": "leg-tracker-kerb", "ground_ranger": True}
+    plain = execute("follow-u-turn", ov, from_text=False)
+    iso = execute("follow-u-turn", {**ov, "isolate": True}, from_text=False)
+    assert iso.metrics["status"] == plain.metrics["status"] == "ok"
+    for key in ("follow_error_rms", "min_person_distance", "person_lost_time"):
+        assert iso.metrics[key] == pytest.approx(plain.metrics[key], abs=1e-12, rel=0), key
+    assert iso.metrics["follow_error_rms"] <= 0.15
+    assert iso.metrics["min_person_distance"] >= 0.5
+    assert np.max(iso.trace["track_x"]) > 2.0  # the track (from the scans) moved with the person
+    assert list(iso.trace) == list(plain.trace)
+    for name in plain.trace:
+        assert np.array_equal(plain.trace[name], iso.trace[name], equal_nan=True), name
 
 
 def test_isolated_worker_is_gone_after_the_run():

@@ -104,6 +104,17 @@ class FollowerParams:
     lean back) [s]."""
     guard_width: float = 0.4
     """Half-width of the corridor ahead of the robot in which the person (and leg returns) count for the guard [m]."""
+    guard_person_decel: float = 0.0
+    """The guard credits the tracked person's own stopping distance, v_p^2 / (2 a_p), with v_p the track's speed along
+    the robot's heading and a_p this deceleration: the person is assumed to stop no harder than this [m/s^2]; 0: no
+    credit (the person may stop dead, and the guard then holds the robot back whenever it walks behind someone)."""
+    guard_corridor: bool = True
+    """The guard's d is the track's range along the robot's heading within ``guard_width`` of it; False: the straight
+    distance to the track in any direction (the robot in a corner while the person is on the next leg is outside a
+    corridor along the robot's heading), and ``guard_person_decel`` credits the track's speed away from the robot."""
+    guard_plan: bool = False
+    """The guard takes the speed plan's own overshoot off its cap: accelerating at a > 0, the plan gains
+    a (``commit`` + a / (2 ``jerk``)) more before it can brake (0.35 m/s at 1.5 m/s^2)."""
     guard_legs: bool = False
     """The guard's d is also the nearest leg centre of the latest scan in the corridor (the back leg swings up to
     0.2 m nearer than the hip at the gait's rhythm: the cap then chatters, measured: follow-zigzag support margin
@@ -155,7 +166,21 @@ class FollowerParams:
     turn_accel: float = 2.0
     """The robot's own corner speed cap: v <= sqrt(turn_accel / |kappa|) over the path ahead [m/s^2]."""
     corner_lookahead: float = 1.0
-    """How far ahead along the path the corner cap looks [m]."""
+    """How far ahead along the path the corner cap looks [m] (``corner_brake`` 0)."""
+    corner_brake: float = 0.0
+    """The corner cap over the whole known path ahead with room to brake: at each point the corner speed
+    v_c = sqrt(``turn_accel`` / kappa_w), reached braking at this deceleration after ``corner_lag``,
+    v <= max(v_c, -a T + sqrt(a^2 T^2 + v_c^2 + 2 a ds)) [m/s^2] (at most the plan's ``accel``), kappa_w the heading change
+    over ``corner_window`` of arc; 0: the first cap (the largest twice-smoothed curvature within
+    ``corner_lookahead``, no braking room)."""
+    corner_window: float = 0.3
+    """Arc length over which the corner cap's curvature is the heading change [m]."""
+    corner_chord: float = 0.1
+    """The corner cap's headings are those of chords over +- this arc length [m]: one 5 cm footprint segment's heading
+    has about 0.1 rad of noise (0.5 1/m over a 0.3 m window, a cap at 1.25 m/s in its 3-sigma spikes), a 0.2 m
+    chord's 0.03 rad."""
+    corner_lag: float = 0.35
+    """The corner cap's T: from a new speed demand to the robot's deceleration [s] (as ``guard_lag``)."""
     lead: float = 0.4
     """How far ahead the person's speed is extrapolated for v_ref [s] (C_WIP's lag)."""
     accel_tau: float = 0.15
@@ -173,17 +198,18 @@ class FollowerParams:
     """Spacing and length of the preview given to C_roll [s]."""
 
 
-PLANNED = {"speed_plan": True, "gap_tau": 0.3, "commit": 0.1, "k_v": 6.0, "tau_a": 0.05, "jerk": 5.0,
+PLANNED = {"speed_plan": True, "gap_tau": 0.3, "commit": 0.1, "k_v": 6.0, "tau_a": 0.05, "jerk": 12.0,
            "predict_accel": 1.0, "accel_tau": 0.3, "sigma_pair": 0.03, "omega_from_plan": True,
            "single_along": 0.4, "sigma_single": 0.1, "crumb_gate": 0.1, "sigma_acc": 4.0, "k_head": 2.5,
-           "turn_accel": 2.5}
+           "turn_accel": 2.5, "corner_brake": 1.5}
 """The settings of ``leg-tracker-plan`` (with ``wip_feedforward = true``; measured in docs/follow.md): the speed plan
 committed 0.1 s ahead and previewed for C_WIP's feed-forward, the person's acceleration extrapolated in the preview,
 the gap filtered, a tighter leg-pair noise (the pair's midpoint is the hip to about 1 cm), omega_ref from the plan;
 a lone leg tells little of where along their path the person is (``single_along``), and a pair far from the track's
 prediction is no footprint (``crumb_gate``); with those the faster track (sigma_acc 4) and plan (k_v 6, tau_a 0.05)
 keep the support margin, and a softer heading gain and a corner cap of 2.5 m/s^2 (the person turns at up to 2.0)
-take the U-turn closer."""
+take the U-turn closer; the corner cap brakes for the corners ahead on their true curvature (``corner_brake``) and
+the plan's jerk limit is 12 m/s^3 (5 made the robot start 0.15 s late; docs/follow-envelope.md, "This round")."""
 
 
 def planned_params(distance: float = 1.0) -> FollowerParams:
@@ -491,10 +517,12 @@ class FollowerBlock:
             dist = math.hypot(tx - self.x, ty - self.y)
             if dist < p.min_distance:
                 v_cmd = 0.0
-            # corner speed cap: the path's curvature over the next stretch, with room to brake
-            ahead = (s >= s_r) & (s <= s_r + p.corner_lookahead)
-            k_max = float(np.max(np.abs(kap[ahead]))) if ahead.any() else 0.0
-            v_cmd = min(v_cmd, math.sqrt(p.turn_accel / max(k_max, 1e-6)))
+            if p.corner_brake > 0.0:
+                v_cmd = min(v_cmd, self._corner_cap(s, s_r))
+            else:  # corner speed cap: the path's curvature over the next stretch
+                ahead = (s >= s_r) & (s <= s_r + p.corner_lookahead)
+                k_max = float(np.max(np.abs(kap[ahead]))) if ahead.any() else 0.0
+                v_cmd = min(v_cmd, math.sqrt(p.turn_accel / max(k_max, 1e-6)))
             if self._kerb is not None:
                 v_kerb = self._kerb.cap(self.x, self.y, self.psi)
                 if v_kerb < v_cmd:
@@ -523,6 +551,29 @@ class FollowerBlock:
         self.v_ref = max(0.0, min(p.v_max, self._v_plan + p.k_speed * (self._v_plan - self.v_odo_f)))
         self.omega_ref = max(-3.0, min(3.0, w_cmd))
 
+    def _corner_cap(self, s: np.ndarray, s_r: float) -> float:
+        """``corner_brake``'s cap on the speed demand [m/s] over the smoothed footprint path (arc length ``s`` [m])
+        ahead of the robot's arc length ``s_r`` [m]."""
+        p = self.p
+        h, w = 0.5 * p.corner_window, p.corner_chord
+        ahead = (s >= max(s_r, s[0] + h + w)) & (s <= s[-1] - h - w)  # chords within the path (beyond: not yet known)
+        if not ahead.any():
+            return p.v_max
+        sa = s[ahead]
+        px_, py_ = self._path[0], self._path[1]
+
+        def chord(at: np.ndarray) -> np.ndarray:  # the direction of the chord over at +- w [rad]
+            return np.arctan2(np.interp(at + w, s, py_) - np.interp(at - w, s, py_),
+                              np.interp(at + w, s, px_) - np.interp(at - w, s, px_))
+
+        turn = chord(sa + h) - chord(sa - h)
+        kw = np.abs((turn + math.pi) % (2.0 * math.pi) - math.pi) / p.corner_window
+        a, lag = min(p.corner_brake, p.accel), p.corner_lag
+        vc2 = p.turn_accel / np.maximum(kw, 1e-6)
+        # from v: lag, then braking to v_c, within ds: v T + (v^2 - v_c^2) / (2 a) <= ds (no braking at v <= v_c)
+        v = np.maximum(np.sqrt(vc2), np.sqrt(vc2 + 2.0 * a * (sa - s_r) + (a * lag) ** 2) - a * lag)
+        return float(np.min(v))
+
     def guard_range(self, tx: float, ty: float) -> float:
         """The guard's d [m]: the tracked person (``tx``, ``ty``, odometry frame [m]; with ``guard_legs`` the nearest of
         it and the leg centres of the latest scan) within ``guard_width`` of the robot's heading line, along that
@@ -546,13 +597,25 @@ class FollowerBlock:
         """The guard's cap on the speed demand [m/s]: stop ``guard_distance`` short of :meth:`guard_range` braking at
         ``guard_decel`` after ``guard_lag``."""
         p = self.p
-        room = self.guard_range(tx, ty) - p.guard_distance
-        if room <= 0.0:
-            return 0.0
+        if p.guard_corridor:
+            d = self.guard_range(tx, ty)
+            ux, uy = math.cos(self.psi), math.sin(self.psi)
+        else:
+            d = math.hypot(tx - self.x, ty - self.y)
+            ux, uy = (tx - self.x) / max(d, 1e-6), (ty - self.y) / max(d, 1e-6)
+        room = d - p.guard_distance
         if math.isinf(room):
             return p.v_max
+        if p.guard_person_decel > 0.0:
+            vp = max(0.0, float(self.kf_x[2]) * ux + float(self.kf_x[3]) * uy)
+            room += vp * vp / (2.0 * p.guard_person_decel)
+        if room <= 0.0:
+            return 0.0
         a, lag = min(p.guard_decel, p.accel), p.guard_lag
-        return a * (math.sqrt(lag * lag + 2.0 * room / a) - lag)
+        cap = a * (math.sqrt(lag * lag + 2.0 * room / a) - lag)
+        if p.guard_plan and self._plan is not None and self._plan.a > 0.0:
+            cap = max(0.0, cap - self._plan.a * (p.commit + self._plan.a / (2.0 * p.jerk)))
+        return cap
 
     def _filter_gap(self, gap: float, v_person: float, dtu: float) -> float:
         """The complementary filter of ``gap_tau`` (the along-path gap as it is if 0)."""

@@ -73,7 +73,7 @@ FINGERPRINTS: dict[type, str] = {
     RollAngleController: "5a6e564c9a1cc72e",
     NoRollTorque: "19025afc3fb264c3",
     PreviewRollController: "4a32aa94a32df20a",
-    FollowerBlock: "fc4971d0f6b64e17",
+    FollowerBlock: "7dee1a8413cc5cb1",
     RobustLateralAccelController: "c413efa185327c24",
     AdaptiveLateralAccelController: "144190ff841514ec",
     ScheduledWipController: "a8f25bc50f0a18fd",

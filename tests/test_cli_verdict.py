@@ -77,6 +77,9 @@ def test_short_run_warns_about_nan_steady_metrics(tmp_path: Path) -> None:
 def test_warnings_for_windows_the_run_does_not_reach() -> None:
     from pr_sim.experiment.verdict import steady_warning
 
+    assert steady_warning({"duration": 14.0, "steady_start": 14.0}) is None  # no steady window (the follow scenarios)
+    assert "ends before steady_start 14.1 s" in steady_warning({"duration": 14.0, "steady_start": 14.1})
+
     base = {"duration": 6.0, "steady_start": 5.0, "window_start": 2.5, "window_end": 3.4}
     assert steady_warning(base) is None
     assert "steady_start" in steady_warning({**base, "duration": 4.0})
@@ -218,3 +221,15 @@ def test_screenshot_refuses_bad_input(tmp_path: Path, args: list[str]) -> None:
     (tmp_path / "a.rrd").write_bytes(b"")
     p = pr_sim(*args, cwd=tmp_path)
     assert p.returncode == 2 and p.stderr.startswith("pr-sim: error:") and p.stderr.count("\n") == 1, p.stderr
+
+
+def test_a_follow_run_prints_its_follow_metrics_and_no_nan(tmp_path: Path) -> None:
+    """A follow scenario has no steady window (steady_start = duration): no warning, no nan in the summary, and the
+    following metrics the issue bounds on their own line."""
+    p = pr_sim("run", "follow-zigzag", "--set", "duration=4", "--set", "steady_start=4", "--set", "transient_end=4",
+               "--no-recording", "--no-bounds", cwd=tmp_path)
+    assert p.returncode == 0 and "warning" not in p.stderr, p.stderr
+    assert "nan" not in p.stdout, p.stdout
+    line = next(s for s in p.stdout.splitlines() if "follow_error_rms=" in s)
+    values = dict(kv.split("=") for kv in line.split())
+    assert float(values["min_person_distance"]) >= 0.5 and float(values["person_lost_time"]) <= 1.0

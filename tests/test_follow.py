@@ -213,15 +213,22 @@ def test_plan_follower_needs_the_wip_feedforward(tmp_path: Path) -> None:
 
 
 def test_preview_keeps_the_u_turn_on_both_wheels(run_scenario) -> None:
-    """Seeds 0-3: without preview a wheel leaves the ground in the U-turn in at least one seed (measured: margins
-    0.00-0.61, one seed unstable); with it the ZMP stays inside the middle half in every seed, and the turn's
-    transient a_y is smaller in every seed."""
-    off = [run_scenario("follow-u-turn", preview=False, seed=s).metrics for s in range(4)]
-    on = [run_scenario("follow-u-turn", seed=s).metrics for s in range(4)]
+    """Seeds 0-3. Without C_WIP's turn compensation (``wip_coriolis = false``), without preview a wheel leaves the
+    ground in the U-turn in at least one seed (measured: margins 0.07-0.55, two seeds unstable); with it the ZMP stays
+    inside the middle half in every seed (0.64-0.67), and the turn's transient a_y is smaller in every seed (2.8-3.2
+    against 4.6-7.9 m/s^2). With the compensation (the scenario as it is) the U-turn keeps both wheels down without
+    preview too (0.61-0.63), and preview raises the margin in every seed (0.72-0.73)."""
+    off = [run_scenario("follow-u-turn", preview=False, wip_coriolis=False, seed=s).metrics for s in range(4)]
+    on = [run_scenario("follow-u-turn", wip_coriolis=False, seed=s).metrics for s in range(4)]
     assert min(m["min_support_margin"] for m in off) < 0.1
     assert min(m["min_support_margin"] for m in on) >= 0.5
     for a, b in zip(on, off):
         assert a["max_transient_a_y"] < b["max_transient_a_y"]
+    off = [run_scenario("follow-u-turn", preview=False, seed=s).metrics for s in range(4)]
+    on = [run_scenario("follow-u-turn", seed=s).metrics for s in range(4)]
+    assert min(m["min_support_margin"] for m in off) >= 0.5
+    for a, b in zip(on, off):
+        assert a["min_support_margin"] >= b["min_support_margin"] + 0.05
 
 
 @pytest.mark.slow

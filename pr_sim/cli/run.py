@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -142,7 +143,10 @@ def print_summary(run: Run, out: Path) -> None:
           f"({run.wall_s:.2f} s wall, {rt:.0f}x real time)")
     keys = ("max_abs_roll", "steady_roll", "steady_roll_balance", "steady_a_y", "steady_a_y_true",
             "steady_v", "steady_omega", "min_fz")
-    print("  " + "  ".join(f"{k}={m[k]:.4g}" for k in keys if isinstance(m.get(k), float)))
+    print("  " + "  ".join(f"{k}={m[k]:.4g}" for k in keys if isinstance(m.get(k), float) and not math.isnan(m[k])))
+    follow = ("follow_error_rms", "min_person_distance", "person_lost_time", "max_transient_a_y", "min_support_margin")
+    if any(isinstance(m.get(k), float) and not math.isnan(m[k]) for k in follow[:3]):  # a person led the run
+        print("  " + "  ".join(f"{k}={m[k]:.4g}" for k in follow if isinstance(m.get(k), float)))
     if run.result.reason:
         print(f"  reason: {one_line(run.result.reason)}")
     for r in run.checks:

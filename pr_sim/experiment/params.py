@@ -180,7 +180,7 @@ PARAMS: dict[str, Param] = {
     "encoder_counts": P(int, 122_880, "wheel encoder counts per wheel revolution", 1, 10**9),
     "noise": P(bool, True, "false = every sensor noise-free and unquantised (for analysis)"),
     # metrics
-    "steady_start": P(float, 10.0, "start of the steady window for steady_* metrics [s]", 0.0, 3600.0),
+    "steady_start": P(float, 10.0, "start of the steady window for steady_* metrics [s]; = duration: no steady window (nan)", 0.0, 3600.0),
     "window_start": P(float, math.nan, "start of the window for window_* metrics [s]; nan = none", 0.0, 3600.0),
     "window_end": P(float, math.nan, "end of that window [s]", 0.0, 3600.0),
     "transient_start": P(float, math.nan, "start of the window of max_transient_a_y [s]; nan = omega_ramp_start",

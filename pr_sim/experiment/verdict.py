@@ -64,9 +64,11 @@ def default_out(scenario: str, overrides: Mapping[str, Any], extra: str = "", ba
 
 
 def steady_warning(params: Mapping[str, Any]) -> str | None:
-    """Warn when the run ends before the steady window starts (every steady_* metric would be nan)."""
+    """Warn when the run ends before the steady window starts (every steady_* metric would be nan); a
+    ``steady_start`` equal to the duration says there is no steady window (the follow scenarios) and is not warned
+    about."""
     d, s = float(params["duration"]), float(params["steady_start"])
-    if math.isfinite(s) and d <= s:
+    if math.isfinite(s) and d < s:
         return (f"duration {d:g} s ends before steady_start {s:g} s: the steady_* metrics will be nan "
                 f"(and any bound on them fails); set duration > {s:g} or a smaller steady_start")
     w0, w1 = float(params.get("window_start", math.nan)), float(params.get("window_end", math.nan))

@@ -209,7 +209,7 @@ class _CompensatedPlan:
 
 class CoriolisWipController(WipController):
     """C_WIP (:class:`~pr_sim.controllers.wip.WipController`, unchanged) with the turn plan in its feed-forward
-    path; no compiled twin (the engine runs it on the Python path)."""
+    path; its compiled twin: pr_sim/sim/compiled/twins_coriolis.py."""
 
     def __init__(self, p: WipParams, ff: WipFeedforward, c: CoriolisParams) -> None:
         super().__init__(p)

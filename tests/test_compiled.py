@@ -4,7 +4,8 @@ On the paper's turn 1 (flat-turn), the bump, a baggage run with [[payload]] even
 push and kerb courses (the course suite's configuration: the robust C_roll with C_omega's heading hold, and two
 kerb-study variants), and the roll-angle and locked robots; the preview C_roll with C_WIP's feed-forward on
 the turn; following a person (follow-zigzag: the leg tracker's scan and path following in Python at the steps
-the kernel stops in, its preview replanned 100 times a second; leg-tracker-kerb over a kerb); the adaptive C_roll
+the kernel stops in, its preview replanned 100 times a second; C_WIP's turn compensation, wip_coriolis;
+leg-tracker-kerb over a kerb); the adaptive C_roll
 with its balance trim and the scheduled C_WIP (flat-turn-load); a sensor delay, --isolate, a user's C_roll and
 the robust C_roll's paper core fall back to the Python path and say so; the same seed twice gives the same bytes.
 Which engine ran is in metrics.json (``engine``, ``engine_note``).
@@ -138,6 +139,21 @@ def test_the_first_leg_tracker_is_bit_identical(tmp_path: Path) -> None:
     py, fa = _same("follow-zigzag", {"follower": "leg-tracker", "wip_feedforward": False, "preview": False,
                                      "duration": 6.0}, tmp_path)
     assert fa.metrics["engine"] == "compiled" and "FollowerBlock" in fa.metrics["engine_note"]
+
+
+def test_the_turn_compensation_is_bit_identical(tmp_path: Path) -> None:
+    """C_WIP with the turn compensation (wip_coriolis: its TurnPlan planned from the follower's preview in Python at
+    the steps the kernel stops in, stepped in the kernel) on follow-zigzag, with and without the feed-forward."""
+    from pr_sim.controllers.wip_coriolis import CoriolisWipController
+
+    for i, ov in enumerate(({}, {"follower": "leg-tracker", "wip_feedforward": False})):
+        py, fa = _same("follow-zigzag", {"wip_coriolis": True, "duration": 5.0, **ov}, tmp_path / str(i))
+        assert fa.metrics["engine"] == "compiled", fa.metrics["engine_note"]
+        assert "CoriolisWipController" in fa.metrics["engine_note"]
+        w = fa.sim.controller.wip
+        assert type(w) is CoriolisWipController and (w._plan.plan is None) == bool(ov)
+        assert w._plan.turn._version > 100  # replanned from the follower's preview
+        assert np.max(np.abs(w._plan.turn._W)) > 0.1  # the plan had a turn in it (Q_wheel [N m])
 
 
 def test_the_guarded_follower_is_bit_identical(tmp_path: Path) -> None:

@@ -309,6 +309,7 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     from pr_sim.controllers.wip_robust import ScheduledWipController
     from pr_sim.controllers.yaw_heading import HeadingHoldController
     from pr_sim.controllers.yaw_grip import GripMixer, GripYawController
+    from pr_sim.controllers.wip_coriolis import CoriolisWipController
 
     lat, ang, none = _blocks("lateral-accel"), _blocks("roll-angle"), _blocks("none")
     no_guard = _blocks("lateral-accel", lift_guard_rate=0.0)["roll"]
@@ -334,6 +335,10 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
     grip_1, grip_no_slip = _grip(), _grip()  # C_omega through the gripping wheel (the suite's configuration)
     grip_1.grip_gain = 1.0
     grip_no_slip.p = replace(grip_no_slip.p, slip_threshold=None)
+    # C_WIP with the turn compensation: with the feed-forward (a follower's changing preview, the timeline, none),
+    # without it, and with the preview's smoothing
+    cor = [_blocks("lateral-accel", wip_feedforward=True, wip_coriolis=True)["wip"] for _ in range(3)]
+    cor_noff = [_blocks("lateral-accel", wip_coriolis=True)["wip"] for _ in range(2)]
     return {ReferenceGenerator: [("R", lat["R"])],
             WipController: [("wip", lat["wip"]), ("wip", ff[0], _preview(1), 10), ("wip", ff[1], timeline, 0),
                             ("wip", ff[2], None, 0)],
@@ -362,6 +367,10 @@ def _cases() -> dict[type, list[tuple[str, Any]]]:
                                              ("roll-two", "lateral-accel-adaptive",
                                               {"trim": True, "adaptive": {"trim": None, "fallback_ref": "balance"}})],
             ScheduledWipController: [("wip-scheduled", {}), ("wip-scheduled", {"wip_feedforward": True})],
+            CoriolisWipController: [("wip", cor[0], _preview(6), 10), ("wip", cor[1], timeline, 0),
+                                    ("wip", cor[2], None, 0), ("wip", cor_noff[0], _preview(7), 10),
+                                    ("wip", cor_noff[1], None, 0), ("wip", _coriolis(0.05), _preview(8), 7),
+                                    ("wip", _coriolis(0.05, False), _preview(9), 10)],
             RobustLateralAccelController: [("roll", _blocks("lateral-accel-robust")["roll"], None, 0, 0.2),
                                            ("roll", robust_hz, None, 0, 0.2), ("roll", robust_np, None, 0, 0.2),
                                            ("roll", _blocks("lateral-accel-robust")["roll"]),
@@ -385,6 +394,18 @@ def _turn_ff(gate: str, v: str) -> Any:
     b.params = replace(b.params, turn_ff=True, turn_ff_gate=gate, turn_ff_v=v)
     b.reset(blk["robot"])
     return b
+
+
+def _coriolis(smoothing: float, feedforward: bool = True) -> Any:
+    """C_WIP with the turn compensation, its plans low-passing the preview (WipFeedforward.smoothing), reset."""
+    from pr_sim.controllers.wip_coriolis import CoriolisWipController
+
+    blk = _blocks("lateral-accel", wip_feedforward=True, wip_coriolis=True)
+    b = blk["wip"]
+    ff = replace(b._plan.turn.ff, smoothing=smoothing)
+    w = CoriolisWipController(replace(b.p, feedforward=ff if feedforward else None), ff, b._plan.turn.c)
+    w.reset(blk["robot"])
+    return w
 
 
 def _grip() -> Any:
@@ -688,6 +709,14 @@ def test_the_follower_and_preview_branches_were_exercised() -> None:
     pv = _preview(1)
     compare("wip", ff, TWINS[type(ff)], 0, pv, 10)
     assert ff._plan._version == pv.version > 250 and abs(ff._plan.u_ff) > 0.1
+    for feedforward in (True, False):  # the turn compensation plans from the preview (and with it the pitch plan)
+        cor = _blocks("lateral-accel", wip_feedforward=feedforward, wip_coriolis=True)["wip"]
+        pv = _preview(6)
+        assert compare("wip", cor, TWINS[type(cor)], 0, pv, 10) == -1
+        turn = cor._plan.turn
+        assert turn._version == pv.version > 250 and abs(turn.u_ff) > 1e-3 and max(map(abs, turn._W)) > 0.01
+        assert (cor._plan.plan is not None) == feedforward
+        assert feedforward is False or cor._plan.plan._version == pv.version
 
 
 def test_every_twin_was_checked_against_its_blocks_current_code() -> None:

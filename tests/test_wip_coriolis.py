@@ -90,9 +90,11 @@ def test_u_turn_follows_with_less_speed_error(run_scenario) -> None:
     assert off.metrics["min_support_margin"] < 0.7
 
 
-def test_off_by_default_and_python_path_only(run_scenario) -> None:
-    """Off: C_WIP is the twinned WipController itself; on: its subclass, which the compiled engine hands to the
-    Python path (no twin), with the same result as engine = python."""
+def test_off_by_default_and_compiled_bit_for_bit(run_scenario) -> None:
+    """Off: C_WIP is the twinned WipController itself; on: its subclass, which the compiled engine runs through its
+    own twin (pr_sim/sim/compiled/twins_coriolis.py), every trace column bit for bit the result of engine =
+    python."""
+    pytest.importorskip("numba")
     from pr_sim.controllers.wip import WipController
     from pr_sim.controllers.wip_coriolis import CoriolisWipController
     from pr_sim.experiment.params import PARAMS
@@ -101,9 +103,13 @@ def test_off_by_default_and_python_path_only(run_scenario) -> None:
     assert type(run_scenario("flat-turn", **TIGHT_TURN).sim.controller.wip) is WipController
     on = run_scenario("flat-turn", wip_coriolis=True, engine="compiled", **TIGHT_TURN)
     assert type(on.sim.controller.wip) is CoriolisWipController
-    assert on.metrics["engine"] == "python" and "CoriolisWipController" in on.metrics["engine_note"]
-    ref = run_scenario("flat-turn", wip_coriolis=True, **TIGHT_TURN)
-    assert np.array_equal(np.asarray(on.trace["v"]), np.asarray(ref.trace["v"]))
+    assert on.metrics["engine"] == "compiled" and "CoriolisWipController" in on.metrics["engine_note"]
+    ref = run_scenario("flat-turn", wip_coriolis=True, engine="python", **TIGHT_TURN)
+    assert ref.metrics["engine"] == "python"
+    assert list(on.trace.keys()) == list(ref.trace.keys())
+    for k in ref.trace:
+        a, b = np.asarray(on.trace[k]), np.asarray(ref.trace[k])
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), k
 
 
 def test_refused_with_the_scheduled_design(run_scenario) -> None:

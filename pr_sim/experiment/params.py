@@ -80,7 +80,7 @@ PARAMS: dict[str, Param] = {
                          "planned from the references to come (controllers/wip_feedforward.py)"),
     "wip_coriolis": P(bool, False, "C_WIP's turn compensation: the lean and torque that answer the Coriolis and "
                       "Euler forces on the upper body as it rolls under yaw, planned from the references to come "
-                      "(controllers/wip_coriolis.py; runs on the Python path, no compiled twin)"),
+                      "(controllers/wip_coriolis.py)"),
     "wip_design": P(str, "nominal", "C_WIP's gains: nominal (LQR on the unloaded robot), envelope (the same LQR "
                     "on 20 kg at 0.8 m: stable over the baggage envelope) or scheduled (blend of the two on the "
                     "roll loop's load estimate; with lateral-accel-adaptive); controllers/wip_robust.py",

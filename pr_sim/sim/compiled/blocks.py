@@ -62,7 +62,9 @@ AD_DCAP, AD_EULER, AD_FBREF, AD_FTR2, AD_G = range(126, 131)
 RB_FFMH, RB_G, RB_RD, RB_SLIP, RB_FFGATE, RB_FFVMIN, YH_SD = range(148, 155)
 # C_omega through the gripping wheel (yaw_grip.py; YG_ON = 0: not it): grip gain, the IMU's height, g, r, d
 YG_ON, YG_GG, YG_H, YG_G, YG_R, YG_D = range(155, 161)
-NCP = 161
+# C_WIP's turn compensation (wip_coriolis.TurnPlan; CW_ON = 0: none): its smoothing's numbers, m12, d
+CW_ON, CW_A, CW_C, CW_AL, CW_SM, CW_W, CW_M12, CW_D = range(161, 169)
+NCP = 169
 # --- state vector cs ---
 W_PITCH, W_V, W_INT, W_INIT, W_ROLL, W_COS, W_SIN = 0, 1, 2, 3, 4, 5, 6
 Y_OMEGA, Y_INT, Y_SLIPPING, Y_TRUST, Y_ATT_OK, Y_ATT_R, Y_ATT_P, Y_W0, Y_W1, Y_W2 = 7, 8, 9, 10, 11, 12, 13, 14, 15, 16
@@ -97,7 +99,9 @@ RB_FFATTOK, RB_FFATTR, RB_FFATTP, RB_WZ0, RB_WZ1, RB_WZ2, RB_FFHOLD = range(158,
 """The turn feed-forward's attitude (held at 100 Hz), world z in the body frame and its last value [N m]."""
 YG_VHAT, YG_VIMU, YG_SIDE = range(165, 168)
 """The grip block's forward speed [m/s] (and the IMU's) and which wheel grips (0 both, -1 left, +1 right)."""
-NCS = 168
+CW_PAST, CW_XPREV, CW_FUTF, CW_XF, CW_PON, CW_PT0, CW_PDT, CW_PSI, CW_PSID, CW_UFF, CW_QW = range(168, 179)
+"""The turn plan's state (as WF_*; CW_PON: planned from a preview) and its Q_wheel now [N m]."""
+NCS = 179
 
 ROLL_NONE, ROLL_LATERAL, ROLL_ANGLE, ROLL_USER, ROLL_PREVIEW, ROLL_ROBUST, ROLL_ADAPTIVE = 0, 1, 2, 3, 4, 5, 6
 """C_roll twins (``cp[ROLL_KIND]``); ROLL_USER: a user's kernel (see docs/performance.md)."""
@@ -115,9 +119,10 @@ def reference(cp, v_ref, omega_ref):
 
 
 @njit(cache=True, nogil=True)
-def wip(cp, cs, mv, v_ref, pr, WF, WX):
-    """C_WIP, with the reference feed-forward when ``cp[W_FF]`` (its plan WF, WX); probe: v_est, pitch_est;
-    scheduled on the adaptive C_roll's J_hat (``cs[AD_J]``) when ``cp[SW_ON]`` (probe: wip_alpha)."""
+def wip(cp, cs, mv, v_ref, pr, WF, WX, WT):
+    """C_WIP, with the reference feed-forward when ``cp[W_FF]`` (its plan WF, WX) and the turn compensation when
+    ``cp[CW_ON]`` (its plan WT; wip_coriolis.py); probe: v_est, pitch_est; scheduled on the adaptive C_roll's J_hat
+    (``cs[AD_J]``) when ``cp[SW_ON]`` (probe: wip_alpha)."""
     if cp[SW_ON] != 0.0:
         schedule_wip(cp, cs, pr)
     if cs[W_INIT] == 0.0:
@@ -144,6 +149,14 @@ def wip(cp, cs, mv, v_ref, pr, WF, WX):
     i = i if i < lim else lim
     i = i if i > -lim else -lim
     cs[W_INT] = i
+    if cp[CW_ON] != 0.0:  # CoriolisWipController's _CompensatedPlan.update: the turn plan, then the pitch plan
+        turn_plan(cp, cs, mv[M_T], WT)
+        psi, psi_dot, u_ff = cs[CW_PSI], cs[CW_PSID], cs[CW_UFF]
+        if cp[W_FF] != 0.0:
+            pitch_plan(cp, cs, mv[M_T], v_ref, WF, WX)
+            psi, psi_dot, u_ff = cs[WF_PSI] + psi, cs[WF_PSID] + psi_dot, cs[WF_UFF] + u_ff
+        return u_ff - (cp[W_KP] * (pitch - psi) + cp[W_KW] * (wheel_rate - v_ref / r)
+                       + cp[W_KPR] * (pitch_rate - psi_dot) + cp[W_KI] * i)
     if cp[W_FF] == 0.0:
         return -(cp[W_KP] * pitch + cp[W_KW] * (wheel_rate - v_ref / r) + cp[W_KPR] * pitch_rate + cp[W_KI] * i)
     pitch_plan(cp, cs, mv[M_T], v_ref, WF, WX)
@@ -207,6 +220,46 @@ def pitch_plan(cp, cs, t, v_ref, WF, WX):
     cs[WF_PSI] = psi
     cs[WF_PSID] = psi_dot
     cs[WF_UFF] = cp[WF_M11] * alpha + cp[WF_M12] * psi_dd + cp[WF_D] * (v_ref / cp[W_R] - psi_dot)
+
+
+@njit(cache=True, nogil=True)
+def interp3(WT, t, t0, dt):
+    """TurnPlan._future (wip_coriolis.py): (F, X, W) = rows 0-2 of WT at time t on the samples t0 + i dt."""
+    s = (t - t0) / dt
+    if s <= 0.0:
+        return WT[0, 0], WT[1, 0], WT[2, 0]
+    i = int(s)
+    n = WT.shape[1]
+    if i >= n - 1:
+        return WT[0, n - 1], WT[1, n - 1], WT[2, n - 1]
+    f = s - i
+    return (WT[0, i] + f * (WT[0, i + 1] - WT[0, i]), WT[1, i] + f * (WT[1, i + 1] - WT[1, i]),
+            WT[2, i] + f * (WT[2, i + 1] - WT[2, i]))
+
+
+@njit(cache=True, nogil=True)
+def turn_plan(cp, cs, t, WT):
+    """TurnPlan.update (wip_coriolis.py; PitchPlan.update with TurnPlan._future): psi_c, its rate, u_c into cs."""
+    if cs[CW_PON] == 0.0:
+        cs[CW_QW] = 0.0
+        future, x = 0.0, 0.0
+    else:
+        future, x, qw = interp3(WT, t + cp[CW_SM], cs[CW_PT0], cs[CW_PDT])
+        cs[CW_QW] = qw
+    al = cp[CW_AL]
+    cs[CW_FUTF] += al * (future - cs[CW_FUTF])
+    cs[CW_XF] += al * (x - cs[CW_XF])
+    future, x = cs[CW_FUTF], cs[CW_XF]
+    past = cp[CW_A] * (cs[CW_PAST] + cp[CW_C] * cs[CW_XPREV])
+    cs[CW_PAST] = past
+    cs[CW_XPREV] = x
+    w = cp[CW_W]
+    psi = past + future
+    psi_dot = w * (future - past)
+    cs[CW_PSI] = psi
+    cs[CW_PSID] = psi_dot
+    psi_dd = w * w * (psi - x)
+    cs[CW_UFF] = cp[CW_M12] * psi_dd - cp[CW_D] * psi_dot - cs[CW_QW]
 
 
 @njit(cache=True, nogil=True)

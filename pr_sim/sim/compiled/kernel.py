@@ -188,13 +188,13 @@ def _record(j, k, stride, qpos, qvel, sd, values, tl, tr, tq, pr, cg_pos, acc6, 
 
 
 @njit(cache=True, nogil=True)
-def _wheels(cp, cs, mv, v_ref, omega_ref, pr, WF, WX, po, nw):
+def _wheels(cp, cs, mv, v_ref, omega_ref, pr, WF, WX, WT, po, nw):
     """Fig. 4's R, C_WIP, C_omega (its PI or the heading hold), Q: (tau_L, tau_R, theta_ref); probe in the diagram's
     signal order from ``po``."""
     theta_ref = B.reference(cp, v_ref, omega_ref)
     pr[po] = theta_ref
     pw = po + 1
-    tau_v = B.wip(cp, cs, mv, v_ref, pr[pw:pw + nw], WF, WX)
+    tau_v = B.wip(cp, cs, mv, v_ref, pr[pw:pw + nw], WF, WX, WT)
     py = pw + nw
     if cp[B.YG_ON] != 0.0:  # C_omega through the gripping wheel, and its Q: eq. (1) per wheel
         yl, yr = BY.yaw_grip(cp, cs, mv, omega_ref, pr[py:py + 4])
@@ -229,7 +229,7 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
             ncon, C, body_mask, housing_mask, carried, no_carried, refs, noise, b0,
             si, res, inv, alpha, enc_res, inv_dt, values, prev, lp, ss, mv, x,
             cp, cs, M, buf, us, pr, fidx, fkind, fval,
-            Q, V, S, UM, P, XP, XQ, CG, SCR, acc6, PF, PB, WF, WX, HIST, FQ, SNAP, resume, fscan):
+            Q, V, S, UM, P, XP, XQ, CG, SCR, acc6, PF, PB, WF, WX, WT, HIST, FQ, SNAP, resume, fscan):
     dt = lf[F_DT]
     stride, n_sub = li[L_STRIDE], li[L_NSUB]
     upper, base = li[L_UPPER], li[L_BASE]
@@ -265,7 +265,7 @@ def segment(mp, dp, k, k1, row0, kref, li, lf, qpos, qvel, sd, ctrl, xmat, xpos,
                 v_ref, omega_ref = cs[B.FO_RV], cs[B.FO_RW]
             else:
                 v_ref, omega_ref = refs[k - kref, 0], refs[k - kref, 1]
-            tl, tr, theta_ref = _wheels(cp, cs, mv, v_ref, omega_ref, pr, WF, WX, po, nw)
+            tl, tr, theta_ref = _wheels(cp, cs, mv, v_ref, omega_ref, pr, WF, WX, WT, po, nw)
             if kind == B.ROLL_USER:
                 tq = user_roll(us, mv, theta_ref)
                 for i in range(prl, npr):

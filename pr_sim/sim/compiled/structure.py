@@ -34,6 +34,7 @@ from pr_sim.controllers.roll_robust import RobustLateralAccelController
 from pr_sim.controllers.roll_trim import BalanceTrim, _Means
 from pr_sim.controllers.wheel_load import WheelLoadEstimator
 from pr_sim.controllers.wip import WipController
+from pr_sim.controllers.wip_coriolis import CoriolisWipController, TurnPlan, _CompensatedPlan
 from pr_sim.controllers.speed_plan import SpeedPlan
 from pr_sim.controllers.wip_feedforward import PitchPlan
 from pr_sim.controllers.wip_robust import ScheduledWipController, blend
@@ -46,7 +47,8 @@ TWINNED: dict[type, str] = {ReferenceGenerator: "R", WipController: "wip", YawRa
                             LateralAccelRollController: "roll", RollAngleController: "roll", NoRollTorque: "roll",
                             PreviewRollController: "roll", FollowerBlock: "follower", RobustLateralAccelController: "roll",
                             AdaptiveLateralAccelController: "roll", ScheduledWipController: "wip",
-                            HeadingHoldController: "yaw", GripYawController: "yaw", GripMixer: "mixer"}
+                            HeadingHoldController: "yaw", GripYawController: "yaw", GripMixer: "mixer",
+                            CoriolisWipController: "wip"}
 """The block classes with a compiled twin, and their slot in Fig. 4."""
 
 SLOTS = ("R", "wip", "yaw", "mixer", "roll", "follower")
@@ -60,7 +62,8 @@ HELPERS: dict[type, tuple[Any, ...]] = {WipController: (PitchPlan,), FollowerBlo
                                          GripYawController: (vertical_in_body,),
                                          AdaptiveLateralAccelController: (LoadEstimator, RollAngleController,
                                                                           BalanceTrim, _Means),
-                                         ScheduledWipController: (PitchPlan, blend)}
+                                         ScheduledWipController: (PitchPlan, blend),
+                                         CoriolisWipController: (PitchPlan, TurnPlan, _CompensatedPlan)}
 """Classes whose methods a block's twin also copies (in its fingerprint)."""
 
 FINGERPRINTS: dict[type, str] = {
@@ -80,6 +83,7 @@ FINGERPRINTS: dict[type, str] = {
     HeadingHoldController: "f69faedec618d8bb",
     GripYawController: "e24796f8dcc0dc99",
     GripMixer: "88c30aaf8638effb",
+    CoriolisWipController: "5df3231a33b0e78e",
 }
 """The fingerprint of each block's code (its MRO's methods, :data:`HELPERS`' too) when its twin was last checked
 bit for bit; Fig4Controller's: the diagram's order of calls, which the kernel copies."""

@@ -80,12 +80,16 @@ def _unpack_r(b: ReferenceGenerator, cs: np.ndarray, arr: dict[str, np.ndarray])
 
 # --- C_WIP ---
 def _pack_wip(b: WipController, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
+    _pack_wip_core(b, b._plan, cp, cs)
+
+
+def _pack_wip_core(b: WipController, plan: Any, cp: np.ndarray, cs: np.ndarray) -> None:
+    """C_WIP's numbers with its pitch plan ``plan`` (a PitchPlan or None)."""
     p = b.p
     cp[[B.W_ALPHA, B.W_DT, B.W_R, B.W_KP, B.W_KW, B.W_KPR, B.W_KI, B.W_ILIM]] = (
         b._alpha, p.dt, p.wheel_radius, p.k_pitch, p.k_wheel_rate, p.k_pitch_rate, p.k_int, p.int_limit)
     cs[[B.W_PITCH, B.W_V, B.W_INT, B.W_INIT, B.W_ROLL, B.W_COS, B.W_SIN]] = (
         b.pitch, b.v, b._int, float(b._init), b._roll, b._cos, b._sin)
-    plan = b._plan
     cp[B.W_FF] = float(plan is not None)
     cp[B.W_NPR] = len(WipController.signals)
     if plan is not None:
@@ -98,11 +102,14 @@ def _pack_wip(b: WipController, cp: np.ndarray, cs: np.ndarray, arr: dict[str, n
 
 
 def _unpack_wip(b: WipController, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
+    _unpack_wip_core(b, b._plan, cs)
+
+
+def _unpack_wip_core(b: WipController, plan: Any, cs: np.ndarray) -> None:
     b.pitch, b.v, b._int = float(cs[B.W_PITCH]), float(cs[B.W_V]), float(cs[B.W_INT])
     b._init = bool(cs[B.W_INIT])
     b._roll, b._cos, b._sin = float(cs[B.W_ROLL]), float(cs[B.W_COS]), float(cs[B.W_SIN])
     b.probe[0], b.probe[1] = b.v, b.pitch
-    plan = b._plan
     if plan is not None:
         plan._past, plan._x_prev, plan._v_prev = float(cs[B.WF_PAST]), float(cs[B.WF_XPREV]), float(cs[B.WF_VPREV])
         plan._fut_f, plan._x_f = float(cs[B.WF_FUTF]), float(cs[B.WF_XF])
@@ -110,8 +117,11 @@ def _unpack_wip(b: WipController, cs: np.ndarray, arr: dict[str, np.ndarray]) ->
 
 
 def _preview_wip(b: WipController, pv: Any, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
-    """PitchPlan._future's choice and plan (wip_feedforward.py)."""
-    plan = b._plan
+    _preview_pitch(b._plan, pv, cs, arr)
+
+
+def _preview_pitch(plan: Any, pv: Any, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
+    """PitchPlan._future's choice and plan (wip_feedforward.py) for C_WIP's pitch plan ``plan`` (or None)."""
     if plan is None:
         return
     on = not (pv is None or pv.version == 0 or pv.n < 2 or pv.v_ref is None)
@@ -216,6 +226,8 @@ def _nothing(b: Any, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
 
 
 _NO_PLAN = np.zeros(1)
+_NO_TURN = np.zeros((3, 1))
+"""WT of a C_WIP without the turn compensation."""
 
 
 def _plan_arrays(arr: dict[str, np.ndarray], *names: str) -> tuple[np.ndarray, ...]:
@@ -224,7 +236,7 @@ def _plan_arrays(arr: dict[str, np.ndarray], *names: str) -> tuple[np.ndarray, .
 
 def _step_wip(cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray], mv: np.ndarray, u: float,
               pr: np.ndarray) -> float:
-    return B.wip(cp, cs, mv, u, pr, *_plan_arrays(arr, "WF", "WX"))
+    return B.wip(cp, cs, mv, u, pr, *_plan_arrays(arr, "WF", "WX"), arr.get("WT", _NO_TURN))
 
 
 def _step_r(cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray], mv: np.ndarray, u: Any,
@@ -267,6 +279,10 @@ def _register_more() -> None:
 
     register_twin(GripYawController, Twin(TY.pack_grip, TY.unpack_grip, "yaw", TY.step_grip))
     register_twin(GripMixer, Twin(TY.pack_grip_mixer, _nothing, "mixer", TY.step_grip_mixer))
+    from pr_sim.controllers.wip_coriolis import CoriolisWipController
+    from pr_sim.sim.compiled import twins_coriolis as TC
+
+    register_twin(CoriolisWipController, Twin(TC.pack, TC.unpack, "wip", TC.step, TC.preview))
 
 
 def _pack_follower(b: FollowerBlock, cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray]) -> None:
@@ -339,7 +355,8 @@ class Packed:
     """The user's C_roll (its ``fast_kernel`` runs), or None."""
     arr: dict[str, np.ndarray]
     """Every block's arrays: 'M', 'buf' (C_roll's state space), 'PF', 'PB' (the preview C_roll's plan), 'WF', 'WX'
-    (C_WIP's feed-forward plan), 'HIST', 'FQ' (the follower's odometry history and its plan's queue)."""
+    (C_WIP's feed-forward plan), 'WT' (its turn compensation's plan), 'HIST', 'FQ' (the follower's odometry history
+    and its plan's queue)."""
     po: int = 0
     """Where R's signal starts in the diagram's probe (after the follower's)."""
 
@@ -350,10 +367,10 @@ class Packed:
         return self.pr[prl:prl + max(0, len(self.pr) - prl)]
 
     def plans(self) -> tuple[np.ndarray, ...]:
-        """(PF, PB, WF, WX, HIST, FQ, SNAP) for the kernel."""
+        """(PF, PB, WF, WX, WT, HIST, FQ, SNAP) for the kernel."""
         a = self.arr
-        return (*(a.get(n, _NO_PLAN) for n in ("PF", "PB", "WF", "WX")), *(a.get(n, _NO_PLAN2) for n in ("HIST", "FQ")),
-                a.get("SNAP", _NO_PLAN))
+        return (*(a.get(n, _NO_PLAN) for n in ("PF", "PB", "WF", "WX")), a.get("WT", _NO_TURN),
+                *(a.get(n, _NO_PLAN2) for n in ("HIST", "FQ")), a.get("SNAP", _NO_PLAN))
 
 
 _NO_PLAN2 = np.zeros((1, 3))

@@ -165,9 +165,9 @@ def step_scheduled(cp: np.ndarray, cs: np.ndarray, arr: dict[str, np.ndarray], m
     """u: (v_ref, J_hat of the C_roll it reads)."""
     v_ref, j = u
     cs[B.AD_J] = j
-    from pr_sim.sim.compiled.twins import _plan_arrays
+    from pr_sim.sim.compiled.twins import _NO_TURN, _plan_arrays
 
-    return B.wip(cp, cs, mv, v_ref, pr, *_plan_arrays(arr, "WF", "WX"))
+    return B.wip(cp, cs, mv, v_ref, pr, *_plan_arrays(arr, "WF", "WX"), _NO_TURN)
 
 
 def unsupported(b: Any) -> str:

@@ -193,6 +193,13 @@ class FollowerParams:
     kerb_down_speed: float = 0.0
     """With a downward range finder (``Measurements.ground``): cross a kerb edge up / down at this speed
     (:mod:`.kerb`) [m/s]; 0: kerbs are not looked for."""
+    preview_tail: float = 0.0
+    """The preview's curvature beyond the footprint path's last ``preview_tail`` metres is the curvature there [m]: the
+    twice-smoothed curvature of the path's end is not known yet (its smoothing window is cut) and, where a standing
+    person's leg pairs jitter by a few centimetres, is noise (up to 25-34 rad/s of previewed yaw rate measured in the
+    follow envelope, which C_roll's preview and C_WIP's turn compensation then lean for); 0: the end's curvature."""
+    preview_omega_max: float = 0.0
+    """The preview's yaw rate is clipped to +- this [rad/s], as omega_ref is (3 rad/s); 0: not clipped."""
     preview_dt: float = 0.02
     preview_horizon: float = 1.5
     """Spacing and length of the preview given to C_roll [s]."""
@@ -201,7 +208,7 @@ class FollowerParams:
 PLANNED = {"speed_plan": True, "gap_tau": 0.3, "commit": 0.1, "k_v": 6.0, "tau_a": 0.05, "jerk": 12.0,
            "predict_accel": 1.0, "accel_tau": 0.3, "sigma_pair": 0.03, "omega_from_plan": True,
            "single_along": 0.4, "sigma_single": 0.1, "crumb_gate": 0.1, "sigma_acc": 4.0, "k_head": 2.5,
-           "turn_accel": 2.5, "corner_brake": 1.5}
+           "turn_accel": 2.5, "corner_brake": 1.5, "preview_tail": 0.3, "preview_omega_max": 3.0}
 """The settings of ``leg-tracker-plan`` (with ``wip_feedforward = true``; measured in docs/follow.md): the speed plan
 committed 0.1 s ahead and previewed for C_WIP's feed-forward, the person's acceleration extrapolated in the preview,
 the gap filtered, a tighter leg-pair noise (the pair's midpoint is the hip to about 1 cm), omega_ref from the plan;
@@ -209,7 +216,8 @@ a lone leg tells little of where along their path the person is (``single_along`
 prediction is no footprint (``crumb_gate``); with those the faster track (sigma_acc 4) and plan (k_v 6, tau_a 0.05)
 keep the support margin, and a softer heading gain and a corner cap of 2.5 m/s^2 (the person turns at up to 2.0)
 take the U-turn closer; the corner cap brakes for the corners ahead on their true curvature (``corner_brake``) and
-the plan's jerk limit is 12 m/s^3 (5 made the robot start 0.15 s late; docs/follow-envelope.md, "This round")."""
+the plan's jerk limit is 12 m/s^3 (5 made the robot start 0.15 s late), and the preview holds the curvature before
+the path's last 0.3 m and clips its yaw rate to 3 rad/s (docs/follow-envelope.md, "Round 2")."""
 
 
 def planned_params(distance: float = 1.0) -> FollowerParams:
@@ -636,8 +644,12 @@ class FollowerBlock:
         else:
             pv.v_ref[:] = v
             ahead = s_r + v * steps
+        if self.p.preview_tail > 0.0:  # the path's last stretch is not known yet: hold the curvature before it
+            ahead = np.minimum(ahead, max(s_r, s[-1] - self.p.preview_tail))
         kap_ahead = np.interp(ahead, s, kap)
         np.multiply(kap_ahead, pv.v_ref, out=pv.omega_ref)
+        if self.p.preview_omega_max > 0.0:
+            np.clip(pv.omega_ref, -self.p.preview_omega_max, self.p.preview_omega_max, out=pv.omega_ref)
         pv.t0 = t
         pv.version += 1
 

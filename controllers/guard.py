@@ -89,8 +89,35 @@ class GuardedController(_Guard):
             out.tau_roll = _number(out.tau_roll, "out.tau_roll")
 
 
+class GuardedFollower(_Guard):
+    """A user's follower: ``update(meas, references)`` must return References whose v_ref and omega_ref are numbers;
+    its ``preview`` (if it fills one) passes through."""
+
+    def update(self, meas: Measurements, ref: References) -> References:
+        if self._failed:
+            raise UserControllerError(self._failed)
+        try:
+            out = self.inner.update(meas, ref)
+        except (SystemExit, KeyboardInterrupt, GeneratorExit) as exc:
+            raise UserControllerError(f"update raised {type(exc).__name__}") from None
+        if not isinstance(out, References):
+            raise UserControllerError(f"the follower's update() returned {type(out).__name__} "
+                                      f"{reprlib.repr(out)}, not References")
+        if type(out.v_ref) is not float:
+            out.v_ref = _number(out.v_ref, "the follower's v_ref")
+        if type(out.omega_ref) is not float:
+            out.omega_ref = _number(out.omega_ref, "the follower's omega_ref")
+        return out
+
+    def __getattr__(self, name: str) -> Any:  # the block's own state (its preview, its probes) stays readable
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+
 GUARDS = {"controller": (GuardedController, 3, "update(meas, ref, out)"),
-          "roll_controller": (GuardedRoll, 2, "update(meas, theta_ref)")}
+          "roll_controller": (GuardedRoll, 2, "update(meas, theta_ref)"),
+          "follower": (GuardedFollower, 2, "update(meas, references)")}
 
 
 def guard(slot: str, block: Any, label: str) -> Any:

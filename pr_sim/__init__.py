@@ -59,7 +59,8 @@ def run(scenario: Any, *, seed: int = 0, **params: Any) -> Run:
     """Run ``scenario`` (a packaged name, a TOML path or a :class:`Scenario`) to its end.
 
     ``params`` override the scenario's parameters (``pr-sim list --params``
-    lists them); a controller slot may be a Python object, class or factory.
+    lists them); a controller slot (``controller``, ``roll_controller``, ``follower``) may be a Python object,
+    class or factory.
     Raises :class:`InputError` on bad input, before anything runs.
     """
     from pr_sim.experiment.runner import execute

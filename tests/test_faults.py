@@ -49,6 +49,29 @@ class RaisingRoll:
             raise RuntimeError("boom in my controller")
         return 0.0
 
+class FollowerReturnsInt:
+    """A follower whose update() returns a number instead of References from 0.3 s."""
+    def reset(self, robot):
+        from pr_sim.interface import References
+        self.ref = References()
+    def update(self, meas, references):
+        return 3 if meas.t >= 0.3 else self.ref
+
+class FollowerBrokenAtOnce:
+    """A follower whose first update() returns a number (the run ends at its first step: no trace rows)."""
+    def reset(self, robot): pass
+    def update(self, meas, references):
+        return 3
+
+class Creep:
+    """A follower that drives straight at 0.3 m/s, whatever the scan says."""
+    def reset(self, robot):
+        from pr_sim.interface import References
+        self.ref = References()
+    def update(self, meas, references):
+        self.ref.v_ref, self.ref.omega_ref = 0.3, 0.0
+        return self.ref
+
 class ResetRaises:
     def reset(self, robot): raise ValueError("cannot reset")
     def update(self, meas, ref, out): pass
@@ -214,6 +237,32 @@ def test_controller_reset_exception(ctrl, tmp_path, capsys):
 def test_controller_breaks_contract(ctrl, tmp_path, capsys, cls, key, reason):
     rc, out, err = main(capsys, *S, "--set", f"{key}={ctrl}:{cls}", "--out", tmp_path)
     assert_ended(tmp_path, rc, out, err, "controller-error", reason, 0.299)
+
+
+def test_a_users_follower_breaks_its_contract(ctrl, tmp_path, capsys):
+    """The follower slot is guarded as the others are: a result that is not References ends the run cleanly."""
+    rc, out, err = main(capsys, "run", "follow-zigzag", "--no-recording", "--set", "duration=1", "--set",
+                        f"follower={ctrl}:FollowerReturnsInt", "--out", tmp_path)
+    assert_ended(tmp_path, rc, out, err, "controller-error",
+                 "the follower's update() returned int 3, not References at t = 0.300 s", 0.299)
+
+
+def test_a_users_follower_broken_at_its_first_step(ctrl, tmp_path, capsys):
+    """Ended at the first step, the follow metrics of an empty trace are nan, not a traceback."""
+    rc, out, err = main(capsys, "run", "follow-zigzag", "--no-recording", "--set", "duration=1", "--set",
+                        f"follower={ctrl}:FollowerBrokenAtOnce", "--out", tmp_path)
+    m, tr = assert_ended(tmp_path, rc, out, err, "controller-error", "not References at t = 0.000 s", 0.0)
+    assert len(tr["t"]) == 0 and m["follow_error_rms"] is None  # nan, written as null
+
+
+def test_a_users_follower_from_a_file_drives_the_robot(ctrl, tmp_path, capsys):
+    """A user's follower (FILE.py:NAME) takes the follower's place in Fig. 4: the robot drives at its 0.3 m/s."""
+    rc, out, err = main(capsys, "run", "follow-zigzag", "--no-recording", "--no-bounds", "--set", "duration=4",
+                        "--set", f"follower={ctrl}:Creep", "--out", tmp_path)
+    m, tr = outputs(tmp_path)
+    assert rc == 0 and m["status"] == "ok", err
+    v = np.asarray(tr["v"])[np.asarray(tr["t"]) >= 3.0]
+    assert abs(float(np.mean(v)) - 0.3) <= 0.05 and abs(float(np.mean(np.asarray(tr["omega"])[-1000:]))) <= 0.05
 
 
 def test_fall(ctrl, tmp_path, capsys):

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import pr_sim
 from pr_sim.controllers.follower import FollowerBlock, FollowerParams, planned_params
 from pr_sim.experiment.runner import execute
 from pr_sim.interface import RobotInfo
@@ -134,3 +135,64 @@ waypoints = [[3.3392750120673145, 0.0], [2.5152555109771133, -2.384977365731191]
 speed = 0.9549791181309871
 corner_radius = 0.2372316784603723
 """
+
+
+# --------------------------------------------------------------------------
+# The preview of the path's end (FollowerParams.preview_tail, preview_omega_max)
+# --------------------------------------------------------------------------
+
+def _preview_of(b: FollowerBlock, s_robot: float, v: float) -> np.ndarray:
+    """The preview's yaw rate [rad/s] the block fills for a robot at arc length ``s_robot`` planning ``v`` [m/s]."""
+    path = b._smoothed()
+    b.preview.v_ref[:] = v
+    b._plan = None  # a constant-speed preview (the plan's own future is not what is checked here)
+    b._fill_preview(0.0, path[2], path[4], s_robot, v)
+    return b.preview.omega_ref.copy()
+
+
+def test_a_standing_persons_jitter_does_not_reach_the_preview() -> None:
+    """A straight footprint path ending where the person stands, their leg pairs jittering 3 cm across it (footprints
+    6 cm apart, a zigzag): without the tail rule the preview carries the zigzag's curvature, tens of rad/s of yaw
+    (measured in the follow envelope: 25-34 rad/s, and 13 falls); with it, the straight's, clipped to 3 rad/s."""
+    pts, _ = _corner_path(0.5, turn_deg=0.0, lead_in=3.0, lead_out=0.0)
+    jitter = np.array([[3.0 + 0.02 * k, 0.03 * (-1) ** k] for k in range(1, 7)])
+    pts = np.vstack([pts, jitter])
+    raw = _preview_of(_block(pts, replace(P, preview_tail=0.0, preview_omega_max=0.0)), 2.0, 1.0)
+    held = _preview_of(_block(pts, P), 2.0, 1.0)
+    assert np.max(np.abs(raw)) > 5.0, np.max(np.abs(raw))
+    assert np.max(np.abs(held)) <= 0.5, np.max(np.abs(held))
+
+
+STOP_AND_GO = """description = "Envelope path: 0.55 m/s, a 2.3 s stop, then five corners on 0.37 m arcs (follow-envelope run-00328)"
+[params]
+duration = 30.0
+follower = "leg-tracker-plan"
+wip_feedforward = true
+wip_coriolis = true
+preview = true
+steady_start = 30.0
+transient_start = 0.5
+transient_end = 30.0
+[person]
+start = [1.0, 0.0]
+waypoints = [[3.1419973543112842, 0.0], [5.2839947086225685, 0.0], [7.079007666353302, 1.5806181019647025], [10.07762576213343, 1.7842512889987128], [10.020810980070038, 2.620882272801138], [8.025406724422163, 2.4853763447302635]]
+speed = 0.5472777817135797
+corner_radius = 0.36655154128735523
+pauses = [{ at = 0, duration = 2.335241788558717 }]
+"""
+
+
+def test_setting_off_after_a_stop_keeps_both_wheels_down(tmp_path: Path) -> None:
+    """The slowest fall of the follow envelope with the corner cap and the turn compensation but no tail rule
+    (run-00328, 0.55 m/s: as the person sets off after the stop, the previewed yaw of the path's jittering end leans
+    the body and C_WIP, both wheels leave the ground at 7.6 s and the robot falls at 8.9 s): with the tail rule every
+    bound of the issue holds."""
+    f = tmp_path / "stop-and-go.toml"
+    f.write_text(STOP_AND_GO)
+    m = execute(str(f), {"seed": 1159259475}, from_text=False).metrics
+    assert m["status"] == "ok" and not m["unstable"], m["reason"]
+    assert m["min_support_margin"] >= 0.5 and m["min_person_distance"] >= 0.5
+    assert m["follow_error_rms"] <= 0.15 and m["person_lost_time"] <= 1.0
+    loose = FollowerBlock(replace(planned_params(), preview_tail=0.0, preview_omega_max=0.0))
+    m = pr_sim.run(str(f), seed=1159259475, follower=loose).metrics
+    assert m["status"] == "fell", m["status"]

@@ -14,7 +14,7 @@ from pr_sim.sim.truth import trace_columns
 if TYPE_CHECKING:
     from pr_sim.experiment.assembly import Simulation
 
-SLOTS = ("controller", "roll_controller")
+SLOTS = ("controller", "roll_controller", "follower")
 """Parameters that name a controller block (see :mod:`pr_sim.controllers.registry`)."""
 
 
@@ -47,8 +47,13 @@ def precheck(scenario: str | Scenario, overrides: Mapping[str, Any] | None = Non
     from pr_sim.controllers import registry
 
     for slot in SLOTS:
-        if slot not in blocks:
+        if slot not in blocks and not _unset(slot, params):
             registry.check_name(slot, params[slot])
+
+
+def _unset(slot: str, params: Mapping[str, Any]) -> bool:
+    """The follower slot may be empty ("none": the scenario's own references drive Fig. 4)."""
+    return slot == "follower" and params[slot] == "none"
 
 
 def prepare(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None,
@@ -65,7 +70,7 @@ def prepare(scenario: str | Scenario, overrides: Mapping[str, Any] | None = None
     from pr_sim.controllers import registry
 
     for slot in SLOTS:  # a mistyped name is refused before any file is imported
-        if slot not in blocks:
+        if slot not in blocks and not _unset(slot, params):
             registry.check_name(slot, params[slot])
     from pr_sim.experiment.assembly import build  # after the cheap checks: it imports scipy
     from pr_sim.sim.model import check_simulable

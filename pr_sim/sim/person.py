@@ -307,6 +307,10 @@ def person_columns(path: PersonPath, t: np.ndarray, base_x: np.ndarray, base_y: 
         sr[q], off[q] = ss[j], (math.sqrt(float(d2[k])) if j > 0 else math.nan)  # nan: not yet on the path
         if j == 0:  # behind the path's start: on its backward extension (the robot starts behind the person)
             sr[q] = min(0.0, (base_x[i] - xs[0]) * c0 + (base_y[i] - ys[0]) * s0)
+    if n == 0:  # a run that ended at its first step (a controller error): no rows
+        empty = np.zeros(0)
+        return {"person_x": px, "person_y": py, "person_speed": pv, "person_distance": empty,
+                "follow_gap": empty, "follow_error": empty, "path_offset": empty}
     gap = ps - np.interp(t, t[idx], sr)
     return {"person_x": px, "person_y": py, "person_speed": pv,
             "person_distance": np.hypot(px - base_x, py - base_y),

@@ -418,13 +418,14 @@ _KERB = "".join(f'[[terrain]]\nkind = "step"\nside = "both"\nstart = {x}\nheight
                 for x, h in ((6.0, 0.02), (7.5, -0.02)))
 
 
-@pytest.mark.xfail(strict=True, reason="measured (leg-tracker-plan, seeds 0-3): no fall, follow_error_rms 0.137-0.160, "
-                   "but min_support_margin 0.000: the robot meets the kerb face at 1.15-1.28 m/s and both wheels are "
-                   "off the ground 0.27-0.31 s in all. The scan cannot see the kerb. Open-loop on the same kerb the "
+@pytest.mark.xfail(strict=True, reason="measured (leg-tracker-plan with its corner cap, jerk 12 m/s^3 and "
+                   "wip_coriolis, seeds 0-3): no fall, follow_error_rms 0.139-0.153, but min_support_margin 0.000: the "
+                   "robot, catching up, is at 1.55-1.71 m/s 0.1 m before the kerb face and both wheels are off the "
+                   "ground 0.27-0.30 s in all. The scan cannot see the kerb. Open-loop on the same kerb the "
                    "wheels stay down stepping up only at 0.5-0.6 m/s (faster they bounce off the face, slower the "
                    "robot stalls and falls) and stepping down at 0.3 m/s or slower; leg-tracker-kerb (a downward "
-                   "range finder) crosses so, but then follow_error_rms is 2.35-2.41 m, the person is lost "
-                   "1.18-1.26 s and the margin is 0.28-0.32 (docs/follow.md, 'The 2 cm kerb'). The tyre's "
+                   "range finder) crosses so, but then follow_error_rms is 2.42-2.45 m, the person is lost "
+                   "1.18-1.86 s and the margin is 0.12-0.35 (docs/follow.md, 'The 2 cm kerb'). The tyre's "
                    "restitution (0.46) is why; no tyre or controller keeps a 0.1 m wheel down at the person's "
                    "1.3 m/s, where v^2/(g r) = 1.72 > 1 (docs/kerb-physics.md)")
 def test_follow_street_crosses_the_2cm_kerb(tmp_path: Path) -> None:

@@ -278,15 +278,15 @@ def test_slow_end_of_the_envelope_holds_the_issue_bounds(tmp_path: Path) -> None
 
 
 # --------------------------------------------------------------------------
-# The whole envelope (on demand: -m slow; about 11 min on 2 workers)
+# The whole envelope (on demand: -m slow; about 15 min on 2 workers)
 # --------------------------------------------------------------------------
 
 ENVELOPE_MEASURED = (
-    "measured 2026-12-15 (studies/follow-envelope.toml, 1000 paths, study seed 15; docs/follow-envelope.md): 425/1000 "
-    "= 42.5 % pass (Wilson 95 %: 39.5-45.6 %); by speed 0.5-0.9 m/s 90 %, 0.9-1.3 45 %, 1.3-1.8 5 %; failed "
-    "follow_error_rms <= 0.15 in 513 (worst 10.3 m rms), min_person_distance >= 0.5 in 288 (down to 0.0001 m, "
-    "mostly with the person standing), min_support_margin >= 0.5 in 289 (a wheel lifting in turns), person lost "
-    "> 1 s in 16, 16 falls (>= 0.98 m/s, arcs <= 0.52 m); with stops 36 % pass, without 58 %")
+    "measured 2026-12-15, round 2 (studies/follow-envelope.toml, 1000 paths, study seed 15; docs/follow-envelope.md): "
+    "554/1000 = 55.4 % pass (Wilson 95 %: 52.3-58.5 %; round 1: 42.5 %); by speed 0.5-0.9 m/s 99 %, 0.9-1.3 73 %, "
+    "1.3-1.8 9 %; failed follow_error_rms <= 0.15 in 424 (worst 0.59 m rms; 318 runs fail on it alone, 71 % of their "
+    "squared error the robot lagging as the person sets off or slows), min_person_distance >= 0.5 in 60 (down to "
+    "0.054 m), min_support_margin >= 0.5 in 74, person lost > 1 s in 2, 4 falls (1.47-1.76 m/s, arcs 0.50-0.52 m)")
 
 
 @pytest.mark.slow

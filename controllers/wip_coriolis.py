@@ -60,13 +60,12 @@ reference and torque feed-forward (with or without ``wip_feedforward``).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from pr_sim.controllers.wip import WipController, WipParams
-from pr_sim.controllers.wip_feedforward import PitchPlan, WipFeedforward
+from pr_sim.controllers.wip_feedforward import PitchPlan, WipFeedforward, anticausal
 from pr_sim.interface import Preview
 
 
@@ -139,20 +138,8 @@ class TurnPlan(PitchPlan):
         x_arr, qw = turn_load(self.c, self.r, np.asarray(pv.v_ref[:n], dtype=float),
                               np.asarray(pv.omega_ref[:n], dtype=float), dt_p)
         # the anticausal sums of PitchPlan._plan, over psi_c instead of the lean of the acceleration
-        a_p = math.exp(-self.ff.w * dt_p)
-        c_p = (1.0 - a_p) / (1.0 + self._a)
-        N = max(1, round(self.ff.horizon / dt_p))
-        G = np.empty(n)
-        accu = c_p * x_arr[-1] / (1.0 - a_p)
-        G[-1] = accu
-        xl = x_arr.tolist()
-        for j in range(n - 2, -1, -1):
-            accu = c_p * xl[j] + a_p * accu
-            G[j] = accu
-        if N < n:
-            aN = a_p ** N
-            G[:n - N] = G[:n - N] - aN * G[N:] + aN * c_p / (1.0 - a_p) * x_arr[N:]
-        self._F, self._X, self._W = G.tolist(), xl, qw.tolist()
+        self._F, self._X = anticausal(x_arr, self.ff.w, dt_p, self._a, self.ff.horizon)
+        self._W = qw.tolist()
         self._pt0, self._pdt = pv.t0, dt_p
         self._version, self._pv = pv.version, pv
 

@@ -62,6 +62,27 @@ class WipFeedforward:
     would pass a step of the planned lean straight to the wheel torque."""
 
 
+def anticausal(x: np.ndarray, w: float, dt_p: float, a_past: float, horizon: float) -> tuple[list[float], list[float]]:
+    """The anticausal half of the two-sided smoothing psi - psi'' / w^2 = x over a preview sampled every ``dt_p`` [s]
+    (``w`` [rad/s]; ``a_past`` the causal half's factor; beyond ``horizon`` [s] the last value is held): (F, x) as
+    lists, F[j] the anticausal sum from sample j on."""
+    n = len(x)
+    a_p = math.exp(-w * dt_p)
+    c_p = (1.0 - a_p) / (1.0 + a_past)
+    N = max(1, round(horizon / dt_p))
+    G = np.empty(n)
+    accu = c_p * x[-1] / (1.0 - a_p)
+    G[-1] = accu
+    xl = x.tolist()
+    for j in range(n - 2, -1, -1):
+        accu = c_p * xl[j] + a_p * accu
+        G[j] = accu
+    if N < n:
+        aN = a_p ** N
+        G[:n - N] = G[:n - N] - aN * G[N:] + aN * c_p / (1.0 - a_p) * x[N:]
+    return G.tolist(), xl
+
+
 class PitchPlan:
     """The pitch trajectory psi_ref (and its rates) and the torque u_ff for C_WIP, one step per control period."""
 
@@ -92,20 +113,7 @@ class PitchPlan:
         dt_p = pv.dt
         acc = np.gradient(v, dt_p) if n >= 2 else np.zeros(n)
         x = self.ff.lean_per_alpha * acc / self.r
-        a_p = math.exp(-self.ff.w * dt_p)
-        c_p = (1.0 - a_p) / (1.0 + self._a)
-        N = max(1, round(self.ff.horizon / dt_p))
-        G = np.empty(n)
-        accu = c_p * x[-1] / (1.0 - a_p)
-        G[-1] = accu
-        xl = x.tolist()
-        for j in range(n - 2, -1, -1):
-            accu = c_p * xl[j] + a_p * accu
-            G[j] = accu
-        if N < n:
-            aN = a_p ** N
-            G[:n - N] = G[:n - N] - aN * G[N:] + aN * c_p / (1.0 - a_p) * x[N:]
-        self._F, self._X = G.tolist(), xl
+        self._F, self._X = anticausal(x, self.ff.w, dt_p, self._a, self.ff.horizon)
         self._pt0, self._pdt = pv.t0, dt_p
         self._version, self._pv = pv.version, pv
 

@@ -36,7 +36,7 @@ from pr_sim.controllers.wheel_load import WheelLoadEstimator
 from pr_sim.controllers.wip import WipController
 from pr_sim.controllers.wip_coriolis import CoriolisWipController, TurnPlan, _CompensatedPlan
 from pr_sim.controllers.speed_plan import SpeedPlan
-from pr_sim.controllers.wip_feedforward import PitchPlan
+from pr_sim.controllers.wip_feedforward import PitchPlan, anticausal
 from pr_sim.controllers.wip_robust import ScheduledWipController, blend
 from pr_sim.controllers.yaw_grip import GripMixer, GripYawController
 from pr_sim.controllers.yaw_heading import HeadingHoldController
@@ -53,7 +53,7 @@ TWINNED: dict[type, str] = {ReferenceGenerator: "R", WipController: "wip", YawRa
 
 SLOTS = ("R", "wip", "yaw", "mixer", "roll", "follower")
 
-HELPERS: dict[type, tuple[Any, ...]] = {WipController: (PitchPlan,), FollowerBlock: (SpeedPlan,),
+HELPERS: dict[type, tuple[Any, ...]] = {WipController: (PitchPlan, anticausal), FollowerBlock: (SpeedPlan,),
                                          RobustLateralAccelController: (WheelLoadEstimator, BalanceObserver,
                                                                         TorqueObserver, RollAngleController,
                                                                         vertical_in_body),
@@ -62,14 +62,14 @@ HELPERS: dict[type, tuple[Any, ...]] = {WipController: (PitchPlan,), FollowerBlo
                                          GripYawController: (vertical_in_body,),
                                          AdaptiveLateralAccelController: (LoadEstimator, RollAngleController,
                                                                           BalanceTrim, _Means),
-                                         ScheduledWipController: (PitchPlan, blend),
-                                         CoriolisWipController: (PitchPlan, TurnPlan, _CompensatedPlan)}
+                                         ScheduledWipController: (PitchPlan, anticausal, blend),
+                                         CoriolisWipController: (PitchPlan, anticausal, TurnPlan, _CompensatedPlan)}
 """Classes whose methods a block's twin also copies (in its fingerprint)."""
 
 FINGERPRINTS: dict[type, str] = {
     Fig4Controller: "1335fca4ffb01a3b",
     ReferenceGenerator: "f66195e28b2f544b",
-    WipController: "202f1641391b5e20",
+    WipController: "8ccb8cabcb69b9d0",
     YawRateController: "853b96e8c2040dab",
     Mixer: "7179accb2e11415a",
     LateralAccelRollController: "1dc9429084bc7129",
@@ -79,11 +79,11 @@ FINGERPRINTS: dict[type, str] = {
     FollowerBlock: "5a5713f682a2dd6a",
     RobustLateralAccelController: "c413efa185327c24",
     AdaptiveLateralAccelController: "144190ff841514ec",
-    ScheduledWipController: "a8f25bc50f0a18fd",
+    ScheduledWipController: "4480dccdc912899f",
     HeadingHoldController: "f69faedec618d8bb",
     GripYawController: "e24796f8dcc0dc99",
     GripMixer: "88c30aaf8638effb",
-    CoriolisWipController: "5df3231a33b0e78e",
+    CoriolisWipController: "3927a58343178599",
 }
 """The fingerprint of each block's code (its MRO's methods, :data:`HELPERS`' too) when its twin was last checked
 bit for bit; Fig4Controller's: the diagram's order of calls, which the kernel copies."""

@@ -215,9 +215,9 @@ def test_plan_follower_needs_the_wip_feedforward(tmp_path: Path) -> None:
 def test_preview_keeps_the_u_turn_on_both_wheels(run_scenario) -> None:
     """Seeds 0-3. Without C_WIP's turn compensation (``wip_coriolis = false``), without preview a wheel leaves the
     ground in the U-turn in at least one seed (measured: margins 0.07-0.55, two seeds unstable); with it the ZMP stays
-    inside the middle half in every seed (0.64-0.67), and the turn's transient a_y is smaller in every seed (2.8-3.2
+    inside the middle half in every seed (0.67), and the turn's transient a_y is smaller in every seed (2.7-3.2
     against 4.6-7.9 m/s^2). With the compensation (the scenario as it is) the U-turn keeps both wheels down without
-    preview too (0.61-0.63), and preview raises the margin in every seed (0.72-0.73)."""
+    preview too (0.62-0.65), and preview raises the margin in every seed (0.71-0.73)."""
     off = [run_scenario("follow-u-turn", preview=False, wip_coriolis=False, seed=s).metrics for s in range(4)]
     on = [run_scenario("follow-u-turn", wip_coriolis=False, seed=s).metrics for s in range(4)]
     assert min(m["min_support_margin"] for m in off) < 0.1

@@ -75,8 +75,8 @@ def test_open_loop_tight_turn(run_scenario) -> None:
 
 def test_u_turn_follows_with_less_speed_error(run_scenario) -> None:
     """follow-u-turn seed 0 (the scenario turns the compensation on) against ``wip_coriolis = false``: speed over the
-    plan in the turns 0.56 -> 0.41 m/s, under it 0.49 -> 0.34, support margin 0.64 -> 0.72, follow_error_rms 0.149 ->
-    0.130, max_transient_a_y 3.16 -> 2.08 m/s^2 (with the follower's jerk limit of 5 m/s^3 and its first corner cap:
+    plan in the turns 0.57 -> 0.42 m/s, under it 0.47 -> 0.35, support margin 0.67 -> 0.72, follow_error_rms 0.147 ->
+    0.129, max_transient_a_y 3.16 -> 2.16 m/s^2 (with the follower's jerk limit of 5 m/s^3 and its first corner cap:
     0.50 -> 0.35, 0.49 -> 0.33, 0.64 -> 0.75, 0.147 -> 0.125, 2.40 -> 1.46)."""
     off = run_scenario("follow-u-turn", wip_coriolis=False)
     on = run_scenario("follow-u-turn")

@@ -530,3 +530,44 @@ def test_a_run_without_twins_never_imports_numba() -> None:
     assert out.returncode == 0, out.stderr
     engine, numba_loaded, note = out.stdout.split(maxsplit=2)
     assert (engine, numba_loaded) == ("python", "False") and "has no compiled twin" in note
+
+
+def test_the_contact_layout_probe_finds_one_offset_every_time() -> None:
+    """mjData's ``ncon`` and ``contact`` offsets are found by probing scenes with 4, 0, 1 and 8 contacts: 300 probes
+    (cache cleared, two threads stepping MuJoCo meanwhile, the heap changing) all find the same offsets, and they read
+    back the robot's own contact count. One resting / lifted pair alone found two candidates in about 1 of 300 probes
+    (measured), which sent a run of the CI suite to the Python path."""
+    import threading
+
+    import mujoco
+
+    from pr_sim.sim.compiled import capi
+
+    stop = threading.Event()
+
+    def busy() -> None:
+        m = mujoco.MjModel.from_xml_string(capi._PROBE)
+        d = mujoco.MjData(m)
+        while not stop.is_set():
+            mujoco.mj_step(m, d)
+
+    threads = [threading.Thread(target=busy) for _ in range(2)]
+    for t in threads:
+        t.start()
+    found, junk = set(), []
+    try:
+        for k in range(300):
+            junk.append(np.full(1 + 37 * k % 4000, 4, dtype=np.int32))  # heap words that read 4
+            capi.layout.cache_clear()
+            lay = capi.layout()
+            found.add((lay.ncon, lay.contact))
+    finally:
+        stop.set()
+        for t in threads:
+            t.join()
+        capi.layout.cache_clear()
+    assert len(found) == 1, found
+    m = mujoco.MjModel.from_xml_path(str(Path(__file__).resolve().parent.parent / "models" / "scene.xml"))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    capi.check_layout(d, capi.layout())

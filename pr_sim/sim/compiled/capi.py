@@ -113,6 +113,12 @@ class Layout:
 
 _PROBE = ('<mujoco><worldbody><geom type="plane" size="5 5 .1"/><body pos="0 0 .1"><freejoint/>'
           '<geom type="box" size=".1 .1 .1"/></body></worldbody></mujoco>')
+_PROBES_MORE = (  # other contact counts: a sphere on the plane (1), two boxes (8)
+    '<mujoco><worldbody><geom type="plane" size="5 5 .1"/><body pos="0 0 .1"><freejoint/>'
+    '<geom type="sphere" size=".1"/></body></worldbody></mujoco>',
+    '<mujoco><worldbody><geom type="plane" size="5 5 .1"/><body pos="0 0 .1"><freejoint/>'
+    '<geom type="box" size=".1 .1 .1"/></body><body pos="1 0 .1"><freejoint/><geom type="box" size=".1 .1 .1"/>'
+    '</body></worldbody></mujoco>')
 
 
 def _ints(addr: int, nbytes: int) -> np.ndarray:
@@ -121,7 +127,10 @@ def _ints(addr: int, nbytes: int) -> np.ndarray:
 
 @cache
 def layout() -> Layout:
-    """Find ``ncon`` and ``contact`` in mjData by probing a box resting on a plane, then lifted off it."""
+    """Find ``ncon`` and ``contact`` in mjData by probing a box resting on a plane, then lifted off it, and two more
+    scenes with other contact counts: the one int32 word that reads each data's own ``ncon`` in all of them (one
+    resting / lifted pair alone can leave two candidates, or pick a word past the struct that happens to read 4 then 0:
+    measured once, in a long test session)."""
     m = mujoco.MjModel.from_xml_string(_PROBE)
     d = mujoco.MjData(m)
     warn = d.warning.number.ctypes.data - d._address
@@ -132,15 +141,24 @@ def layout() -> Layout:
     base = int(c.dist.ctypes.data)  # dist is mjContact's first field
     size = int(c.geom1.strides[0])
     g1, g2 = int(c.geom1.ctypes.data) - base, int(c.geom2.ctypes.data) - base
-    on = _ints(d._address, span)
+    words = np.frombuffer(ctypes.string_at(d._address, span), dtype=np.uint64)
+    match = _ints(d._address, span) == n_on
     d.qpos[2] = 2.0
     mujoco.mj_forward(m, d)
-    off = _ints(d._address, span)
-    cand = [i for i in np.nonzero((on == n_on) & (off == d.ncon))[0] if i * 4 > warn]
-    if n_on < 1 or d.ncon != 0 or len(cand) != 1:
+    match &= _ints(d._address, span) == d.ncon
+    counts = [n_on, d.ncon]
+    keep = [(m, d)]
+    for xml in _PROBES_MORE:
+        mk = mujoco.MjModel.from_xml_string(xml)
+        dk = mujoco.MjData(mk)
+        mujoco.mj_forward(mk, dk)
+        match &= _ints(dk._address, span) == dk.ncon
+        counts.append(dk.ncon)
+        keep.append((mk, dk))
+    cand = [i for i in np.nonzero(match)[0] if i * 4 > warn]
+    if n_on < 1 or counts[1] != 0 or len(set(counts)) < 4 or len(cand) != 1:
         raise Unsupported("could not locate mjData.ncon in this MuJoCo build")
     ncon = int(cand[0]) * 4
-    words = np.frombuffer(ctypes.string_at(d._address, span), dtype=np.uint64)
     after = [int(i) * 8 for i in np.nonzero(words == base)[0] if int(i) * 8 > ncon]
     if not after:
         raise Unsupported("could not locate mjData.contact in this MuJoCo build")

@@ -526,7 +526,7 @@ class FollowerBlock:
             if dist < p.min_distance:
                 v_cmd = 0.0
             if p.corner_brake > 0.0:
-                v_cmd = min(v_cmd, self._corner_cap(s, s_r))
+                v_cmd = min(v_cmd, self._corner_cap(px_, py_, s, s_r))
             else:  # corner speed cap: the path's curvature over the next stretch
                 ahead = (s >= s_r) & (s <= s_r + p.corner_lookahead)
                 k_max = float(np.max(np.abs(kap[ahead]))) if ahead.any() else 0.0
@@ -559,16 +559,15 @@ class FollowerBlock:
         self.v_ref = max(0.0, min(p.v_max, self._v_plan + p.k_speed * (self._v_plan - self.v_odo_f)))
         self.omega_ref = max(-3.0, min(3.0, w_cmd))
 
-    def _corner_cap(self, s: np.ndarray, s_r: float) -> float:
-        """``corner_brake``'s cap on the speed demand [m/s] over the smoothed footprint path (arc length ``s`` [m])
-        ahead of the robot's arc length ``s_r`` [m]."""
+    def _corner_cap(self, px_: np.ndarray, py_: np.ndarray, s: np.ndarray, s_r: float) -> float:
+        """``corner_brake``'s cap on the speed demand [m/s] over the smoothed footprint path (points ``px_``, ``py_``
+        and arc length ``s`` [m]) ahead of the robot's arc length ``s_r`` [m]."""
         p = self.p
         h, w = 0.5 * p.corner_window, p.corner_chord
         ahead = (s >= max(s_r, s[0] + h + w)) & (s <= s[-1] - h - w)  # chords within the path (beyond: not yet known)
         if not ahead.any():
             return p.v_max
         sa = s[ahead]
-        px_, py_ = self._path[0], self._path[1]
 
         def chord(at: np.ndarray) -> np.ndarray:  # the direction of the chord over at +- w [rad]
             return np.arctan2(np.interp(at + w, s, py_) - np.interp(at - w, s, py_),
@@ -576,10 +575,8 @@ class FollowerBlock:
 
         turn = chord(sa + h) - chord(sa - h)
         kw = np.abs((turn + math.pi) % (2.0 * math.pi) - math.pi) / p.corner_window
-        a, lag = min(p.corner_brake, p.accel), p.corner_lag
         vc2 = p.turn_accel / np.maximum(kw, 1e-6)
-        # from v: lag, then braking to v_c, within ds: v T + (v^2 - v_c^2) / (2 a) <= ds (no braking at v <= v_c)
-        v = np.maximum(np.sqrt(vc2), np.sqrt(vc2 + 2.0 * a * (sa - s_r) + (a * lag) ** 2) - a * lag)
+        v = np.maximum(np.sqrt(vc2), braking_speed(sa - s_r, min(p.corner_brake, p.accel), p.corner_lag, vc2))
         return float(np.min(v))
 
     def guard_range(self, tx: float, ty: float) -> float:
@@ -619,8 +616,7 @@ class FollowerBlock:
             room += vp * vp / (2.0 * p.guard_person_decel)
         if room <= 0.0:
             return 0.0
-        a, lag = min(p.guard_decel, p.accel), p.guard_lag
-        cap = a * (math.sqrt(lag * lag + 2.0 * room / a) - lag)
+        cap = float(braking_speed(room, min(p.guard_decel, p.accel), p.guard_lag))
         if p.guard_plan and self._plan is not None and self._plan.a > 0.0:
             cap = max(0.0, cap - self._plan.a * (p.commit + self._plan.a / (2.0 * p.jerk)))
         return cap
@@ -683,6 +679,13 @@ class FollowerBlock:
         pr[3], pr[4], pr[5] = self.gap, ref.v_ref, ref.omega_ref
         pr[6], pr[7], pr[8], pr[9] = self.x, self.y, self.psi, self.e_lat
         return ref
+
+
+def braking_speed(ds: float | np.ndarray, a: float, lag: float,
+                  v_end2: float | np.ndarray = 0.0) -> float | np.ndarray:
+    """The fastest speed [m/s] from which the robot, braking at ``a`` [m/s^2] after ``lag`` [s], is down to
+    sqrt(``v_end2``) within ``ds`` [m]: v T + (v^2 - v_end^2) / (2 a) = ds (scalars or arrays)."""
+    return np.sqrt(v_end2 + 2.0 * a * ds + (a * lag) ** 2) - a * lag
 
 
 def _wrap(a: float) -> float:

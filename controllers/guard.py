@@ -90,8 +90,8 @@ class GuardedController(_Guard):
 
 
 class GuardedFollower(_Guard):
-    """A user's follower: ``update(meas, references)`` must return References whose v_ref and omega_ref are numbers;
-    its ``preview`` (if it fills one) passes through."""
+    """A user's follower: ``update(meas, references)`` must return References whose v_ref and omega_ref are numbers
+    (their ``preview``, if it fills one, passes through)."""
 
     def update(self, meas: Measurements, ref: References) -> References:
         if self._failed:
@@ -108,11 +108,6 @@ class GuardedFollower(_Guard):
         if type(out.omega_ref) is not float:
             out.omega_ref = _number(out.omega_ref, "the follower's omega_ref")
         return out
-
-    def __getattr__(self, name: str) -> Any:  # the block's own state (its preview, its probes) stays readable
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
 
 
 GUARDS = {"controller": (GuardedController, 3, "update(meas, ref, out)"),

@@ -58,7 +58,7 @@ def _block(pts: np.ndarray, p: FollowerParams) -> FollowerBlock:
 
 def _cap_at(b: FollowerBlock, s_robot: float) -> float:
     path = b._smoothed()
-    return b._corner_cap(path[2], s_robot)
+    return b._corner_cap(path[0], path[1], path[2], s_robot)
 
 
 P = replace(planned_params(), corner_brake=1.5)

@@ -45,6 +45,12 @@ def _read_exact(fd: int, n: int) -> bytes:
     return buf
 
 
+def _refresh(sc: object, vals: tuple[float, ...]) -> None:
+    """A scan's fields (``isolation.SCAN_FIELDS``) as the parent wrote them, in place."""
+    (sc.angle_min, sc.angle_increment, sc.range_max, sc.height, sc.forward, sc.stamp, seq) = vals  # type: ignore[attr-defined]
+    sc.seq = int(seq)  # type: ignore[attr-defined]
+
+
 def _apply_layout(plan: dict, shm_fd: int, meas: object, ref: object) -> object:
     """Set ``meas.scan``, ``meas.ground`` and ``ref.preview`` as the parent's are; returns the mapping they view."""
     import numpy as np
@@ -123,15 +129,9 @@ def serve(shm_fd: int, req: int, resp: int) -> None:
                 news = mm[NEWS_OFFSET]
                 if news:  # a scan / ground cast delivered since the last step: changed in place, as in-process
                     if news & 1:
-                        sc = meas.scan
-                        (sc.angle_min, sc.angle_increment, sc.range_max, sc.height, sc.forward, sc.stamp,
-                         seq) = unpack_scan(data, scan_at)
-                        sc.seq = int(seq)
+                        _refresh(meas.scan, unpack_scan(data, scan_at))
                     if news & 2:
-                        sc = meas.ground
-                        (sc.angle_min, sc.angle_increment, sc.range_max, sc.height, sc.forward, sc.stamp,
-                         seq) = unpack_scan(data, ground_at)
-                        sc.seq = int(seq)
+                        _refresh(meas.ground, unpack_scan(data, ground_at))
                 ctrl.update(meas, ref, out)
                 pack(mm, OUT_OFFSET, float(out.tau_left), float(out.tau_right), float(out.tau_roll))
                 if probe is not None:

@@ -153,6 +153,15 @@ class FollowerParams:
     forward 0.2 rad accelerating, the scan plane (0.32 m over the floor) reaches the floor 1.5 m ahead and passes
     under the swinging front foot: for 0.1-0.25 s only the back (standing) leg is seen, and an isotropic lone leg
     pulled the track back (0.27 against 0.80 m/s, follow-street seed 0 at 1.0 s)."""
+    scan_pitch: bool = False
+    """Place the scan's returns with the upper body's pitch (the IMU's attitude) as well as its roll. The scanner is
+    0.22 m over the pitch axis (the axle) and 0.14 m ahead of it: pitched forward 0.2 rad, accelerating, it is 0.044 m
+    further forward and its beams reach 2 % less far horizontally than a level scan says, so a person 1 m ahead is
+    placed 0.025 m too close; pitched back 0.2 rad, braking, 0.062 m too far. False: the scan is taken as level in
+    pitch (the first design). With it, the roll and the pitch are taken back to the scan's stamp by the gyro's rates
+    over its delay (0.02 s; the pitch moves at up to 1.3-1.6 rad/s as the plan's acceleration changes sign). The gyro's
+    y' rate is taken as the pitch rate: in a turn it also carries yaw rate x sin(roll), up to 0.4 rad/s at 2 rad/s and
+    0.2 rad, 8 mrad over the delay, which moves a return 1 m ahead about 2 mm."""
     crumb_spacing: float = 0.05
     """Footprints are kept this far apart [m]."""
     crumb_gate: float = 0.0
@@ -206,9 +215,10 @@ class FollowerParams:
 
 
 PLANNED = {"speed_plan": True, "gap_tau": 0.3, "commit": 0.1, "k_v": 6.0, "tau_a": 0.05, "jerk": 12.0,
-           "predict_accel": 1.0, "accel_tau": 0.3, "sigma_pair": 0.03, "omega_from_plan": True,
+           "predict_accel": 1.0, "accel_tau": 0.05, "lead": 0.3, "sigma_pair": 0.03, "omega_from_plan": True,
            "single_along": 0.4, "sigma_single": 0.1, "crumb_gate": 0.1, "sigma_acc": 4.0, "k_head": 2.5,
-           "turn_accel": 2.5, "corner_brake": 1.5, "preview_tail": 0.3, "preview_omega_max": 3.0}
+           "turn_accel": 2.5, "corner_brake": 1.5, "preview_tail": 0.3, "preview_omega_max": 3.0,
+           "scan_pitch": True}
 """The settings of ``leg-tracker-plan`` (with ``wip_feedforward = true``; measured in docs/follow.md): the speed plan
 committed 0.1 s ahead and previewed for C_WIP's feed-forward, the person's acceleration extrapolated in the preview,
 the gap filtered, a tighter leg-pair noise (the pair's midpoint is the hip to about 1 cm), omega_ref from the plan;
@@ -217,7 +227,16 @@ prediction is no footprint (``crumb_gate``); with those the faster track (sigma_
 keep the support margin, and a softer heading gain and a corner cap of 2.5 m/s^2 (the person turns at up to 2.0)
 take the U-turn closer; the corner cap brakes for the corners ahead on their true curvature (``corner_brake``) and
 the plan's jerk limit is 12 m/s^3 (5 made the robot start 0.15 s late), and the preview holds the curvature before
-the path's last 0.3 m and clips its yaw rate to 3 rad/s (docs/follow-envelope.md, "Round 2")."""
+the path's last 0.3 m and clips its yaw rate to 3 rad/s (docs/follow-envelope.md, "Round 2"); the scan's returns are
+placed with the upper body's pitch (``scan_pitch``), and with the track that leaves, the person's acceleration is
+low-passed at 0.05 s (was 0.3) and leads the speed demand by 0.3 s (was 0.4) (docs/follow-envelope.md, "Round 3")."""
+
+
+ROUND2_TRACK = {"scan_pitch": False, "accel_tau": 0.3, "lead": 0.4}
+"""The person-track settings of ``leg-tracker-plan`` before round 3 (the scan taken as level in pitch, the person's
+acceleration low-passed at 0.3 s, a 0.4 s lead): ``replace(planned_params(), **ROUND2_TRACK)`` is round 2's follower,
+bit for bit (the ablations of tests/test_follow.py, test_follow_corner.py and test_wip_coriolis.py were measured
+with it)."""
 
 
 def planned_params(distance: float = 1.0) -> FollowerParams:
@@ -328,9 +347,19 @@ class FollowerBlock:
         if len(idx) == 0:
             return np.zeros((0, 2))
         r, a = rng[idx], self._angles[idx]
-        cphi = math.cos(s.att_roll)
+        roll = s.att_roll
+        if p.scan_pitch:  # the attitude when the scan was taken: back by the gyro over its delay
+            lag = max(0.0, s.t - sc.stamp)
+            roll -= s.gyro_x * lag
+            pitch = s.att_pitch - s.gyro_y * lag
+        else:
+            pitch = s.att_pitch
+        cphi, sphi = math.cos(roll), math.sin(roll)
         px = sc.forward + r * np.cos(a)
-        py = r * np.sin(a) * cphi - sc.height * math.sin(s.att_roll)
+        py = r * np.sin(a) * cphi - sc.height * sphi
+        if p.scan_pitch:  # the scan plane pitched with the upper body: x = x' cos(theta) + z sin(theta)
+            cth, sth = math.cos(pitch), math.sin(pitch)
+            px = px * cth + (r * np.sin(a) * sphi + sc.height * cphi) * sth
         jump = np.hypot(np.diff(px), np.diff(py)) > p.cluster_gap
         cuts = np.flatnonzero(jump | (np.diff(idx) > 2)) + 1
         starts = np.concatenate([[0], cuts])

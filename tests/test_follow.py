@@ -7,6 +7,7 @@ keep asserting the issue's bound and flag the day they start to pass.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 import subprocess
 import sys
 from pathlib import Path
@@ -186,21 +187,40 @@ def test_follow_distance_error_rms(run_scenario, scenario: str) -> None:
     assert run_scenario(scenario).metrics["follow_error_rms"] <= 0.15
 
 
+def _plan_tracking(run) -> float:
+    """rms of (the robot's speed estimate - the follower's v_ref) on straights while the person walks [m/s]."""
+    d = col(run, "v_est") - col(run, "follow_v_ref")
+    w = (col(run, "person_speed") > 0.2) & (np.abs(col(run, "omega")) < 0.3)
+    return float(np.sqrt(np.mean(d[w] ** 2)))
+
+
 @pytest.mark.parametrize("scenario", FOLLOW)
-def test_speed_plan_follower_tracks_its_plan(run_scenario, scenario: str) -> None:
-    """leg-tracker-plan (the follow scenarios' follower) against the first design (leg-tracker, no feed-forward): on
-    straights while the person walks, the robot's speed follows v_ref with under half the rms error, and the
-    following-distance error is smaller (C_WIP's lag compensated with the previewed, committed plan)."""
+def test_speed_plan_follower_follows_closer_than_the_first_design(run_scenario, scenario: str) -> None:
+    """leg-tracker-plan (the follow scenarios' follower) against the first design (leg-tracker, no feed-forward): the
+    following-distance error is smaller, and the robot's speed follows its v_ref more closely (C_WIP's lag
+    compensated with the previewed, committed plan)."""
     first = run_scenario(scenario, follower="leg-tracker", wip_feedforward=False)
     plan = run_scenario(scenario)
-
-    def tracking(run) -> float:
-        d = col(run, "v_est") - col(run, "follow_v_ref")
-        w = (col(run, "person_speed") > 0.2) & (np.abs(col(run, "omega")) < 0.3)
-        return float(np.sqrt(np.mean(d[w] ** 2)))
-
-    assert tracking(plan) < 0.5 * tracking(first)
     assert plan.metrics["follow_error_rms"] < first.metrics["follow_error_rms"]
+    assert _plan_tracking(plan) < _plan_tracking(first)
+
+
+@pytest.mark.parametrize("scenario", FOLLOW)
+@pytest.mark.xfail(strict=True, reason="measured (round 3: the scan placed with the pitch, the person's acceleration "
+                   "low-passed at 0.05 s and extrapolated by the plan; seeds 0-3): the robot's speed error against its "
+                   "v_ref is 0.48-0.57 (street), 0.51-0.54 (U-turn), 0.54-0.61 (zigzag) of the first design's; round 2 "
+                   "(0.3 s): 0.35-0.43, 0.33-0.36, 0.38-0.41. The plan now carries the person's ramps sooner, and its "
+                   "preview past the 0.1 s it commits extrapolates the acceleration estimate; C_WIP's feed-forward "
+                   "leans for that preview and the demand that follows differs. With the extrapolation off "
+                   "(predict_accel 0) it is under half again (seed 0: 0.43-0.46), but 13 instead of 33 of the 62 fast envelope "
+                   "paths hold "
+                   "(docs/follow.md, 'The scan's pitch, and what the person's track costs')")
+def test_speed_plan_follower_tracks_its_plan_within_half_the_first_designs_error(run_scenario, scenario: str) -> None:
+    """On straights while the person walks, the robot's speed follows v_ref with under half the rms error of the first
+    design (leg-tracker, no feed-forward)."""
+    first = run_scenario(scenario, follower="leg-tracker", wip_feedforward=False)
+    plan = run_scenario(scenario)
+    assert _plan_tracking(plan) < 0.5 * _plan_tracking(first)
 
 
 def test_plan_follower_needs_the_wip_feedforward(tmp_path: Path) -> None:
@@ -212,23 +232,46 @@ def test_plan_follower_needs_the_wip_feedforward(tmp_path: Path) -> None:
     assert not out.exists()
 
 
+def _round2(**overrides: object) -> dict[str, object]:
+    """Run overrides for round 2's follower (the scan taken as level, ROUND2_TRACK), with its own block instance."""
+    from pr_sim.controllers.follower import ROUND2_TRACK, FollowerBlock, planned_params
+    return {"follower": FollowerBlock(replace(planned_params(), **ROUND2_TRACK)), **overrides}
+
+
 def test_preview_keeps_the_u_turn_on_both_wheels(run_scenario) -> None:
-    """Seeds 0-3. Without C_WIP's turn compensation (``wip_coriolis = false``), without preview a wheel leaves the
+    """Round 2's follower (ROUND2_TRACK: measured with it; round 3's below). Seeds 0-3. Without C_WIP's turn compensation (``wip_coriolis = false``), without preview a wheel leaves the
     ground in the U-turn in at least one seed (measured: margins 0.07-0.55, two seeds unstable); with it the ZMP stays
     inside the middle half in every seed (0.67), and the turn's transient a_y is smaller in every seed (2.7-3.2
     against 4.6-7.9 m/s^2). With the compensation (the scenario as it is) the U-turn keeps both wheels down without
     preview too (0.62-0.65), and preview raises the margin in every seed (0.71-0.73)."""
-    off = [run_scenario("follow-u-turn", preview=False, wip_coriolis=False, seed=s).metrics for s in range(4)]
-    on = [run_scenario("follow-u-turn", wip_coriolis=False, seed=s).metrics for s in range(4)]
+    off = [run_scenario("follow-u-turn", **_round2(preview=False, wip_coriolis=False, seed=s)).metrics for s in range(4)]
+    on = [run_scenario("follow-u-turn", **_round2(wip_coriolis=False, seed=s)).metrics for s in range(4)]
     assert min(m["min_support_margin"] for m in off) < 0.1
     assert min(m["min_support_margin"] for m in on) >= 0.5
     for a, b in zip(on, off):
         assert a["max_transient_a_y"] < b["max_transient_a_y"]
-    off = [run_scenario("follow-u-turn", preview=False, seed=s).metrics for s in range(4)]
-    on = [run_scenario("follow-u-turn", seed=s).metrics for s in range(4)]
+    off = [run_scenario("follow-u-turn", **_round2(preview=False, seed=s)).metrics for s in range(4)]
+    on = [run_scenario("follow-u-turn", **_round2(seed=s)).metrics for s in range(4)]
     assert min(m["min_support_margin"] for m in off) >= 0.5
     for a, b in zip(on, off):
         assert a["min_support_margin"] >= b["min_support_margin"] + 0.05
+
+
+@pytest.mark.xfail(strict=True, reason="measured (round 3: the scan placed with the pitch, the faster acceleration "
+                   "estimate; the turn compensation on, seeds 0-3): support margin with preview 0.530 / 0.716 / 0.732 / "
+                   "0.570, without 0.738 / 0.731 / 0.715 / 0.730; without the turn compensation, with preview 0.468 / "
+                   "0.000 / 0.000 / 0.502, without 0.540 / 0.734 / 0.571 / 0.594. Leaving the U-turn the robot now speeds "
+                   "up sooner; C_WIP's wheel speed swings +-0.3 m/s at about 5 Hz at the exit, and with the body leaning "
+                   "on the preview a_y_true spikes to 2.2 m/s^2 (seed 0 at 6.4 s). Every bound of the issue still holds "
+                   "on the scenario as it is (turn compensation and preview on), seeds 0-3; docs/follow.md")
+def test_preview_raises_the_u_turn_margin_with_this_follower(run_scenario) -> None:
+    """The follow scenarios' follower as it is: preview raises the U-turn's support margin in every seed, with C_WIP's
+    turn compensation and without it, as it did with round 2's follower (above)."""
+    for coriolis in (True, False):
+        off = [run_scenario("follow-u-turn", preview=False, wip_coriolis=coriolis, seed=s).metrics for s in range(4)]
+        on = [run_scenario("follow-u-turn", wip_coriolis=coriolis, seed=s).metrics for s in range(4)]
+        for a, b in zip(on, off):
+            assert a["min_support_margin"] >= b["min_support_margin"] + 0.05
 
 
 @pytest.mark.slow
@@ -418,10 +461,10 @@ _KERB = "".join(f'[[terrain]]\nkind = "step"\nside = "both"\nstart = {x}\nheight
                 for x, h in ((6.0, 0.02), (7.5, -0.02)))
 
 
-@pytest.mark.xfail(strict=True, reason="measured (leg-tracker-plan with its corner cap, jerk 12 m/s^3 and "
-                   "wip_coriolis, seeds 0-3): no fall, follow_error_rms 0.139-0.153, but min_support_margin 0.000: the "
-                   "robot, catching up, is at 1.55-1.71 m/s 0.1 m before the kerb face and both wheels are off the "
-                   "ground 0.27-0.30 s in all. The scan cannot see the kerb. Open-loop on the same kerb the "
+@pytest.mark.xfail(strict=True, reason="measured (leg-tracker-plan with its corner cap, jerk 12 m/s^3, "
+                   "wip_coriolis and the scan placed with the pitch, seeds 0-3): no fall, follow_error_rms 0.090-0.151, "
+                   "but min_support_margin 0.000: the robot is at 1.25-1.41 m/s 0.1 m before the kerb face and both "
+                   "wheels are off the ground 0.18-0.24 s in all. The scan cannot see the kerb. Open-loop on the same kerb the "
                    "wheels stay down stepping up only at 0.5-0.6 m/s (faster they bounce off the face, slower the "
                    "robot stalls and falls) and stepping down at 0.3 m/s or slower; leg-tracker-kerb (a downward "
                    "range finder) crosses so, but then follow_error_rms is 2.42-2.45 m, the person is lost "

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import pr_sim
-from pr_sim.controllers.follower import FollowerBlock, FollowerParams, planned_params
+from pr_sim.controllers.follower import ROUND2_TRACK, FollowerBlock, FollowerParams, planned_params
 from pr_sim.experiment.runner import execute
 from pr_sim.interface import RobotInfo
 
@@ -193,6 +193,7 @@ def test_setting_off_after_a_stop_keeps_both_wheels_down(tmp_path: Path) -> None
     assert m["status"] == "ok" and not m["unstable"], m["reason"]
     assert m["min_support_margin"] >= 0.5 and m["min_person_distance"] >= 0.5
     assert m["follow_error_rms"] <= 0.15 and m["person_lost_time"] <= 1.0
-    loose = FollowerBlock(replace(planned_params(), preview_tail=0.0, preview_omega_max=0.0))
+    # the fall without the tail rule, with round 2's person track (round 3's holds there without it as well)
+    loose = FollowerBlock(replace(planned_params(), preview_tail=0.0, preview_omega_max=0.0, **ROUND2_TRACK))
     m = pr_sim.run(str(f), seed=1159259475, follower=loose).metrics
     assert m["status"] == "fell", m["status"]

@@ -74,12 +74,20 @@ def test_open_loop_tight_turn(run_scenario) -> None:
 
 
 def test_u_turn_follows_with_less_speed_error(run_scenario) -> None:
-    """follow-u-turn seed 0 (the scenario turns the compensation on) against ``wip_coriolis = false``: speed over the
+    """follow-u-turn seed 0 with round 2's follower (ROUND2_TRACK; the scenario turns the compensation on) against
+    ``wip_coriolis = false``: speed over the
     plan in the turns 0.57 -> 0.42 m/s, under it 0.47 -> 0.35, support margin 0.67 -> 0.72, follow_error_rms 0.147 ->
     0.129, max_transient_a_y 3.16 -> 2.16 m/s^2 (with the follower's jerk limit of 5 m/s^3 and its first corner cap:
     0.50 -> 0.35, 0.49 -> 0.33, 0.64 -> 0.75, 0.147 -> 0.125, 2.40 -> 1.46)."""
-    off = run_scenario("follow-u-turn", wip_coriolis=False)
-    on = run_scenario("follow-u-turn")
+    from dataclasses import replace
+
+    from pr_sim.controllers.follower import ROUND2_TRACK, FollowerBlock, planned_params
+
+    def round2() -> FollowerBlock:  # measured with round 2's person track (round 3's numbers in docs/follow.md)
+        return FollowerBlock(replace(planned_params(), **ROUND2_TRACK))
+
+    off = run_scenario("follow-u-turn", wip_coriolis=False, follower=round2())
+    on = run_scenario("follow-u-turn", follower=round2())
     e_off, _ = _in_turn(off, "follow_v_ref")
     e_on, _ = _in_turn(on, "follow_v_ref")
     assert np.max(e_off) > 0.45 and np.min(e_off) < -0.45

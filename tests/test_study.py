@@ -291,6 +291,33 @@ def test_a_dead_worker_is_reported_for_its_run_and_the_rest_go_on(tmp_path, caps
     assert "FAILED" in capsys.readouterr().err
 
 
+def test_a_worker_that_died_idle_is_replaced_and_blamed_for_nothing(tmp_path, monkeypatch):
+    """A pool worker whose process is gone before it got a run (its pipe closed): handing it a run fails, the run goes
+    to a new worker, and no run is reported as the dead one's (before, the send's BrokenPipeError ended the study with
+    exit 141; tests/test_batch_engine.py's killer run met it about once in eight)."""
+    from pr_sim.experiment.study.engines import LocalPool
+    from pr_sim.experiment.study.execute import run_study
+    from pr_sim.experiment.study.spec import Study, parse_grid
+
+    pool = LocalPool(1)
+    spawn = pool._spawn
+    calls = []
+
+    def first_dead():
+        w = spawn()
+        if not calls:
+            w.proc.kill()
+            w.proc.join()
+        calls.append(w.proc.pid)
+        return w
+
+    monkeypatch.setattr(pool, "_spawn", first_dead)
+    study = Study("stand-still", {"duration": "0.2", "steady_start": "0"}, tuple(parse_grid(["seed=1,2,3"])))
+    res = run_study(study, tmp_path / "o", engine=pool, report=False)
+    assert [r["status"] for r in res.rows] == ["ok", "ok", "ok"], [r.get("reason") for r in res.rows]
+    assert len(calls) == 2 and {r["pid"] for r in res.rows} == {calls[1]}
+
+
 # ---------------------------------------------------------------------------------------------
 # The report, and replaying one run alone
 

@@ -175,11 +175,22 @@ class LocalPool:
         pool.extend(self._spawn() for _ in range(n))
         deadline = None
         while True:
-            if not stop:
-                for w in pool:
+            for _ in range(3 if not stop else 0):  # again for the new workers that replace idle dead ones
+                retired = False
+                for w in list(pool):
                     while len(w.tasks) < PREFETCH and queue:
-                        w.tasks.append(queue.pop())
-                        w.conn.send(w.tasks[-1])
+                        t = queue.pop()
+                        try:
+                            w.conn.send(t)
+                        except OSError:  # its pipe closed: the worker died (_collect reports its run in flight)
+                            queue.append(t)
+                            if not w.tasks:  # it died idle: nothing to report, a new worker takes its place
+                                self._retire(w, pool, queue, stop)
+                                retired = True
+                            break
+                        w.tasks.append(t)
+                if not retired:
+                    break
             busy = [w for w in pool if w.tasks]
             if not busy:
                 return
@@ -214,6 +225,18 @@ class LocalPool:
         status = Status.INTERRUPTED if stop else Status.WORKER_DIED
         on_result(result_row(running["index"], status.value, _death(w.proc)))
         queue.extend(reversed(rest))  # handed on but never started: run elsewhere (or reported not run)
+        with contextlib.suppress(OSError):
+            w.conn.close()
+        pool.remove(w)
+        if queue and not stop:
+            pool.append(self._spawn())
+
+    def _retire(self, w: _Worker, pool: list[_Worker], queue: list, stop: Stop) -> None:
+        """A worker gone with no run in flight: joined, closed, and replaced while runs are left."""
+        w.proc.join(1.0)
+        if w.proc.is_alive():
+            w.proc.kill()
+            w.proc.join()
         with contextlib.suppress(OSError):
             w.conn.close()
         pool.remove(w)

@@ -356,10 +356,11 @@ class FollowerBlock:
             pitch = s.att_pitch
         cphi, sphi = math.cos(roll), math.sin(roll)
         px = sc.forward + r * np.cos(a)
-        py = r * np.sin(a) * cphi - sc.height * sphi
+        ys = r * np.sin(a)  # y' of each return in the scan's plane
+        py = ys * cphi - sc.height * sphi
         if p.scan_pitch:  # the scan plane pitched with the upper body: x = x' cos(theta) + z sin(theta)
             cth, sth = math.cos(pitch), math.sin(pitch)
-            px = px * cth + (r * np.sin(a) * sphi + sc.height * cphi) * sth
+            px = px * cth + (ys * sphi + sc.height * cphi) * sth
         jump = np.hypot(np.diff(px), np.diff(py)) > p.cluster_gap
         cuts = np.flatnonzero(jump | (np.diff(idx) > 2)) + 1
         starts = np.concatenate([[0], cuts])

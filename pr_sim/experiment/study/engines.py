@@ -225,14 +225,10 @@ class LocalPool:
         status = Status.INTERRUPTED if stop else Status.WORKER_DIED
         on_result(result_row(running["index"], status.value, _death(w.proc)))
         queue.extend(reversed(rest))  # handed on but never started: run elsewhere (or reported not run)
-        with contextlib.suppress(OSError):
-            w.conn.close()
-        pool.remove(w)
-        if queue and not stop:
-            pool.append(self._spawn())
+        self._retire(w, pool, queue, stop)
 
     def _retire(self, w: _Worker, pool: list[_Worker], queue: list, stop: Stop) -> None:
-        """A worker gone with no run in flight: joined, closed, and replaced while runs are left."""
+        """A worker gone (its run, if any, already reported): joined, closed, and replaced while runs are left."""
         w.proc.join(1.0)
         if w.proc.is_alive():
             w.proc.kill()

@@ -190,6 +190,16 @@ class FollowerParams:
     chord's 0.03 rad."""
     corner_lag: float = 0.35
     """The corner cap's T: from a new speed demand to the robot's deceleration [s] (as ``guard_lag``)."""
+    plan_lead_max: float = 0.0
+    """The speed plan may run at most this far ahead of the measured speed [m/s]: where the robot has fallen further
+    behind it (rolling out of a tight turn pushes it back), the plan's speed is brought down to the measured speed
+    plus this and its acceleration to at most zero, so C_WIP catches up on a plan it can follow instead of leaning
+    0.3 rad toward the old one (the housing then meets the ground); 0: never."""
+    corner_holds_rate: bool = False
+    """A demand the corner cap lowered goes to the speed plan without the person's acceleration as its rate (as the
+    stopping and distance guards' and the kerb cap's): the plan's preview, from which C_WIP leans, then does not
+    accelerate past the cap toward the corner. False: the rate is kept (C_WIP leaned for 1.5-2 m/s while the cap held
+    1 m/s, and ran to 1.9 m/s into a tight corner; docs/follow-envelope.md, "Round 4")."""
     lead: float = 0.4
     """How far ahead the person's speed is extrapolated for v_ref [s] (C_WIP's lag)."""
     accel_tau: float = 0.15
@@ -218,7 +228,7 @@ PLANNED = {"speed_plan": True, "gap_tau": 0.3, "commit": 0.1, "k_v": 6.0, "tau_a
            "predict_accel": 1.0, "accel_tau": 0.05, "lead": 0.3, "sigma_pair": 0.03, "omega_from_plan": True,
            "single_along": 0.4, "sigma_single": 0.1, "crumb_gate": 0.1, "sigma_acc": 4.0, "k_head": 2.5,
            "turn_accel": 2.5, "corner_brake": 1.5, "preview_tail": 0.3, "preview_omega_max": 3.0,
-           "scan_pitch": True}
+           "scan_pitch": True, "corner_holds_rate": True, "plan_lead_max": 0.4}
 """The settings of ``leg-tracker-plan`` (with ``wip_feedforward = true``; measured in docs/follow.md): the speed plan
 committed 0.1 s ahead and previewed for C_WIP's feed-forward, the person's acceleration extrapolated in the preview,
 the gap filtered, a tighter leg-pair noise (the pair's midpoint is the hip to about 1 cm), omega_ref from the plan;
@@ -229,12 +239,21 @@ take the U-turn closer; the corner cap brakes for the corners ahead on their tru
 the plan's jerk limit is 12 m/s^3 (5 made the robot start 0.15 s late), and the preview holds the curvature before
 the path's last 0.3 m and clips its yaw rate to 3 rad/s (docs/follow-envelope.md, "Round 2"); the scan's returns are
 placed with the upper body's pitch (``scan_pitch``), and with the track that leaves, the person's acceleration is
-low-passed at 0.05 s (was 0.3) and leads the speed demand by 0.3 s (was 0.4) (docs/follow-envelope.md, "Round 3")."""
+low-passed at 0.05 s (was 0.3) and leads the speed demand by 0.3 s (was 0.4) (docs/follow-envelope.md, "Round 3"); a
+demand the corner cap lowered carries no extrapolated rate (``corner_holds_rate``), and the plan runs at most 0.4 m/s
+ahead of the measured speed (``plan_lead_max``) (docs/follow-envelope.md, "Round 4")."""
 
 
-ROUND2_TRACK = {"scan_pitch": False, "accel_tau": 0.3, "lead": 0.4}
+ROUND3_PLAN = {"corner_holds_rate": False, "plan_lead_max": 0.0}
+"""The speed plan's settings of ``leg-tracker-plan`` before round 4: ``replace(planned_params(), **ROUND3_PLAN)`` is
+round 3's follower, bit for bit (the corner cap's demand kept the person's acceleration as its rate, and the plan was
+not held near the measured speed)."""
+
+
+ROUND2_TRACK = {"scan_pitch": False, "accel_tau": 0.3, "lead": 0.4, **ROUND3_PLAN}
 """The person-track settings of ``leg-tracker-plan`` before round 3 (the scan taken as level in pitch, the person's
-acceleration low-passed at 0.3 s, a 0.4 s lead): ``replace(planned_params(), **ROUND2_TRACK)`` is round 2's follower,
+acceleration low-passed at 0.3 s, a 0.4 s lead), and the speed plan as it was before round 4 (:data:`ROUND3_PLAN`):
+``replace(planned_params(), **ROUND2_TRACK)`` is round 2's follower,
 bit for bit (the ablations of tests/test_follow.py, test_follow_corner.py and test_wip_coriolis.py were measured
 with it)."""
 
@@ -556,11 +575,14 @@ class FollowerBlock:
             if dist < p.min_distance:
                 v_cmd = 0.0
             if p.corner_brake > 0.0:
-                v_cmd = min(v_cmd, self._corner_cap(px_, py_, s, s_r))
+                v_corner = self._corner_cap(px_, py_, s, s_r)
             else:  # corner speed cap: the path's curvature over the next stretch
                 ahead = (s >= s_r) & (s <= s_r + p.corner_lookahead)
                 k_max = float(np.max(np.abs(kap[ahead]))) if ahead.any() else 0.0
-                v_cmd = min(v_cmd, math.sqrt(p.turn_accel / max(k_max, 1e-6)))
+                v_corner = math.sqrt(p.turn_accel / max(k_max, 1e-6))
+            if v_corner < v_cmd:
+                v_cmd = v_corner
+                capped = capped or p.corner_holds_rate
             if self._kerb is not None:
                 v_kerb = self._kerb.cap(self.x, self.y, self.psi)
                 if v_kerb < v_cmd:
@@ -576,6 +598,8 @@ class FollowerBlock:
                 rate = p.predict_accel * self._a_person if v_cmd > 0.0 else 0.0
                 if capped:
                     rate = 0.0
+                if p.plan_lead_max > 0.0:
+                    self._govern(self._plan, max(self.v_odo_f, 0.0))
                 self._plan.set_demand(max(0.0, min(p.v_max, v_cmd)), rate)
             self._fill_preview(t, s, kap, s_r, v_use)
         if self._plan is not None:
@@ -588,6 +612,13 @@ class FollowerBlock:
         # C_WIP lags and overshoots a speed ramp: feed back the measured speed's error around it
         self.v_ref = max(0.0, min(p.v_max, self._v_plan + p.k_speed * (self._v_plan - self.v_odo_f)))
         self.omega_ref = max(-3.0, min(3.0, w_cmd))
+
+    def _govern(self, plan: SpeedPlan, v_meas: float) -> None:
+        """``plan_lead_max``: a plan more than that ahead of the measured speed ``v_meas`` [m/s] is brought back."""
+        top = v_meas + self.p.plan_lead_max
+        if plan.v > top:
+            plan.v = top
+            plan.a = min(plan.a, 0.0)
 
     def _corner_cap(self, px_: np.ndarray, py_: np.ndarray, s: np.ndarray, s_r: float) -> float:
         """``corner_brake``'s cap on the speed demand [m/s] over the smoothed footprint path (points ``px_``, ``py_``

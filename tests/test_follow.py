@@ -33,6 +33,9 @@ BAD_PATHS = {
     "no waypoint": ("waypoints = []\nspeed = 1.2", "at least one point"),
     "speed too high": ("waypoints = [[3, 0]]\nspeed = 2.5", "speed must be a number in [0.5, 1.8]"),
     "speed too low": ("waypoints = [[3, 0]]\nspeed = 0.2", "speed must be a number in [0.5, 1.8]"),
+    "leg speeds miscounted": ("waypoints = [[3, 0], [3, 3]]\nspeed = [1.2, 0.6, 1.0]",
+                              "one speed per leg (2: start to waypoint 0, then waypoint to waypoint), got 3"),
+    "leg speed too high": ("waypoints = [[3, 0], [3, 3]]\nspeed = [1.2, 2.5]", "speed must be a number in [0.5, 1.8]"),
     "pause nowhere": ("waypoints = [[3, 0], [3, 3]]\nspeed = 1.2\npauses = [{ at = 2, duration = 1.0 }]",
                       "pause at waypoint 2 does not exist"),
 }
@@ -51,6 +54,36 @@ def test_bad_path_refused_exit_2_one_line(case: str, tmp_path: Path) -> None:
     assert len(lines) == 1 and lines[0].startswith("pr-sim: error: ") and words in lines[0], p.stderr
     assert "Traceback" not in p.stderr
     assert not out.exists()
+
+
+def test_person_walks_each_leg_at_its_own_speed() -> None:
+    """``speed = [...]``: one speed per leg; the person slows (at ``accel``) before a slow leg and holds its speed
+    on it, a corner's arc is walked at the slower of its legs' speeds, and the walk takes the time the speeds say."""
+    from pr_sim.sim.person import build_path, validate
+
+    legs = [1.3, 0.55, 1.3, 0.9]
+    spec = validate({"start": [0, 0], "waypoints": [[4, 0], [6, 0], [9, 0], [9, 4]], "speed": legs,
+                     "corner_radius": 0.5}, "test")
+    assert spec.speed == 1.3 and spec.leg_speeds == tuple(legs)
+    path = build_path(spec)
+    x = path.x
+    slow = (x > 4.0 + 1e-6) & (x < 6.0 - 1e-6) & (path.y == 0.0)
+    assert np.max(path.speed[slow]) == pytest.approx(0.55, abs=1e-9)
+    assert np.max(path.speed[(x < 3.0)]) == pytest.approx(1.3, abs=1e-9)  # the first leg at full speed ...
+    before = (x > 3.0) & (x < 4.0)  # ... braking into the slow leg at accel
+    v2 = path.speed[before] ** 2
+    assert np.all(np.diff(v2) <= 2 * spec.accel * 0.0101)
+    assert path.speed[np.argmin(np.abs(x - 4.0))] == pytest.approx(0.55, abs=0.01)
+    arc = np.abs(path.curvature) > 0
+    assert arc.any() and np.max(path.speed[arc]) <= 0.9 + 1e-9  # the corner at the slower leg's 0.9
+    assert np.max(path.speed[(path.y > 1.0)]) == pytest.approx(0.9, abs=1e-9)
+    # a number is every leg at that speed, bit for bit the old path
+    one = build_path(validate({"start": [0, 0], "waypoints": [[4, 0], [6, 0]], "speed": 1.1}, "test"))
+    same = build_path(validate({"start": [0, 0], "waypoints": [[4, 0], [6, 0]], "speed": [1.1, 1.1]}, "test"))
+    assert np.array_equal(one.speed, same.speed) and np.array_equal(one.T, same.T)
+    # timing: the slow leg's 2 m take 2 / 0.55 s (within the 1 cm samples at its ends)
+    t4, t6 = np.interp([4.0, 6.0], path.S, path.T)
+    assert t6 - t4 == pytest.approx(2.0 / 0.55, abs=0.005)
 
 
 def test_person_path_timing() -> None:
@@ -206,9 +239,10 @@ def test_speed_plan_follower_follows_closer_than_the_first_design(run_scenario, 
 
 
 @pytest.mark.parametrize("scenario", FOLLOW)
-@pytest.mark.xfail(strict=True, reason="measured (round 3: the scan placed with the pitch, the person's acceleration "
-                   "low-passed at 0.05 s and extrapolated by the plan; seeds 0-3): the robot's speed error against its "
-                   "v_ref is 0.48-0.57 (street), 0.51-0.54 (U-turn), 0.54-0.61 (zigzag) of the first design's; round 2 "
+@pytest.mark.xfail(strict=True, reason="measured (round 4, as round 3: the scan placed with the pitch, the person's "
+                   "acceleration low-passed at 0.05 s and extrapolated by the plan; seeds 0-3): the robot's speed error "
+                   "against its v_ref is 0.48-0.57 (street), 0.53-0.59 (U-turn), 0.54-0.59 (zigzag) of the first "
+                   "design's (round 3: 0.48-0.57, 0.51-0.54, 0.54-0.61); round 2 "
                    "(0.3 s): 0.35-0.43, 0.33-0.36, 0.38-0.41. The plan now carries the person's ramps sooner, and its "
                    "preview past the 0.1 s it commits extrapolates the acceleration estimate; C_WIP's feed-forward "
                    "leans for that preview and the demand that follows differs. With the extrapolation off "
@@ -257,10 +291,12 @@ def test_preview_keeps_the_u_turn_on_both_wheels(run_scenario) -> None:
         assert a["min_support_margin"] >= b["min_support_margin"] + 0.05
 
 
-@pytest.mark.xfail(strict=True, reason="measured (round 3: the scan placed with the pitch, the faster acceleration "
-                   "estimate; the turn compensation on, seeds 0-3): support margin with preview 0.530 / 0.716 / 0.732 / "
-                   "0.570, without 0.738 / 0.731 / 0.715 / 0.730; without the turn compensation, with preview 0.468 / "
-                   "0.000 / 0.000 / 0.502, without 0.540 / 0.734 / 0.571 / 0.594. Leaving the U-turn the robot now speeds "
+@pytest.mark.xfail(strict=True, reason="measured (round 4; the turn compensation on, seeds 0-3): support margin with "
+                   "preview 0.578 / 0.722 / 0.587 / 0.560, without 0.731 / 0.733 / 0.728 / 0.737; without the turn "
+                   "compensation, with preview 0.583 / 0.536 / 0.598 / 0.623, without 0.513 / 0.541 / 0.537 / 0.535 "
+                   "(round 3: with the compensation 0.530 / 0.716 / 0.732 / 0.570 against 0.738 / 0.731 / 0.715 / 0.730; "
+                   "without it 0.468 / 0.000 / 0.000 / 0.502 against 0.540 / 0.734 / 0.571 / 0.594). Leaving the U-turn "
+                   "the robot speeds "
                    "up sooner; C_WIP's wheel speed swings +-0.3 m/s at about 5 Hz at the exit, and with the body leaning "
                    "on the preview a_y_true spikes to 2.2 m/s^2 (seed 0 at 6.4 s). Every bound of the issue still holds "
                    "on the scenario as it is (turn compensation and preview on), seeds 0-3; docs/follow.md")
@@ -462,9 +498,12 @@ _KERB = "".join(f'[[terrain]]\nkind = "step"\nside = "both"\nstart = {x}\nheight
 
 
 @pytest.mark.xfail(strict=True, reason="measured (leg-tracker-plan with its corner cap, jerk 12 m/s^3, "
-                   "wip_coriolis and the scan placed with the pitch, seeds 0-3): no fall, follow_error_rms 0.090-0.151, "
-                   "but min_support_margin 0.000: the robot is at 1.25-1.41 m/s 0.1 m before the kerb face and both "
-                   "wheels are off the ground 0.18-0.24 s in all. The scan cannot see the kerb. Open-loop on the same kerb the "
+                   "wip_coriolis, the scan placed with the pitch and round 4's plan, seeds 0-3): no fall, but "
+                   "min_support_margin 0.000: the robot is at 1.25-1.41 m/s 0.1 m before the kerb face and both "
+                   "wheels are off the ground 0.18-0.42 s in all (follow_error_rms 0.221-0.394: after each bounce the "
+                   "plan is held within 0.4 m/s of the robot's speed, round 3: 0.090-0.151). The scan cannot see the "
+                   "kerb. A person slowing to 0.55 m/s over a street-wide kerb does not hold the margin either "
+                   "(docs/kerb-physics.md, 'A person who slows down at the kerb'). Open-loop on the same kerb the "
                    "wheels stay down stepping up only at 0.5-0.6 m/s (faster they bounce off the face, slower the "
                    "robot stalls and falls) and stepping down at 0.3 m/s or slower; leg-tracker-kerb (a downward "
                    "range finder) crosses so, but then follow_error_rms is 2.42-2.45 m, the person is lost "

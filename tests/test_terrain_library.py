@@ -249,8 +249,26 @@ def test_outward_makes_a_one_sided_feature_a_half_plane_on_its_side() -> None:
     assert heights(0.0) == [-0.02, -0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 
 
-@pytest.mark.parametrize("table", [{"kind": "step", "side": "both", "start": 1.0, "height": 0.02, "outward": 1.0},
-                                   {"kind": "rough", "side": "left", "start": 1.0, "rms": 0.003,
+@pytest.mark.parametrize("height", [0.02, -0.02])
+def test_outward_on_both_sides_is_a_kerb_across_the_street(height: float) -> None:
+    """A step on ``both`` with ``outward`` = 10: the new level spans the lanes, the middle and 10 m beyond each
+    lane's outer edge (a corner after it stays on it), and the old level stays before it; without ``outward`` the
+    raised or lowered level is the lanes only (|y| <= 0.245 m for the default robot and lane)."""
+    import pr_sim
+
+    def heights(outward: float, beyond: float) -> list[float]:
+        sc = pr_sim.Scenario("kerb", "a kerb across the street", params={"duration": 1.0},
+                             terrain=[{"kind": "step", "side": "both", "start": 2.0, "height": height,
+                                       "outward": outward}])
+        m = pr_sim.load(sc).model
+        return [round(ground_height(m, x, y), 4) for x, y in ((3.0, 0.0), (3.0, 0.2), (3.0, 5.0), (9.0, -8.0),
+                                                              (3.0, beyond), (1.0, 0.0), (1.0, 5.0))]
+
+    assert heights(10.0, 10.5) == [height, height, height, height, 0.0, 0.0, 0.0]
+    assert heights(0.0, 0.5) == [height, height, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("table", [{"kind": "rough", "side": "left", "start": 1.0, "rms": 0.003,
                                     "correlation": 0.1, "length": 1.0, "outward": 1.0},
                                    {"kind": "step", "side": "left", "start": 1.0, "height": 0.02, "outward": -1.0}])
 def test_outward_is_refused_where_it_means_nothing(table: dict) -> None:

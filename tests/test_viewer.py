@@ -107,13 +107,20 @@ def test_spawn_streams_the_run_into_a_viewer(display: str, tmp_path: Path) -> No
             assert _gone(viewer_pid)
 
 
+def _default_sigint() -> None:
+    """In the saver before exec: SIGINT back to its default. A suite started in the background by a shell without job
+    control has SIGINT ignored, the saver inherits that, and it would never finish its file on the SIGINT below."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _received(port: int, env: dict, got: Path) -> dict[str, int]:
     """What the viewer at ``port`` received: a second Rerun process saves its replayed stream to ``got``."""
     from pr_sim.io.recording.viewer import viewer_binary
 
     saver = subprocess.Popen([viewer_binary(), "--connect", f"rerun+http://127.0.0.1:{port}/proxy", "--port",
                               str(_free_port()), "--bind", "127.0.0.1", "--save", str(got)], env=env,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+                             preexec_fn=_default_sigint)
     try:
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and (not got.exists() or got.stat().st_size < 200_000):

@@ -5,7 +5,8 @@ A scenario's ``[person]`` table::
     [person]
     start = [1.0, 0.0]                  # x, y at t = 0 [m]
     waypoints = [[6, 0], [6, 4], [0, 4]]
-    speed = 1.2                         # walking speed on the straights [m/s], 0.5 to 1.8
+    speed = 1.2                         # walking speed on the straights [m/s], 0.5 to 1.8; or one per leg:
+                                        # [start to waypoints[0], waypoints[0] to [1], ...]
     corner_radius = 0.3                 # how tightly the person turns at a waypoint [m]
     pauses = [{ at = 1, duration = 2.0 }]   # stand still at waypoints[1] (counted from 0) for 2 s
     accel = 0.8                         # optional: speeding up and slowing down [m/s^2]
@@ -13,7 +14,9 @@ A scenario's ``[person]`` table::
 
 The path runs from ``start`` through the waypoints; each corner is rounded
 by a circular arc of ``corner_radius`` (smaller where the legs are too
-short). The person starts from a standstill, walks at ``speed``, slows for
+short). The person starts from a standstill, walks at ``speed`` (a leg's own
+speed where ``speed`` is an array; a corner's arc at the slower of its two
+legs'), slows for
 corners so that v^2 / R <= ``turn_accel``, stops at each pause (on a corner:
 at the middle of its arc) and at the last waypoint, where the person then
 stands. Speed changes are limited to ``accel``.
@@ -60,11 +63,14 @@ class PersonSpec:
     start: tuple[float, float]
     waypoints: tuple[tuple[float, float], ...]
     speed: float
+    """Walking speed on the straights [m/s] (the fastest leg's where the legs have their own)."""
     corner_radius: float = 0.3
     pauses: tuple[tuple[int, float], ...] = ()
     """(waypoint index from 0, duration [s])."""
     accel: float = 0.8
     turn_accel: float = 2.0
+    leg_speeds: tuple[float, ...] = ()
+    """Each leg's walking speed [m/s] (leg i ends at waypoints[i]); empty: every leg at ``speed``."""
 
 
 def _point(v: Any, what: str) -> tuple[float, float]:
@@ -97,7 +103,16 @@ def validate(table: Any, where: str) -> PersonSpec | None:
     points = tuple(_point(w, f"{where}: person waypoint {i}") for i, w in enumerate(wps))
     if "speed" not in table:
         raise InputError(f"{where}: person needs a walking speed (0.5 to 1.8 m/s)")
-    speed = _number(table, "speed", 1.2, 0.5, 1.8, where)
+    raw_speed = table["speed"]
+    legs: tuple[float, ...] = ()
+    if isinstance(raw_speed, (list, tuple)):
+        if len(raw_speed) != len(points):
+            raise InputError(f"{where}: person speed as an array needs one speed per leg ({len(points)}: start to "
+                             f"waypoint 0, then waypoint to waypoint), got {len(raw_speed)}")
+        legs = tuple(_number({"speed": v}, "speed", 1.2, 0.5, 1.8, where) for v in raw_speed)
+        speed = max(legs)
+    else:
+        speed = _number(table, "speed", 1.2, 0.5, 1.8, where)
     radius = _number(table, "corner_radius", 0.3, 0.0, 5.0, where)
     accel = _number(table, "accel", 0.8, 0.1, 3.0, where)
     turn_accel = _number(table, "turn_accel", 2.0, 0.2, 5.0, where)
@@ -119,7 +134,7 @@ def validate(table: Any, where: str) -> PersonSpec | None:
     for i in range(1, len(allp)):
         if math.dist(allp[i - 1], allp[i]) < 0.05:
             raise InputError(f"{where}: person waypoint {i - 1} is less than 5 cm from the point before it")
-    return PersonSpec(start, points, speed, radius, tuple(pauses), accel, turn_accel)
+    return PersonSpec(start, points, speed, radius, tuple(pauses), accel, turn_accel, legs)
 
 
 @dataclass(frozen=True)
@@ -175,12 +190,14 @@ def _corner(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, r: float) -> tuple[n
 def build_path(spec: PersonSpec, where: str = "scenario") -> PersonPath:
     """Sample the rounded path every :data:`DS` metres and time it (speed limits, stops, pauses)."""
     pts = [np.array(spec.start)] + [np.array(p) for p in spec.waypoints]
-    xs, ys, ks, stops = [], [], [], {}
+    xs, ys, ks, caps, stops = [], [], [], [], {}
+    legv = spec.leg_speeds or (spec.speed,) * len(spec.waypoints)
 
-    def line(a: np.ndarray, b: np.ndarray) -> None:
+    def line(a: np.ndarray, b: np.ndarray, v: float) -> None:
         n = max(1, int(math.ceil(np.linalg.norm(b - a) / DS)))
         f = np.arange(n) / n
         xs.append(a[0] + f * (b[0] - a[0])); ys.append(a[1] + f * (b[1] - a[1])); ks.append(np.zeros(n))
+        caps.append(np.full(n, v))
 
     cur = pts[0]
     for i in range(1, len(pts) - 1):
@@ -188,7 +205,7 @@ def build_path(spec: PersonSpec, where: str = "scenario") -> PersonPath:
         if abs(turn) > math.radians(170):
             raise InputError(f"{where}: person turns by more than 170 deg at waypoint {i - 1}; "
                              "make a U-turn of two corners")
-        line(cur, a)
+        line(cur, a, legv[i - 1])
         if r > 0:
             u = (pts[i] - pts[i - 1]) / np.linalg.norm(pts[i] - pts[i - 1])
             nrm = np.array([-u[1], u[0]]) * math.copysign(1.0, turn)
@@ -199,17 +216,19 @@ def build_path(spec: PersonSpec, where: str = "scenario") -> PersonPath:
             stops[i - 1] = sum(len(x) for x in xs) + n // 2
             xs.append(c[0] + r * np.cos(ang)); ys.append(c[1] + r * np.sin(ang))
             ks.append(np.full(n, math.copysign(1.0 / r, turn)))
+            caps.append(np.full(n, min(legv[i - 1], legv[i])))
         else:
             stops[i - 1] = sum(len(x) for x in xs)
         cur = b
-    line(cur, pts[-1])
+    line(cur, pts[-1], legv[-1])
     xs.append(np.array([pts[-1][0]])); ys.append(np.array([pts[-1][1]])); ks.append(np.zeros(1))
+    caps.append(np.full(1, legv[-1]))
     stops[len(pts) - 2] = sum(len(x) for x in xs) - 1
     x, y, k = np.concatenate(xs), np.concatenate(ys), np.concatenate(ks)
     seg = np.hypot(np.diff(x), np.diff(y))
     s = np.concatenate([[0.0], np.cumsum(seg)])
     heading = np.unwrap(np.arctan2(np.gradient(y), np.gradient(x)))
-    v = np.minimum(spec.speed, np.sqrt(spec.turn_accel / np.maximum(np.abs(k), 1e-9)))
+    v = np.minimum(np.concatenate(caps), np.sqrt(spec.turn_accel / np.maximum(np.abs(k), 1e-9)))
     pause_at = {stops[i]: d for i, d in spec.pauses}
     v[0] = 0.0
     v[-1] = 0.0

@@ -41,7 +41,7 @@ Fields by kind (required unless a default is given):
 housing, +/-0.15 m wide, never overhangs a one-sided feature and cannot
 scrape on it). ``both`` covers both lanes and the space between them.
 
-``outward`` (optional, ``bump``, ``ramp`` and ``step`` on one side, ``cross-slope`` on both; default 0): how far
+``outward`` (optional, ``bump``, ``ramp`` and ``step`` on any side, ``cross-slope`` on both; default 0): how far
 the feature's surface extends beyond its lane's outer edge, away from the robot's centre line [m]. The lane's inner edge stays
 where ``width`` puts it (the housing never overhangs it), so a kerb or a lane ramp with ``outward`` > 0 is
 a half-plane on its side: a robot that drifts toward that side stays on the feature's level until its
@@ -51,6 +51,9 @@ band is as wide as the largest ``outward`` of its features (each of them is buil
 on ``both`` with ``outward`` > 0 is one tilted plane about y = 0, ``outward`` beyond both lanes' outer edges
 (wide enough to turn on), without lead-in or lead-out: it meets the level ground at its x ends with a step of
 y tan(angle), so a course starts and stays on it; the bands under it drop to the lowered floor.
+A ``bump``, ``ramp`` or ``step`` on ``both`` with ``outward`` > 0 spans the lanes, the space between them and
+``outward`` beyond each lane's outer edge: a kerb across a street, on whose new level a robot can turn (a
+corner after a ``step`` up with ``outward = 10`` stays on the raised level within 10 m of y = 0).
 
 Features on one side may not overlap (``both`` overlaps each side).
 Everything is refused with a one-line :class:`~pr_sim.errors.InputError`.
@@ -161,9 +164,8 @@ def validate(items: Sequence[Any], where: str) -> tuple[dict[str, Any], ...]:
         f["start"] = _num(w, "start", f["start"], lo=COURSE_BEGIN + 1.0, hi=COURSE_END - 10.0)
         f["width"] = _num(w, "width", f["width"], lo=0.06, hi=MAX_LANE_WIDTH)
         f["outward"] = _num(w, "outward", f["outward"], lo=0.0, hi=MAX_OUTWARD)
-        if f["outward"] > 0.0 and (kind not in OUTWARD_KINDS or (f["side"] == "both") != (kind == "cross-slope")):
-            raise InputError(f"{w} field 'outward' needs a bump, ramp or step on side left or right, or a "
-                             f"cross-slope on both")
+        if f["outward"] > 0.0 and (kind not in OUTWARD_KINDS or (kind == "cross-slope" and f["side"] != "both")):
+            raise InputError(f"{w} field 'outward' needs a bump, ramp or step, or a cross-slope on both")
         if kind in ("bump", "ramp", "step"):
             lo = 0.0 if kind == "bump" else -0.08
             f["height"] = _num(w, "height", f["height"], lo=lo, hi=0.08, open_lo=kind == "bump",

@@ -574,12 +574,7 @@ class FollowerBlock:
             dist = math.hypot(tx - self.x, ty - self.y)
             if dist < p.min_distance:
                 v_cmd = 0.0
-            if p.corner_brake > 0.0:
-                v_corner = self._corner_cap(px_, py_, s, s_r)
-            else:  # corner speed cap: the path's curvature over the next stretch
-                ahead = (s >= s_r) & (s <= s_r + p.corner_lookahead)
-                k_max = float(np.max(np.abs(kap[ahead]))) if ahead.any() else 0.0
-                v_corner = math.sqrt(p.turn_accel / max(k_max, 1e-6))
+            v_corner = self._corner_speed(px_, py_, s, kap, s_r)
             if v_corner < v_cmd:
                 v_cmd = v_corner
                 capped = capped or p.corner_holds_rate
@@ -612,6 +607,16 @@ class FollowerBlock:
         # C_WIP lags and overshoots a speed ramp: feed back the measured speed's error around it
         self.v_ref = max(0.0, min(p.v_max, self._v_plan + p.k_speed * (self._v_plan - self.v_odo_f)))
         self.omega_ref = max(-3.0, min(3.0, w_cmd))
+
+    def _corner_speed(self, px_: np.ndarray, py_: np.ndarray, s: np.ndarray, kap: np.ndarray, s_r: float) -> float:
+        """The corner cap on the speed demand [m/s]: ``corner_brake``'s (:meth:`_corner_cap`), or the first one, the
+        path's largest twice-smoothed curvature ``kap`` within ``corner_lookahead`` of the robot's arc length ``s_r``."""
+        p = self.p
+        if p.corner_brake > 0.0:
+            return self._corner_cap(px_, py_, s, s_r)
+        ahead = (s >= s_r) & (s <= s_r + p.corner_lookahead)
+        k_max = float(np.max(np.abs(kap[ahead]))) if ahead.any() else 0.0
+        return math.sqrt(p.turn_accel / max(k_max, 1e-6))
 
     def _govern(self, plan: SpeedPlan, v_meas: float) -> None:
         """``plan_lead_max``: a plan more than that ahead of the measured speed ``v_meas`` [m/s] is brought back."""

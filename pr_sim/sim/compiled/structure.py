@@ -76,7 +76,7 @@ FINGERPRINTS: dict[type, str] = {
     RollAngleController: "5a6e564c9a1cc72e",
     NoRollTorque: "19025afc3fb264c3",
     PreviewRollController: "4a32aa94a32df20a",
-    FollowerBlock: "b69c7f64c4ee95be",
+    FollowerBlock: "d941a7b51e0e7f4f",
     RobustLateralAccelController: "c413efa185327c24",
     AdaptiveLateralAccelController: "144190ff841514ec",
     ScheduledWipController: "4480dccdc912899f",

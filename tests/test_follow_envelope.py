@@ -282,11 +282,11 @@ def test_slow_end_of_the_envelope_holds_the_issue_bounds(tmp_path: Path) -> None
 # --------------------------------------------------------------------------
 
 ENVELOPE_MEASURED = (
-    "measured 2026-12-15, round 3 (studies/follow-envelope.toml, 1000 paths, study seed 15; docs/follow-envelope.md): "
-    "809/1000 = 80.9 % pass (Wilson 95 %: 78.3-83.2 %; round 2: 55.4 %, round 1: 42.5 %); by speed 0.5-0.9 m/s 99 %, "
-    "0.9-1.3 92 %, 1.3-1.8 59 %; failed follow_error_rms <= 0.15 in 167 (worst 0.54 m rms; 153 of the 167 at 1.3-1.8 m/s, "
-    "most on arcs under 0.33 m; 134 runs fail on it alone), min_person_distance >= 0.5 in 10 (down to 0.064 m), "
-    "min_support_margin >= 0.5 in 51, person lost > 1 s in 2, 2 falls (1.06 and 1.42 m/s, arcs 0.20 and 0.18 m)")
+    "measured 2026-12-15, round 4 (studies/follow-envelope.toml, 1000 paths, study seed 15; docs/follow-envelope.md): "
+    "789/1000 = 78.9 % pass (Wilson 95 %: 76.3-81.3 %; round 3: 80.9 % with 2 falls, round 2: 55.4 %, round 1: 42.5 %); "
+    "by speed 0.5-0.9 m/s 99 %, 0.9-1.3 93 %, 1.3-1.8 53 %; failed follow_error_rms <= 0.15 in 198 (worst 0.54 m rms; "
+    "182 of the 198 at 1.3-1.8 m/s; 176 runs fail on it alone), min_person_distance >= 0.5 in 4 (down to 0.24 m), "
+    "min_support_margin >= 0.5 in 31, person lost > 1 s in none, no fall, one run on the roll stop (run-00552)")
 
 
 @pytest.mark.slow

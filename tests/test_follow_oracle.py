@@ -55,3 +55,22 @@ def test_the_persons_true_state_lowers_the_following_error(tmp_path: Path) -> No
     assert oracle["follow_error_rms"] <= 0.15
     assert oracle["follow_error_rms"] <= 0.7 * tracker["follow_error_rms"], (oracle, tracker)
     assert oracle["min_person_distance"] >= 0.5 and oracle["min_support_margin"] >= 0.5
+
+
+def test_the_replay_walks_the_persons_own_timing() -> None:
+    """A run's whole [person] table reaches the replay: one speed per leg and the person's accelerations walk the
+    same path with the same timing (the person at 1.6 m/s, 0.6 m/s on the leg after the stop, 1.2 m/s^2)."""
+    import tomllib
+
+    import numpy as np
+
+    from pr_sim.sim.person import build_path, validate
+
+    person = {**WALK, "speed": [1.6, 0.6], "accel": 1.2, "turn_accel": 1.5}
+    m = {"params": {"duration": 16.0, "follower": "leg-tracker-plan", "wip_feedforward": True, "wip_coriolis": True,
+                    "preview": True, "follow_distance": 1.0}, "person": person}
+    replayed = build_path(validate(tomllib.loads(O._scenario(m))["person"], "replay"))
+    walked = build_path(validate(person, "run"))
+    assert np.array_equal(replayed.T, walked.T) and np.array_equal(replayed.speed, walked.speed)
+    assert float(np.max(replayed.speed[replayed.x > 7.5])) == pytest.approx(0.6)
+    assert O._top_speed(person) == 1.6

@@ -35,6 +35,7 @@ import numpy as np
 
 from pr_sim.controllers.follower import FollowerBlock, FollowerParams, planned_params
 from pr_sim.errors import InputError
+from pr_sim.sim.person import KEYS as PERSON_KEYS
 from pr_sim.sim.person import PersonPath, build_path, validate
 
 BOUNDS = {"follow_error_rms": ("max", 0.15), "min_person_distance": ("min", 0.5), "person_lost_time": ("max", 1.0),
@@ -84,13 +85,18 @@ def _scenario(m: dict[str, Any]) -> str:
     for k in PARAMS:
         lines.append(f"{k} = {json.dumps(pr[k])}")
     d = pr["duration"]
-    lines += [f"steady_start = {d}", "transient_start = 0.5", f"transient_end = {d}", "[person]",
-              f"start = {json.dumps(pe['start'])}", f"waypoints = {json.dumps(pe['waypoints'])}",
-              f"speed = {pe['speed']!r}", f"corner_radius = {pe['corner_radius']!r}"]
+    lines += [f"steady_start = {d}", "transient_start = 0.5", f"transient_end = {d}", "[person]"]
+    lines += [f"{k} = {json.dumps(pe[k])}" for k in PERSON_KEYS if k in pe and k != "pauses"]  # pauses: below
     if pe.get("pauses"):
         lines.append("pauses = [" + ", ".join(f"{{ at = {q['at']}, duration = {q['duration']!r} }}"
                                                 for q in pe["pauses"]) + "]")
     return "\n".join(lines) + "\n"
+
+
+def _top_speed(person: dict[str, Any]) -> float:
+    """The person's walking speed [m/s]: the number, or the fastest leg's where ``speed`` gives one per leg."""
+    v = person["speed"]
+    return float(max(v)) if isinstance(v, list) else float(v)
 
 
 def _one(job: tuple[str, str, dict[str, Any], dict[str, Any]]) -> tuple[str, float, dict[str, Any], dict[str, Any]]:
@@ -108,7 +114,7 @@ def _one(job: tuple[str, str, dict[str, Any], dict[str, Any]]) -> tuple[str, flo
         for follower in (FollowerBlock(base), OracleFollower(replace(base, **oracle_over), path)):
             r = pr_sim.run(str(f), seed=seed, follower=follower, engine="python").metrics
             out.append({k: r.get(k) for k in (*BOUNDS, "status", "unstable", "stop_time")})
-    return name, float(m["person"]["speed"]), out[0], out[1]
+    return name, _top_speed(m["person"]), out[0], out[1]
 
 
 def passed(o: dict[str, Any]) -> bool:
@@ -140,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
             m = json.loads((p / "metrics.json").read_text())
             if not m.get("person") or m["params"].get("follower") != "leg-tracker-plan":
                 raise InputError(f"{p}: not a follow-envelope run (no person path or not leg-tracker-plan)")
-            if float(m["person"]["speed"]) >= a.min_speed:
+            if _top_speed(m["person"]) >= a.min_speed:
                 jobs.append((str(p), p.name, over, oracle_over))
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -1,0 +1,242 @@
+"""The least following error any follower could reach on a person's path: a kinematic bound with foresight.
+
+``python -m pr_sim.bench.follow_bound STUDY_OUT [--lat 2.5] [--accel 1.5] [--v-max 1.9] [--min-gap 0.5]
+[--every 1] [--workers 2]`` takes a finished follow-envelope study (each run's ``metrics.json`` carries its person
+path and its measured ``follow_error_rms``) and, for every ``--every``-th run, finds the smallest rms following
+error a point robot could reach on the person's own path, knowing the person's whole future:
+
+* the robot drives along the person's path (the fillet arcs as walked), starting at rest where the scenario's robot
+  does (the origin, on the path's backward extension), as the follow metrics measure it
+  (:func:`pr_sim.sim.person.person_columns`);
+* its speed is at most ``--v-max`` and sqrt(``--lat`` / |kappa|) on the path's curvature kappa (its lateral
+  acceleration, what the follower's corner cap limits), its acceleration and braking at most ``--accel``; no jerk
+  limit, no lag, no sensor;
+* it keeps at least ``--min-gap`` along the path behind the person (issue 15: never closer than 0.5 m; the straight
+  distance is never longer than the arc, so this is the weaker constraint and the bound stays a bound).
+
+The error is issue 15's: along-path gap minus ``follow_distance``, rms over the samples where the person walks
+(faster than :data:`pr_sim.experiment.follow_metrics.WALKING`). The minimum is found by dynamic programming over time
+(``dt`` 0.05 s), speed (0.025 m/s) and position (0.01 m, in a 2.5 m band behind the ``--min-gap`` point).
+
+It prints, per speed band, how many paths a follower with foresight could hold to 0.15 m rms and how many the
+study's follower did. A path whose bound is over 0.15 m is out of reach of any follower with those limits; one under
+it that the study failed is the follower's to win. A follower cannot know the person's future, so the bound is not a
+target it can reach everywhere: before a corner it closes up on a person it knows will speed up out of it
+(docs/follow-envelope.md, "The kinematic bound").
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+
+from pr_sim.errors import InputError
+from pr_sim.experiment.follow_metrics import WALKING
+from pr_sim.sim.person import PersonPath, build_path, validate
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The point robot's limits (SI units)."""
+
+    lat: float = 2.5
+    """Largest lateral acceleration v^2 |kappa| [m/s^2] (the follow scenarios' corner cap, ``turn_accel``)."""
+    accel: float = 1.5
+    """Largest |acceleration| [m/s^2] (the speed plan's)."""
+    v_max: float = 1.9
+    """Largest speed [m/s]."""
+    min_gap: float = 0.5
+    """Smallest along-path gap to the person [m]."""
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The optimum: its rms error and its trajectory, sampled every ``dt``."""
+
+    rms: float
+    """The least rms following error while the person walks [m]."""
+    t: np.ndarray
+    error: np.ndarray
+    """Its following error [m] ..."""
+    speed: np.ndarray
+    """... and its speed [m/s]."""
+    at_band_edge: bool
+    """The optimum ran along the far edge of the position band (then it is not the optimum: widen ``band``)."""
+
+
+DT, DV, DS, BAND = 0.05, 0.025, 0.01, 2.5
+"""Time step [s], speed step [m/s], position step [m] and band length [m] of the dynamic programme."""
+
+
+@numba.njit(cache=True, nogil=True)
+def _programme(sp: np.ndarray, walk: np.ndarray, scap: np.ndarray, vcap: np.ndarray, dt: float, dv: float,
+               m_acc: int, n_s: int, n_v: int, ds: float, min_gap: float, distance: float,
+               policy: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Backward dynamic programme: cost-to-go over (position in the band, speed) at t = 0, and the policy
+    (acceleration steps) for every step. Position i of step k is sp[k] - min_gap - i ds; speed j is j dv."""
+    n = len(sp)
+    big = 1e12
+    nxt = np.zeros((n_s, n_v))
+    cur = np.empty((n_s, n_v))
+    a_step = dv / dt
+    s_lo, dsc, nc = scap[0], scap[1] - scap[0], len(scap)
+    for k in range(n - 2, -1, -1):
+        top, top_n = sp[k] - min_gap, sp[k + 1] - min_gap
+        for i in range(n_s):
+            s = top - i * ds
+            e = sp[k] - s - distance
+            cost = walk[k] * e * e
+            q = int((s - s_lo) / dsc)
+            cap = vcap[0] if q <= 0 else (vcap[nc - 1] if q >= nc - 1 else vcap[q])
+            for j in range(n_v):
+                v = j * dv
+                if v > cap + 1e-9:
+                    cur[i, j] = big
+                    continue
+                best, bm = big, 0
+                for m in range(-m_acc, m_acc + 1):
+                    j2 = j + m
+                    if j2 < 0 or j2 >= n_v:
+                        continue
+                    s2 = s + v * dt + 0.5 * m * a_step * dt * dt
+                    x = (top_n - s2) / ds
+                    if x < 0.0 or x > n_s - 1:
+                        continue
+                    i0 = min(int(x), n_s - 2)
+                    f = x - i0
+                    val = (1.0 - f) * nxt[i0, j2] + f * nxt[i0 + 1, j2]
+                    if val < best:
+                        best, bm = val, m
+                cur[i, j] = cost + best
+                policy[k, i, j] = bm
+        nxt[:, :] = cur
+    return nxt
+
+
+def _speed_cap(path: PersonPath, lim: Limits) -> tuple[np.ndarray, np.ndarray]:
+    """The speed cap on a 1 cm grid along the path and 3 m beyond both ends (straight): min(v_max, sqrt(lat / kappa)),
+    the largest curvature within each cell's neighbours (the fillets' ends are not smoothed away)."""
+    s = np.arange(path.s[0] - 3.0, path.s[-1] + 3.0, 0.01)
+    k = np.abs(np.interp(s, path.s, path.curvature, left=0.0, right=0.0))
+    k = np.maximum(k, np.maximum(np.roll(k, 1), np.roll(k, -1)))
+    return s, np.minimum(lim.v_max, np.sqrt(lim.lat / np.maximum(k, 1e-9)))
+
+
+def follow_bound(path: PersonPath, duration: float, distance: float = 1.0, lim: Limits = Limits(),
+                 robot_xy: tuple[float, float] = (0.0, 0.0)) -> Bound:
+    """The least rms following error on ``path`` over ``duration`` seconds (see the module docstring)."""
+    t = np.arange(0.0, duration, DT)
+    _, _, _, pv, sp = path.pose(t)
+    sp = np.asarray(sp, dtype=float)
+    walk = (np.asarray(pv) > WALKING).astype(float)
+    scap, vcap = _speed_cap(path, lim)
+    c0, s0 = math.cos(float(path.heading[0])), math.sin(float(path.heading[0]))
+    sr0 = min(0.0, (robot_xy[0] - path.x[0]) * c0 + (robot_xy[1] - path.y[0]) * s0)
+    m_acc = int(round(lim.accel / (DV / DT)))
+    n_v = int(round(lim.v_max / DV)) + 1
+    n_s = int(round(BAND / DS)) + 1
+    policy = np.zeros((len(t), n_s, n_v), np.int8)
+    cost0 = _programme(sp, walk, scap, vcap, DT, DV, m_acc, n_s, n_v, DS, lim.min_gap, distance, policy)
+    x = (sp[0] - lim.min_gap - sr0) / DS
+    if not 0.0 <= x <= n_s - 1:
+        raise InputError(f"the robot starts {sp[0] - sr0:.2f} m behind the person, outside the bound's band "
+                         f"({lim.min_gap:g}-{lim.min_gap + BAND:g} m)")
+    i0 = min(int(x), n_s - 2)
+    f = x - i0
+    rms = math.sqrt(((1.0 - f) * cost0[i0, 0] + f * cost0[i0 + 1, 0]) / max(walk.sum(), 1.0))
+    s, j = sr0, 0
+    S, V = np.empty(len(t)), np.empty(len(t))
+    for k in range(len(t)):
+        S[k], V[k] = s, j * DV
+        if k + 1 < len(t):
+            i = min(max(int(round((sp[k] - lim.min_gap - s) / DS)), 0), n_s - 1)
+            m = int(policy[k, i, j])
+            s += j * DV * DT + 0.5 * m * (DV / DT) * DT * DT
+            j += m
+    err = sp - S - distance
+    edge = bool(np.any(sp - S - lim.min_gap > BAND - 0.05))
+    return Bound(rms, t, err, V, edge)
+
+
+def bound_of_run(run_dir: str, lim: Limits) -> tuple[str, float, float, float]:
+    """(run name, person speed [m/s], bound [m], the run's measured follow_error_rms [m]) of a study run folder."""
+    m = json.loads((Path(run_dir) / "metrics.json").read_text())
+    path = build_path(validate(m["person"], "metrics.json"))
+    b = follow_bound(path, float(m["params"]["duration"]), float(m["params"]["follow_distance"]), lim)
+    v = m["person"]["speed"]
+    return Path(run_dir).name, float(max(v) if isinstance(v, list) else v), b.rms, float(m["follow_error_rms"])
+
+
+def _job(job: tuple[str, Limits]) -> tuple[str, float, float, float]:
+    return bound_of_run(*job)
+
+
+def _table(res: list[tuple[str, float, float, float]], bound: float = 0.15) -> list[str]:
+    rows = ["| person speed [m/s] | paths | bound <= 0.15 m (held with foresight) | the study's follower <= 0.15 m | "
+            "median bound [m] | median measured [m] |", "|---|---|---|---|---|---|"]
+    for lo, hi in ((0.5, 0.9), (0.9, 1.3), (1.3, 1.81), (0.0, 9.0)):
+        r = [x for x in res if lo <= x[1] < hi]
+        if not r:
+            continue
+        label = "all" if hi == 9.0 else f"{lo:g}-{min(hi, 1.8):g}"
+        rows.append(f"| {label} | {len(r)} | {sum(x[2] <= bound for x in r)} | {sum(x[3] <= bound for x in r)} | "
+                    f"{float(np.median([x[2] for x in r])):.3f} | {float(np.median([x[3] for x in r])):.3f} |")
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pr_sim.bench.follow_bound", description=__doc__.splitlines()[0])
+    ap.add_argument("study_out", help="a finished follow-envelope study's output folder")
+    d = Limits()
+    ap.add_argument("--lat", type=float, default=d.lat, help="largest lateral acceleration [m/s^2]")
+    ap.add_argument("--accel", type=float, default=d.accel, help="largest |acceleration| [m/s^2]")
+    ap.add_argument("--v-max", type=float, default=d.v_max, help="largest speed [m/s]")
+    ap.add_argument("--min-gap", type=float, default=d.min_gap, help="smallest along-path gap [m]")
+    ap.add_argument("--every", type=int, default=1, help="every N-th run (default: all)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--json", help="write (run, speed, bound, measured) rows here")
+    a = ap.parse_args(argv)
+    try:
+        if not (0.2 <= a.lat <= 10.0 and 0.1 <= a.accel <= 5.0 and 0.3 <= a.v_max <= 3.0 and 0.0 <= a.min_gap <= 1.0):
+            raise InputError("limits out of range: --lat 0.2-10, --accel 0.1-5, --v-max 0.3-3, --min-gap 0-1")
+        if a.every < 1 or a.workers < 1:
+            raise InputError("--every and --workers must be at least 1")
+        root = Path(a.study_out)
+        runs = sorted(p for p in root.glob("run-*") if (p / "metrics.json").is_file()) if root.is_dir() else []
+        if not runs:
+            raise InputError(f"study folder {str(root)!r} has no run-*/metrics.json (run the study first)")
+        runs = runs[::a.every]
+        for p in runs[:1]:
+            if not json.loads((p / "metrics.json").read_text()).get("person"):
+                raise InputError(f"{p}: not a follow run (no person path)")
+        if a.json and not Path(a.json).parent.is_dir():
+            raise InputError(f"--json {a.json!r}: no such folder")
+    except InputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    lim = Limits(a.lat, a.accel, a.v_max, a.min_gap)
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    jobs: list[Any] = [(str(p), lim) for p in runs]
+    with mp.get_context("fork").Pool(a.workers) as pool:
+        res = pool.map(_job, jobs, chunksize=4)
+    print(f"{len(res)} paths of {root}; a point robot with foresight: lateral <= {lim.lat:g} m/s^2, "
+          f"|accel| <= {lim.accel:g} m/s^2, v <= {lim.v_max:g} m/s, gap >= {lim.min_gap:g} m")
+    print("\n".join(_table(res)))
+    if a.json:
+        tmp = Path(a.json).with_suffix(".part")
+        tmp.write_text(json.dumps(res))
+        tmp.replace(a.json)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,130 @@
+"""The kinematic bound on the following error (pr_sim/bench/follow_bound.py; docs/follow-envelope.md, "The kinematic
+bound"): the least rms error a point robot with foresight reaches on a person's path, within the robot's limits.
+
+The dynamic programme agrees with an independent convex optimiser where the problem is convex (a straight walk); a
+robot as agile as the person copies a straight walk exactly; a tight corner costs more the less the robot may turn and
+the less it may close up; and every follow scenario's measured error is above the bound with generous limits. Bad
+input is refused with one line and exit 2.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from pr_sim.bench import follow_bound as FB
+from pr_sim.sim.person import build_path, validate
+
+
+def _path(**person: object):
+    base = {"start": [1.0, 0.0], "waypoints": [[9.0, 0.0]], "speed": 1.2, "corner_radius": 0.5}
+    return build_path(validate({**base, **person}, "test"))
+
+
+def test_a_robot_as_agile_as_the_person_copies_a_straight_walk() -> None:
+    """The person sets off at 0.8 m/s^2 to 1.2 m/s and stops 8 m on; a robot allowed 1.5 m/s^2 drives the same speed
+    profile 1 m behind: the least error is the grid's (under 1 cm rms)."""
+    b = FB.follow_bound(_path(), 12.0)
+    assert b.rms < 0.01 and not b.at_band_edge
+    assert np.max(np.abs(b.error)) < 0.02
+
+
+def _convex_optimum(path, duration: float, lim: FB.Limits, dt: float = 0.1) -> float:
+    """The same problem on a straight path, solved independently: speeds v_k on a 0.1 s grid, positions their
+    trapezoid sum, |v_k+1 - v_k| <= a dt, 0 <= v <= v_max, gap >= min_gap; the objective is convex (SLSQP)."""
+    t = np.arange(0.0, duration, dt)
+    _, _, _, pv, sp = path.pose(t)
+    walk = np.asarray(pv) > 0.2
+    n = len(t)
+    sr0 = -float(path.x[0])
+
+    def pos(v: np.ndarray) -> np.ndarray:
+        return sr0 + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
+
+    def cost(v: np.ndarray) -> float:
+        e = sp - pos(v) - 1.0
+        return float(np.mean(e[walk] ** 2))
+
+    cons = [{"type": "ineq", "fun": lambda v: lim.accel * dt - np.diff(v)},
+            {"type": "ineq", "fun": lambda v: lim.accel * dt + np.diff(v)},
+            {"type": "ineq", "fun": lambda v: sp - pos(v) - lim.min_gap},
+            {"type": "eq", "fun": lambda v: v[:1]}]
+    r = minimize(cost, np.clip(np.gradient(sp, dt), 0, lim.v_max), method="SLSQP", constraints=cons,
+                 bounds=[(0.0, lim.v_max)] * n, options={"maxiter": 500, "ftol": 1e-12})
+    assert r.success, r.message
+    return float(np.sqrt(r.fun))
+
+
+def test_the_programme_agrees_with_an_independent_optimiser() -> None:
+    """A person who sets off at 3 m/s^2 (faster than the robot's 1 m/s^2) to 1.6 m/s, walks and stops: the robot must
+    lag, then catch up. The dynamic programme's least rms error is the convex optimiser's within 5 % (two grids, two
+    methods), and it is a real lag (over 5 cm)."""
+    path = _path(speed=1.6, accel=3.0, waypoints=[[11.0, 0.0]])
+    lim = FB.Limits(accel=1.0)
+    dp = FB.follow_bound(path, 10.0, lim=lim)
+    ref = _convex_optimum(path, 10.0, lim)
+    assert dp.rms > 0.05 and not dp.at_band_edge
+    assert abs(dp.rms - ref) <= 0.05 * ref, (dp.rms, ref)
+
+
+def test_a_tight_corner_costs_more_the_less_the_robot_may_turn_or_close_up() -> None:
+    """A person at 1.6 m/s turns 120 deg on a 0.3 m corner (slowing to 0.77 m/s at 2 m/s^2) and walks on: a robot held
+    to the same lateral acceleration falls behind while it drives the arc. More lateral acceleration lowers the
+    least error; forbidding it to come closer than the 1 m it follows at (no banking before the corner) raises it."""
+    path = _path(speed=1.6, corner_radius=0.3, waypoints=[[5.0, 0.0], [3.0, 3.4641], [1.0, 6.9282]])
+    lo, mid, hi = (FB.follow_bound(path, 14.0, lim=FB.Limits(lat=a)).rms for a in (2.0, 2.5, 4.0))
+    assert lo > mid > hi and lo > 0.02
+    closed = FB.follow_bound(path, 14.0, lim=FB.Limits(lat=2.0, min_gap=1.0)).rms
+    assert closed > 1.5 * lo, (closed, lo)
+
+
+@pytest.mark.parametrize("scenario", ["follow-street", "follow-u-turn", "follow-zigzag"])
+def test_every_follow_scenario_is_above_the_bound(run_scenario, scenario: str) -> None:
+    """The measured following error (seed 0) is at least the least error of a robot with foresight and limits no
+    follower of this robot reached (lateral 4 m/s^2, 3 m/s^2, 2.5 m/s): the bound and the metric measure one thing."""
+    r = run_scenario(scenario)
+    path = build_path(validate(dict(r.scenario.person), scenario))
+    b = FB.follow_bound(path, float(r.params["duration"]), float(r.params["follow_distance"]),
+                        FB.Limits(lat=4.0, accel=3.0, v_max=2.5))
+    assert not b.at_band_edge
+    assert r.metrics["follow_error_rms"] >= b.rms, (r.metrics["follow_error_rms"], b.rms)
+
+
+def _study(tmp_path: Path, person: dict | None) -> Path:
+    run = tmp_path / "study" / "run-00000"
+    run.mkdir(parents=True)
+    (run / "metrics.json").write_text(json.dumps({"params": {"duration": 10.0, "follow_distance": 1.0},
+                                                  "person": person, "follow_error_rms": 0.1}))
+    return run.parent
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["/no/such/study"], "has no run-*/metrics.json"),
+    (["{study}", "--lat", "0"], "limits out of range"),
+    (["{study}", "--every", "0"], "--every and --workers must be at least 1"),
+    (["{study}", "--json", "/no/such/dir/out.json"], "no such folder"),
+])
+def test_bad_input_is_one_line_exit_2(tmp_path: Path, capsys, argv: list[str], message: str) -> None:
+    study = _study(tmp_path, {"start": [1.0, 0.0], "waypoints": [[5.0, 0.0]], "speed": 1.0})
+    assert FB.main([a.replace("{study}", str(study)) for a in argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+
+
+def test_a_study_without_person_paths_is_refused(tmp_path: Path, capsys) -> None:
+    assert FB.main([str(_study(tmp_path, None))]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a follow run" in err[0], err
+
+
+def test_the_command_prints_the_table_and_writes_the_rows(tmp_path: Path, capsys) -> None:
+    study = _study(tmp_path, {"start": [1.0, 0.0], "waypoints": [[5.0, 0.0]], "speed": 1.0})
+    out = tmp_path / "rows.json"
+    assert FB.main([str(study), "--workers", "1", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "| all | 1 | 1 | 1 |" in text, text
+    rows = json.loads(out.read_text())
+    assert rows[0][0] == "run-00000" and rows[0][2] < 0.01

@@ -102,14 +102,18 @@ def _study(tmp_path: Path, person: dict | None) -> Path:
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["/no/such/study"], "has no run-*/metrics.json"),
+    (["/no/such/study"], "scenario file not found"),
+    (["straight"], "has no [person]"),
+    (["{empty}"], "has no run-*/metrics.json"),
     (["{study}", "--lat", "0"], "limits out of range"),
     (["{study}", "--every", "0"], "--every and --workers must be at least 1"),
     (["{study}", "--json", "/no/such/dir/out.json"], "no such folder"),
 ])
 def test_bad_input_is_one_line_exit_2(tmp_path: Path, capsys, argv: list[str], message: str) -> None:
     study = _study(tmp_path, {"start": [1.0, 0.0], "waypoints": [[5.0, 0.0]], "speed": 1.0})
-    assert FB.main([a.replace("{study}", str(study)) for a in argv]) == 2
+    (tmp_path / "empty").mkdir()
+    argv = [a.replace("{study}", str(study)).replace("{empty}", str(tmp_path / "empty")) for a in argv]
+    assert FB.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
 
@@ -125,6 +129,41 @@ def test_the_command_prints_the_table_and_writes_the_rows(tmp_path: Path, capsys
     out = tmp_path / "rows.json"
     assert FB.main([str(study), "--workers", "1", "--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "| all | 1 | 1 | 1 |" in text, text
+    assert "run-00000: person at 1 m/s, least following error 0.00" in text and "(measured 0.100)" in text, text
     rows = json.loads(out.read_text())
     assert rows[0][0] == "run-00000" and rows[0][2] < 0.01
+
+
+def test_a_scenario_is_bounded_by_name(capsys) -> None:
+    """A scenario's own person: follow-u-turn's U-turn at 1.2 m/s is within reach (under 5 cm rms)."""
+    assert FB.main(["follow-u-turn"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.startswith("follow-u-turn: person at 1.2 m/s, least following error ")
+    assert float(line.split("error ")[1].split()[0]) < 0.05
+
+
+ENVELOPE = Path(__file__).resolve().parent.parent / "studies" / "follow-envelope.toml"
+
+
+def test_a_study_file_gives_the_paths_its_runs_walk() -> None:
+    """The envelope study's paths are drawn from its file without running it: as many as its samples, each with the
+    run's own duration (the walk plus the settle time) and the scenario's following distance."""
+    walks = FB.walks_of(str(ENVELOPE))
+    assert len(walks) == 1000 and walks[0][0] == "run-00000" and walks[11][0] == "run-00011"
+    assert all(w[3] == 1.0 and w[2] > 4.0 for w in walks)
+    assert len({json.dumps(w[1], sort_keys=True) for w in walks}) == 1000
+
+
+@pytest.mark.slow
+def test_every_envelope_path_is_within_reach_but_some_only_closing_up() -> None:
+    """All 1000 paths of the follow envelope (drawn from the study file, about 6 min on 2 cores): with foresight
+    every one can be held to 0.15 m rms (measured: the largest bound 0.115 m), but not without closing up before a
+    corner (measured: 51 paths over 0.15 m, up to 0.296 m, when the robot may not come closer than 1 m)."""
+    import multiprocessing as mp
+
+    walks = FB.walks_of(str(ENVELOPE))
+    with mp.get_context("fork").Pool(2) as pool:
+        near = pool.map(FB._job, [(w, FB.Limits()) for w in walks], chunksize=8)
+        kept = pool.map(FB._job, [(w, FB.Limits(min_gap=1.0)) for w in walks], chunksize=8)
+    assert max(r[2] for r in near) <= 0.15
+    assert sum(r[2] > 0.15 for r in kept) >= 25

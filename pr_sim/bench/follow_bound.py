@@ -1,9 +1,16 @@
 """The least following error any follower could reach on a person's path: a kinematic bound with foresight.
 
-``python -m pr_sim.bench.follow_bound STUDY_OUT [--lat 2.5] [--accel 1.5] [--v-max 1.9] [--min-gap 0.5]
-[--every 1] [--workers 2]`` takes a finished follow-envelope study (each run's ``metrics.json`` carries its person
-path and its measured ``follow_error_rms``) and, for every ``--every``-th run, finds the smallest rms following
-error a point robot could reach on the person's own path, knowing the person's whole future:
+``python -m pr_sim.bench.follow_bound TARGET [--lat 2.5] [--accel 1.5] [--v-max 1.9] [--min-gap 0.5]
+[--every 1] [--workers 2] [--json ROWS]`` takes, as TARGET,
+
+* a finished follow study's output folder (each run's ``metrics.json`` carries its person path and its measured
+  ``follow_error_rms``, printed beside the bound),
+* a study file with a ``[person_path]`` (``studies/follow-envelope.toml``: the paths its runs would walk, drawn
+  without running them), or
+* a scenario with a ``[person]`` (a name such as ``follow-street``, or a ``.toml`` file),
+
+and, for every ``--every``-th path, finds the smallest rms following error a point robot could reach on the
+person's own path, knowing the person's whole future:
 
 * the robot drives along the person's path (the fillet arcs as walked), starting at rest where the scenario's robot
   does (the origin, on the path's backward extension), as the follow metrics measure it
@@ -167,35 +174,100 @@ def follow_bound(path: PersonPath, duration: float, distance: float = 1.0, lim: 
     return Bound(rms, t, err, V, edge)
 
 
+Walk = tuple[str, dict[str, Any], float, float, float]
+"""A path to bound: (name, its [person] table, duration [s], follow_distance [m], measured follow_error_rms [m] or
+NaN)."""
+
+
+def walks_of(target: str) -> list[Walk]:
+    """The paths of a study output folder, a study file or a scenario (see the module docstring)."""
+    root = Path(target)
+    if root.is_dir():
+        runs = sorted(p for p in root.glob("run-*") if (p / "metrics.json").is_file())
+        if not runs:
+            raise InputError(f"study folder {target!r} has no run-*/metrics.json (run the study first)")
+        out = []
+        for p in runs:
+            m = json.loads((p / "metrics.json").read_text())
+            if not m.get("person"):
+                raise InputError(f"{p}: not a follow run (no person path)")
+            out.append((p.name, m["person"], float(m["params"]["duration"]), float(m["params"]["follow_distance"]),
+                        float(m.get("follow_error_rms", math.nan))))
+        return out
+    from pr_sim.experiment.params import PARAMS, resolve
+    from pr_sim.experiment.scenario import load as load_scenario
+
+    if root.suffix == ".toml" and root.is_file() and _is_study(root):
+        from pr_sim.experiment.study import plan
+        from pr_sim.experiment.study.spec import load as load_study
+
+        study = load_study(root)
+        sc = load_scenario(study.scenario)
+        out = []
+        for r in plan.build(study, sc.person):
+            if r.person is None:
+                raise InputError(f"{target}: the study walks no person (its scenario has no [person])")
+            p = resolve(dict(sc.params), {k: v for k, v in r.overrides.items() if k in PARAMS}, from_text=False)
+            out.append((r.name, dict(r.person), float(p["duration"]), float(p["follow_distance"]), math.nan))
+        return out
+    sc = load_scenario(target)
+    if sc.person is None:
+        raise InputError(f"scenario {target!r} has no [person]")
+    p = resolve(dict(sc.params), {})
+    return [(sc.name, dict(sc.person), float(p["duration"]), float(p["follow_distance"]), math.nan)]
+
+
+def _is_study(path: Path) -> bool:
+    import tomllib
+
+    try:
+        raw = tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise InputError(f"{str(path)!r}: not a readable TOML file ({e})") from None
+    return "scenario" in raw and "samples" in raw
+
+
+def bound_of(walk: Walk, lim: Limits) -> tuple[str, float, float, float]:
+    """(name, person speed [m/s], bound [m], measured follow_error_rms [m] or NaN) of one path."""
+    name, person, duration, distance, measured = walk
+    b = follow_bound(build_path(validate(person, name)), duration, distance, lim)
+    v = person["speed"]
+    return name, float(max(v) if isinstance(v, list) else v), b.rms, measured
+
+
 def bound_of_run(run_dir: str, lim: Limits) -> tuple[str, float, float, float]:
-    """(run name, person speed [m/s], bound [m], the run's measured follow_error_rms [m]) of a study run folder."""
+    """:func:`bound_of` a study run folder."""
     m = json.loads((Path(run_dir) / "metrics.json").read_text())
-    path = build_path(validate(m["person"], "metrics.json"))
-    b = follow_bound(path, float(m["params"]["duration"]), float(m["params"]["follow_distance"]), lim)
-    v = m["person"]["speed"]
-    return Path(run_dir).name, float(max(v) if isinstance(v, list) else v), b.rms, float(m["follow_error_rms"])
+    return bound_of((Path(run_dir).name, m["person"], float(m["params"]["duration"]),
+                     float(m["params"]["follow_distance"]), float(m["follow_error_rms"])), lim)
 
 
-def _job(job: tuple[str, Limits]) -> tuple[str, float, float, float]:
-    return bound_of_run(*job)
+def _job(job: tuple[Walk, Limits]) -> tuple[str, float, float, float]:
+    return bound_of(*job)
 
 
 def _table(res: list[tuple[str, float, float, float]], bound: float = 0.15) -> list[str]:
-    rows = ["| person speed [m/s] | paths | bound <= 0.15 m (held with foresight) | the study's follower <= 0.15 m | "
-            "median bound [m] | median measured [m] |", "|---|---|---|---|---|---|"]
+    if len(res) == 1:
+        n, v, b, m = res[0]
+        return [f"{n}: person at {v:g} m/s, least following error {b:.3f} m rms"
+                + ("" if math.isnan(m) else f" (measured {m:.3f})")]
+    rows = ["| person speed [m/s] | paths | bound <= 0.15 m (held with foresight) | measured <= 0.15 m | "
+            "median bound [m] | largest bound [m] | median measured [m] |", "|---|---|---|---|---|---|---|"]
     for lo, hi in ((0.5, 0.9), (0.9, 1.3), (1.3, 1.81), (0.0, 9.0)):
         r = [x for x in res if lo <= x[1] < hi]
         if not r:
             continue
         label = "all" if hi == 9.0 else f"{lo:g}-{min(hi, 1.8):g}"
-        rows.append(f"| {label} | {len(r)} | {sum(x[2] <= bound for x in r)} | {sum(x[3] <= bound for x in r)} | "
-                    f"{float(np.median([x[2] for x in r])):.3f} | {float(np.median([x[3] for x in r])):.3f} |")
+        meas = [x[3] for x in r if not math.isnan(x[3])]
+        rows.append(f"| {label} | {len(r)} | {sum(x[2] <= bound for x in r)} | "
+                    f"{sum(m <= bound for m in meas) if meas else '-'} | {float(np.median([x[2] for x in r])):.3f} | "
+                    f"{max(x[2] for x in r):.3f} | {f'{float(np.median(meas)):.3f}' if meas else '-'} |")
     return rows
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pr_sim.bench.follow_bound", description=__doc__.splitlines()[0])
-    ap.add_argument("study_out", help="a finished follow-envelope study's output folder")
+    ap.add_argument("target", help="a finished follow study's output folder, a study file or a scenario")
     d = Limits()
     ap.add_argument("--lat", type=float, default=d.lat, help="largest lateral acceleration [m/s^2]")
     ap.add_argument("--accel", type=float, default=d.accel, help="largest |acceleration| [m/s^2]")
@@ -210,25 +282,23 @@ def main(argv: list[str] | None = None) -> int:
             raise InputError("limits out of range: --lat 0.2-10, --accel 0.1-5, --v-max 0.3-3, --min-gap 0-1")
         if a.every < 1 or a.workers < 1:
             raise InputError("--every and --workers must be at least 1")
-        root = Path(a.study_out)
-        runs = sorted(p for p in root.glob("run-*") if (p / "metrics.json").is_file()) if root.is_dir() else []
-        if not runs:
-            raise InputError(f"study folder {str(root)!r} has no run-*/metrics.json (run the study first)")
-        runs = runs[::a.every]
-        for p in runs[:1]:
-            if not json.loads((p / "metrics.json").read_text()).get("person"):
-                raise InputError(f"{p}: not a follow run (no person path)")
         if a.json and not Path(a.json).parent.is_dir():
             raise InputError(f"--json {a.json!r}: no such folder")
+        walks = walks_of(a.target)[::a.every]
+        for w in walks:
+            validate(w[1], w[0])
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     lim = Limits(a.lat, a.accel, a.v_max, a.min_gap)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    jobs: list[Any] = [(str(p), lim) for p in runs]
-    with mp.get_context("fork").Pool(a.workers) as pool:
-        res = pool.map(_job, jobs, chunksize=4)
-    print(f"{len(res)} paths of {root}; a point robot with foresight: lateral <= {lim.lat:g} m/s^2, "
+    jobs: list[Any] = [(w, lim) for w in walks]
+    if a.workers == 1 or len(jobs) == 1:
+        res = [_job(j) for j in jobs]
+    else:
+        with mp.get_context("fork").Pool(a.workers) as pool:
+            res = pool.map(_job, jobs, chunksize=4)
+    print(f"{len(res)} paths of {a.target}; a point robot with foresight: lateral <= {lim.lat:g} m/s^2, "
           f"|accel| <= {lim.accel:g} m/s^2, v <= {lim.v_max:g} m/s, gap >= {lim.min_gap:g} m")
     print("\n".join(_table(res)))
     if a.json:

@@ -108,12 +108,17 @@ def _study(tmp_path: Path, person: dict | None) -> Path:
     (["{study}", "--lat", "0"], "limits out of range"),
     (["{study}", "--every", "0"], "--every and --workers must be at least 1"),
     (["{study}", "--json", "/no/such/dir/out.json"], "no such folder"),
+    (["{study}", "--plot", "{tmp}/b.png"], "--plot and --run go together"),
+    (["{study}", "--plot", "{tmp}/b.svg", "--run", "run-00000"], "a .png file in an existing folder"),
+    (["{study}", "--plot", "{tmp}/b.png", "--run", "run-00009"], "no such path"),
 ])
 def test_bad_input_is_one_line_exit_2(tmp_path: Path, capsys, argv: list[str], message: str) -> None:
     study = _study(tmp_path, {"start": [1.0, 0.0], "waypoints": [[5.0, 0.0]], "speed": 1.0})
     (tmp_path / "empty").mkdir()
-    argv = [a.replace("{study}", str(study)).replace("{empty}", str(tmp_path / "empty")) for a in argv]
+    argv = [a.replace("{study}", str(study)).replace("{empty}", str(tmp_path / "empty")).replace("{tmp}", str(tmp_path))
+            for a in argv]
     assert FB.main(argv) == 2
+    assert not list(tmp_path.glob("b.*"))
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
 
@@ -167,3 +172,10 @@ def test_every_envelope_path_is_within_reach_but_some_only_closing_up() -> None:
         kept = pool.map(FB._job, [(w, FB.Limits(min_gap=1.0)) for w in walks], chunksize=8)
     assert max(r[2] for r in near) <= 0.15
     assert sum(r[2] > 0.15 for r in kept) >= 25
+
+
+def test_the_optimum_is_drawn_for_one_path(tmp_path: Path, capsys) -> None:
+    png = tmp_path / "zigzag.png"
+    assert FB.main(["follow-zigzag", "--run", "follow-zigzag", "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and not list(tmp_path.glob("*.part"))
+    assert "follow-zigzag: least following error 0.00" in capsys.readouterr().out

@@ -1,7 +1,7 @@
 """The least following error any follower could reach on a person's path: a kinematic bound with foresight.
 
 ``python -m pr_sim.bench.follow_bound TARGET [--lat 2.5] [--accel 1.5] [--v-max 1.9] [--min-gap 0.5]
-[--every 1] [--workers 2] [--json ROWS]`` takes, as TARGET,
+[--every 1] [--workers 2] [--json ROWS] [--plot PNG --run NAME]`` takes, as TARGET,
 
 * a finished follow study's output folder (each run's ``metrics.json`` carries its person path and its measured
   ``follow_error_rms``, printed beside the bound),
@@ -24,6 +24,9 @@ person's own path, knowing the person's whole future:
 The error is issue 15's: along-path gap minus ``follow_distance``, rms over the samples where the person walks
 (faster than :data:`pr_sim.experiment.follow_metrics.WALKING`). The minimum is found by dynamic programming over time
 (``dt`` 0.05 s), speed (0.025 m/s) and position (0.01 m, in a 2.5 m band behind the ``--min-gap`` point).
+
+``--plot PNG --run NAME`` draws one path's optimum (its following error and speed) against the person's speed, and,
+for a study folder, against the run's own trace (``trace.parquet``): where the follower loses to the bound.
 
 It prints, per speed band, how many paths a follower with foresight could hold to 0.15 m rms and how many the
 study's follower did. A path whose bound is over 0.15 m is out of reach of any follower with those limits; one under
@@ -246,6 +249,44 @@ def _job(job: tuple[Walk, Limits]) -> tuple[str, float, float, float]:
     return bound_of(*job)
 
 
+def plot(walk: Walk, lim: Limits, png: Path, trace: Path | None = None) -> float:
+    """Draw ``walk``'s optimum (and the run's ``trace`` if given) into ``png``, written whole; returns the bound."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    name, person, duration, distance, measured = walk
+    path = build_path(validate(person, name))
+    b = follow_bound(path, duration, distance, lim)
+    _, _, _, pv, _ = path.pose(b.t)
+    fig, ax = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True)
+    if trace is not None:
+        import pyarrow.parquet as pq
+
+        tr = pq.read_table(trace, columns=["t", "follow_error", "v"]).to_pydict()
+        ax[0].plot(tr["t"], tr["follow_error"], label=f"the run ({measured:.3f} m rms)", lw=1.0)
+        ax[1].plot(tr["t"], tr["v"], label="the run's speed", lw=1.0)
+    ax[0].plot(b.t, b.error, label=f"the optimum with foresight ({b.rms:.3f} m rms)", lw=1.5)
+    ax[0].axhline(0.0, color="0.6", lw=0.5)
+    ax[0].set_ylabel("following error [m]")
+    ax[1].plot(b.t, b.speed, label="the optimum's speed", lw=1.5)
+    ax[1].plot(b.t, pv, label="the person's speed", lw=1.0, color="0.3")
+    ax[1].set_ylabel("speed [m/s]")
+    ax[1].set_xlabel("t [s]")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(loc="upper right", fontsize=8)
+    ax[0].set_title(f"{name}: lateral <= {lim.lat:g} m/s^2, |accel| <= {lim.accel:g} m/s^2, v <= {lim.v_max:g} m/s, "
+                    f"gap >= {lim.min_gap:g} m", fontsize=9)
+    fig.tight_layout()
+    tmp = png.with_name(png.name + ".part")
+    fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    tmp.replace(png)
+    return b.rms
+
+
 def _table(res: list[tuple[str, float, float, float]], bound: float = 0.15) -> list[str]:
     if len(res) == 1:
         n, v, b, m = res[0]
@@ -276,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--every", type=int, default=1, help="every N-th run (default: all)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", help="write (run, speed, bound, measured) rows here")
+    ap.add_argument("--plot", help="draw the optimum of --run into this PNG file (and nothing else)")
+    ap.add_argument("--run", help="the path to draw (a run folder's name, or the scenario's name)")
     a = ap.parse_args(argv)
     try:
         if not (0.2 <= a.lat <= 10.0 and 0.1 <= a.accel <= 5.0 and 0.3 <= a.v_max <= 3.0 and 0.0 <= a.min_gap <= 1.0):
@@ -284,13 +327,26 @@ def main(argv: list[str] | None = None) -> int:
             raise InputError("--every and --workers must be at least 1")
         if a.json and not Path(a.json).parent.is_dir():
             raise InputError(f"--json {a.json!r}: no such folder")
+        if a.plot and not (a.plot.endswith(".png") and Path(a.plot).parent.is_dir()):
+            raise InputError(f"--plot {a.plot!r}: a .png file in an existing folder")
+        if bool(a.plot) != bool(a.run):
+            raise InputError("--plot and --run go together")
         walks = walks_of(a.target)[::a.every]
         for w in walks:
             validate(w[1], w[0])
+        if a.run:
+            walks = [w for w in walks if w[0] == a.run]
+            if not walks:
+                raise InputError(f"--run {a.run!r}: no such path in {a.target!r}")
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     lim = Limits(a.lat, a.accel, a.v_max, a.min_gap)
+    if a.plot:
+        trace = Path(a.target) / a.run / "trace.parquet"
+        rms = plot(walks[0], lim, Path(a.plot), trace if trace.is_file() else None)
+        print(f"{a.run}: least following error {rms:.3f} m rms; drawn into {a.plot}")
+        return 0
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     jobs: list[Any] = [(w, lim) for w in walks]
     if a.workers == 1 or len(jobs) == 1:

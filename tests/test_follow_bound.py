@@ -9,6 +9,7 @@ input is refused with one line and exit 2.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -75,20 +76,25 @@ def test_a_tight_corner_costs_more_the_less_the_robot_may_turn_or_close_up() -> 
     to the same lateral acceleration falls behind while it drives the arc. More lateral acceleration lowers the
     least error; forbidding it to come closer than the 1 m it follows at (no banking before the corner) raises it."""
     path = _path(speed=1.6, corner_radius=0.3, waypoints=[[5.0, 0.0], [3.0, 3.4641], [1.0, 6.9282]])
-    lo, mid, hi = (FB.follow_bound(path, 14.0, lim=FB.Limits(lat=a)).rms for a in (2.0, 2.5, 4.0))
+    free = math.inf
+    lo, mid, hi = (FB.follow_bound(path, 14.0, lim=FB.Limits(lat=a, omega_max=free)).rms for a in (2.0, 2.5, 4.0))
     assert lo > mid > hi and lo > 0.02
-    closed = FB.follow_bound(path, 14.0, lim=FB.Limits(lat=2.0, min_gap=1.0)).rms
+    closed = FB.follow_bound(path, 14.0, lim=FB.Limits(lat=2.0, omega_max=free, min_gap=1.0)).rms
     assert closed > 1.5 * lo, (closed, lo)
+    # at 4 m/s^2 the 0.3 m arc allows 1.10 m/s, the follower's 3 rad/s yaw-rate clip 0.90: the clip costs
+    clipped = FB.follow_bound(path, 14.0, lim=FB.Limits(lat=4.0, omega_max=3.0)).rms
+    assert clipped > 1.2 * hi, (clipped, hi)
 
 
 @pytest.mark.parametrize("scenario", ["follow-street", "follow-u-turn", "follow-zigzag"])
 def test_every_follow_scenario_is_above_the_bound(run_scenario, scenario: str) -> None:
     """The measured following error (seed 0) is at least the least error of a robot with foresight and limits no
-    follower of this robot reached (lateral 4 m/s^2, 3 m/s^2, 2.5 m/s): the bound and the metric measure one thing."""
+    follower of this robot reached (lateral 4 m/s^2, 3 m/s^2, 2.5 m/s, 10 rad/s): the bound and the metric measure
+    one thing."""
     r = run_scenario(scenario)
     path = build_path(validate(dict(r.scenario.person), scenario))
     b = FB.follow_bound(path, float(r.params["duration"]), float(r.params["follow_distance"]),
-                        FB.Limits(lat=4.0, accel=3.0, v_max=2.5))
+                        FB.Limits(lat=4.0, accel=3.0, v_max=2.5, omega_max=10.0))
     assert not b.at_band_edge
     assert r.metrics["follow_error_rms"] >= b.rms, (r.metrics["follow_error_rms"], b.rms)
 
@@ -106,6 +112,7 @@ def _study(tmp_path: Path, person: dict | None) -> Path:
     (["straight"], "has no [person]"),
     (["{empty}"], "has no run-*/metrics.json"),
     (["{study}", "--lat", "0"], "limits out of range"),
+    (["{study}", "--omega-max", "0.1"], "limits out of range"),
     (["{study}", "--every", "0"], "--every and --workers must be at least 1"),
     (["{study}", "--json", "/no/such/dir/out.json"], "no such folder"),
     (["{study}", "--plot", "{tmp}/b.png"], "--plot and --run go together"),
@@ -162,8 +169,8 @@ def test_a_study_file_gives_the_paths_its_runs_walk() -> None:
 @pytest.mark.slow
 def test_every_envelope_path_is_within_reach_but_some_only_closing_up() -> None:
     """All 1000 paths of the follow envelope (drawn from the study file, about 6 min on 2 cores): with foresight
-    every one can be held to 0.15 m rms (measured: the largest bound 0.115 m), but not without closing up before a
-    corner (measured: 51 paths over 0.15 m, up to 0.296 m, when the robot may not come closer than 1 m)."""
+    every one can be held to 0.15 m rms (measured: the largest bound 0.146 m), but not without closing up before a
+    corner (measured: 59 paths over 0.15 m, up to 0.361 m, when the robot may not come closer than 1 m)."""
     import multiprocessing as mp
 
     walks = FB.walks_of(str(ENVELOPE))

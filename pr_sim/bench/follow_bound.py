@@ -1,6 +1,6 @@
 """The least following error any follower could reach on a person's path: a kinematic bound with foresight.
 
-``python -m pr_sim.bench.follow_bound TARGET [--lat 2.5] [--accel 1.5] [--v-max 1.9] [--min-gap 0.5]
+``python -m pr_sim.bench.follow_bound TARGET [--lat 2.5] [--accel 1.5] [--v-max 1.9] [--omega-max 3] [--min-gap 0.5]
 [--every 1] [--workers 2] [--json ROWS] [--plot PNG --run NAME]`` takes, as TARGET,
 
 * a finished follow study's output folder (each run's ``metrics.json`` carries its person path and its measured
@@ -15,9 +15,9 @@ person's own path, knowing the person's whole future:
 * the robot drives along the person's path (the fillet arcs as walked), starting at rest where the scenario's robot
   does (the origin, on the path's backward extension), as the follow metrics measure it
   (:func:`pr_sim.sim.person.person_columns`);
-* its speed is at most ``--v-max`` and sqrt(``--lat`` / |kappa|) on the path's curvature kappa (its lateral
-  acceleration, what the follower's corner cap limits), its acceleration and braking at most ``--accel``; no jerk
-  limit, no lag, no sensor;
+* its speed is at most ``--v-max``, sqrt(``--lat`` / |kappa|) on the path's curvature kappa (its lateral
+  acceleration, what the follower's corner cap limits) and ``--omega-max`` / |kappa| (its yaw rate, what the follower
+  clips omega_ref to), its acceleration and braking at most ``--accel``; no jerk limit, no lag, no sensor;
 * it keeps at least ``--min-gap`` along the path behind the person (issue 15: never closer than 0.5 m; the straight
   distance is never longer than the arc, so this is the weaker constraint and the bound stays a bound).
 
@@ -64,6 +64,8 @@ class Limits:
     """Largest |acceleration| [m/s^2] (the speed plan's)."""
     v_max: float = 1.9
     """Largest speed [m/s]."""
+    omega_max: float = 3.0
+    """Largest yaw rate v |kappa| [rad/s] (the follower's clip on omega_ref); inf: none."""
     min_gap: float = 0.5
     """Smallest along-path gap to the person [m]."""
 
@@ -133,12 +135,13 @@ def _programme(sp: np.ndarray, walk: np.ndarray, scap: np.ndarray, vcap: np.ndar
 
 
 def _speed_cap(path: PersonPath, lim: Limits) -> tuple[np.ndarray, np.ndarray]:
-    """The speed cap on a 1 cm grid along the path and 3 m beyond both ends (straight): min(v_max, sqrt(lat / kappa)),
-    the largest curvature within each cell's neighbours (the fillets' ends are not smoothed away)."""
+    """The speed cap on a 1 cm grid along the path and 3 m beyond both ends (straight):
+    min(v_max, sqrt(lat / kappa), omega_max / kappa), the largest curvature within each cell's neighbours (the
+    fillets' ends are not smoothed away)."""
     s = np.arange(path.s[0] - 3.0, path.s[-1] + 3.0, 0.01)
     k = np.abs(np.interp(s, path.s, path.curvature, left=0.0, right=0.0))
-    k = np.maximum(k, np.maximum(np.roll(k, 1), np.roll(k, -1)))
-    return s, np.minimum(lim.v_max, np.sqrt(lim.lat / np.maximum(k, 1e-9)))
+    k = np.maximum(np.maximum(k, np.maximum(np.roll(k, 1), np.roll(k, -1))), 1e-9)
+    return s, np.minimum(np.minimum(lim.v_max, np.sqrt(lim.lat / k)), lim.omega_max / k)
 
 
 def follow_bound(path: PersonPath, duration: float, distance: float = 1.0, lim: Limits = Limits(),
@@ -278,7 +281,7 @@ def plot(walk: Walk, lim: Limits, png: Path, trace: Path | None = None) -> float
         a.grid(alpha=0.3)
         a.legend(loc="upper right", fontsize=8)
     ax[0].set_title(f"{name}: lateral <= {lim.lat:g} m/s^2, |accel| <= {lim.accel:g} m/s^2, v <= {lim.v_max:g} m/s, "
-                    f"gap >= {lim.min_gap:g} m", fontsize=9)
+                    f"yaw rate <= {lim.omega_max:g} rad/s, gap >= {lim.min_gap:g} m", fontsize=9)
     fig.tight_layout()
     tmp = png.with_name(png.name + ".part")
     fig.savefig(tmp, format="png", dpi=110)
@@ -313,6 +316,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--lat", type=float, default=d.lat, help="largest lateral acceleration [m/s^2]")
     ap.add_argument("--accel", type=float, default=d.accel, help="largest |acceleration| [m/s^2]")
     ap.add_argument("--v-max", type=float, default=d.v_max, help="largest speed [m/s]")
+    ap.add_argument("--omega-max", type=float, default=d.omega_max, help="largest yaw rate [rad/s]")
     ap.add_argument("--min-gap", type=float, default=d.min_gap, help="smallest along-path gap [m]")
     ap.add_argument("--every", type=int, default=1, help="every N-th run (default: all)")
     ap.add_argument("--workers", type=int, default=2)
@@ -321,8 +325,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--run", help="the path to draw (a run folder's name, or the scenario's name)")
     a = ap.parse_args(argv)
     try:
-        if not (0.2 <= a.lat <= 10.0 and 0.1 <= a.accel <= 5.0 and 0.3 <= a.v_max <= 3.0 and 0.0 <= a.min_gap <= 1.0):
-            raise InputError("limits out of range: --lat 0.2-10, --accel 0.1-5, --v-max 0.3-3, --min-gap 0-1")
+        if not (0.2 <= a.lat <= 10.0 and 0.1 <= a.accel <= 5.0 and 0.3 <= a.v_max <= 3.0 and 0.0 <= a.min_gap <= 1.0
+                and 0.5 <= a.omega_max <= 100.0):
+            raise InputError("limits out of range: --lat 0.2-10, --accel 0.1-5, --v-max 0.3-3, --omega-max 0.5-100, "
+                             "--min-gap 0-1")
         if a.every < 1 or a.workers < 1:
             raise InputError("--every and --workers must be at least 1")
         if a.json and not Path(a.json).parent.is_dir():
@@ -341,7 +347,7 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    lim = Limits(a.lat, a.accel, a.v_max, a.min_gap)
+    lim = Limits(a.lat, a.accel, a.v_max, a.omega_max, a.min_gap)
     if a.plot:
         trace = Path(a.target) / a.run / "trace.parquet"
         rms = plot(walks[0], lim, Path(a.plot), trace if trace.is_file() else None)
@@ -355,7 +361,8 @@ def main(argv: list[str] | None = None) -> int:
         with mp.get_context("fork").Pool(a.workers) as pool:
             res = pool.map(_job, jobs, chunksize=4)
     print(f"{len(res)} paths of {a.target}; a point robot with foresight: lateral <= {lim.lat:g} m/s^2, "
-          f"|accel| <= {lim.accel:g} m/s^2, v <= {lim.v_max:g} m/s, gap >= {lim.min_gap:g} m")
+          f"|accel| <= {lim.accel:g} m/s^2, v <= {lim.v_max:g} m/s, yaw rate <= {lim.omega_max:g} rad/s, "
+          f"gap >= {lim.min_gap:g} m")
     print("\n".join(_table(res)))
     if a.json:
         tmp = Path(a.json).with_suffix(".part")

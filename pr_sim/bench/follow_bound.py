@@ -23,7 +23,7 @@ person's own path, knowing the person's whole future:
 
 The error is issue 15's: along-path gap minus ``follow_distance``, rms over the samples where the person walks
 (faster than :data:`pr_sim.experiment.follow_metrics.WALKING`). The minimum is found by dynamic programming over time
-(``dt`` 0.05 s), speed (0.025 m/s) and position (0.01 m, in a 2.5 m band behind the ``--min-gap`` point).
+(``dt`` 0.05 s), speed (at most 0.025 m/s, a step that divides ``--accel`` dt) and position (0.01 m, in a 2.5 m band behind the ``--min-gap`` point).
 
 ``--plot PNG --run NAME`` draws one path's optimum (its following error and speed) against the person's speed, and,
 for a study folder, against the run's own trace (``trace.parquet``): where the follower loses to the bound.
@@ -86,7 +86,16 @@ class Bound:
 
 
 DT, DV, DS, BAND = 0.05, 0.025, 0.01, 2.5
-"""Time step [s], speed step [m/s], position step [m] and band length [m] of the dynamic programme."""
+"""Time step [s], speed step [m/s] (at most; see :func:`speed_step`), position step [m] and band length [m] of the
+dynamic programme."""
+
+
+def speed_step(accel: float) -> tuple[float, int]:
+    """The programme's speed step [m/s] and the number of steps per time step that is ``accel``: the step is at most
+    :data:`DV` and divides accel DT, so the acceleration limit is exact (rounding it to a multiple of DV / DT
+    allowed 1.0 m/s^2 for 0.8, and held 1.2 to 1.0)."""
+    m = max(1, math.ceil(accel * DT / DV - 1e-9))
+    return accel * DT / m, m
 
 
 @numba.njit(cache=True, nogil=True)
@@ -154,11 +163,11 @@ def follow_bound(path: PersonPath, duration: float, distance: float = 1.0, lim: 
     scap, vcap = _speed_cap(path, lim)
     c0, s0 = math.cos(float(path.heading[0])), math.sin(float(path.heading[0]))
     sr0 = min(0.0, (robot_xy[0] - path.x[0]) * c0 + (robot_xy[1] - path.y[0]) * s0)
-    m_acc = int(round(lim.accel / (DV / DT)))
-    n_v = int(round(lim.v_max / DV)) + 1
+    dv, m_acc = speed_step(lim.accel)
+    n_v = math.ceil(lim.v_max / dv - 1e-9) + 1  # speeds over v_max are left out by the cap
     n_s = int(round(BAND / DS)) + 1
     policy = np.zeros((len(t), n_s, n_v), np.int8)
-    cost0 = _programme(sp, walk, scap, vcap, DT, DV, m_acc, n_s, n_v, DS, lim.min_gap, distance, policy)
+    cost0 = _programme(sp, walk, scap, vcap, DT, dv, m_acc, n_s, n_v, DS, lim.min_gap, distance, policy)
     x = (sp[0] - lim.min_gap - sr0) / DS
     if not 0.0 <= x <= n_s - 1:
         raise InputError(f"the robot starts {sp[0] - sr0:.2f} m behind the person, outside the bound's band "
@@ -169,11 +178,11 @@ def follow_bound(path: PersonPath, duration: float, distance: float = 1.0, lim: 
     s, j = sr0, 0
     S, V = np.empty(len(t)), np.empty(len(t))
     for k in range(len(t)):
-        S[k], V[k] = s, j * DV
+        S[k], V[k] = s, j * dv
         if k + 1 < len(t):
             i = min(max(int(round((sp[k] - lim.min_gap - s) / DS)), 0), n_s - 1)
             m = int(policy[k, i, j])
-            s += j * DV * DT + 0.5 * m * (DV / DT) * DT * DT
+            s += j * dv * DT + 0.5 * m * (dv / DT) * DT * DT
             j += m
     err = sp - S - distance
     edge = bool(np.any(sp - S - lim.min_gap > BAND - 0.05))
@@ -230,22 +239,15 @@ def _is_study(path: Path) -> bool:
         raw = tomllib.loads(path.read_text())
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise InputError(f"{str(path)!r}: not a readable TOML file ({e})") from None
-    return "scenario" in raw and "samples" in raw
+    return "scenario" in raw  # a study names its scenario; a scenario file has no such key
 
 
 def bound_of(walk: Walk, lim: Limits) -> tuple[str, float, float, float]:
-    """(name, person speed [m/s], bound [m], measured follow_error_rms [m] or NaN) of one path."""
+    """(name, person speed [m/s] (the fastest leg's), bound [m], measured follow_error_rms [m] or NaN) of one path."""
     name, person, duration, distance, measured = walk
-    b = follow_bound(build_path(validate(person, name)), duration, distance, lim)
-    v = person["speed"]
-    return name, float(max(v) if isinstance(v, list) else v), b.rms, measured
-
-
-def bound_of_run(run_dir: str, lim: Limits) -> tuple[str, float, float, float]:
-    """:func:`bound_of` a study run folder."""
-    m = json.loads((Path(run_dir) / "metrics.json").read_text())
-    return bound_of((Path(run_dir).name, m["person"], float(m["params"]["duration"]),
-                     float(m["params"]["follow_distance"]), float(m["follow_error_rms"])), lim)
+    spec = validate(person, name)
+    assert spec is not None
+    return name, spec.speed, follow_bound(build_path(spec), duration, distance, lim).rms, measured
 
 
 def _job(job: tuple[Walk, Limits]) -> tuple[str, float, float, float]:

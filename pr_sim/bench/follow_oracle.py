@@ -94,9 +94,11 @@ def _scenario(m: dict[str, Any]) -> str:
 
 
 def _top_speed(person: dict[str, Any]) -> float:
-    """The person's walking speed [m/s]: the number, or the fastest leg's where ``speed`` gives one per leg."""
-    v = person["speed"]
-    return float(max(v)) if isinstance(v, list) else float(v)
+    """The person's walking speed [m/s]: the number, or the fastest leg's where ``speed`` gives one per leg
+    (:attr:`~pr_sim.sim.person.PersonSpec.speed`)."""
+    spec = validate(person, "metrics.json")
+    assert spec is not None
+    return spec.speed
 
 
 def _one(job: tuple[str, str, dict[str, Any], dict[str, Any]]) -> tuple[str, float, dict[str, Any], dict[str, Any]]:
